@@ -1,0 +1,33 @@
+# Two commands on a fresh machine (Python 3.10+, no GPU, no display):
+#   make run    set up .venv and run the main job (a short search on Mr. Jello jumping)
+#   make test   set up .venv and run the test suite
+PYTHON ?= python3
+VENV ?= .venv
+# The CPU build of torch (for the `rl` extra); a bare `torch` would pull a CUDA build of several GB.
+TORCH ?= torch==2.13.0
+RUN_OUT ?= runs/mr-jello-jump
+
+BIN := $(VENV)/bin
+
+.PHONY: setup run test bench clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet "$(TORCH)"
+	$(BIN)/python -m pip install --quiet -e ".[rl,viz,test]"
+	touch $@
+
+run: setup
+	$(BIN)/bsr-gym train BSR/MrJelloJump-v0 --optimizer sphc-random --budget 1500 --hp batch_size=8 --seed 0 --out $(RUN_OUT)
+
+test: setup
+	$(BIN)/python -m pytest
+
+bench: setup
+	$(BIN)/python benchmarks/bench_mr_jello.py
+
+clean:
+	rm -rf $(VENV) runs

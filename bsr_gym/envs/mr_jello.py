@@ -1,0 +1,124 @@
+"""Mr. Jello, the mass-spring cube, with the time-based mass-spring BSR controller."""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from bsr_gym.characters.mass_spring import MassSpringSpec
+from bsr_gym.characters.mr_jello import MR_JELLO
+from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
+from bsr_gym.envs.base import BSREnv
+from bsr_gym.sim.mass_spring import MassSpringBody
+from bsr_gym.sim.world import PhysicsConfig, World
+from bsr_gym.tasks.base import Task
+from bsr_gym.tasks.mass_spring import Jump, Shuffle, Tumble
+
+TASKS = {
+    "jump": lambda spec: Jump(spec.radius),
+    "tumble": lambda spec: Tumble(spec.nodes, spec.side),
+    "shuffle": lambda spec: Shuffle(spec.nodes),
+}
+_SUMMARY_EVERY = 10  # steps between samples of the centre-of-mass path in info
+
+
+class MrJelloEnv(BSREnv):
+    """Mr. Jello, 8 point masses and 24 springs, learns to jump, tumble or shuffle.
+
+    ## Description
+    The seed paper's mass-spring character (§3): a 0.5 m cube of eight 0.25 kg point masses joined
+    by 12 edge springs and 12 face-diagonal springs. He moves by changing his springs' rest
+    lengths. PyBullet integrates gravity, ground contact and Coulomb friction at a fixed time step;
+    spring forces (stiffness and damping, one pair for edges, one for diagonals) are applied to
+    the masses every step. One step of this env simulates the whole motion.
+
+    ## Action Space
+    ``Box(-1, 1, (250,), float32)`` with the defaults: the whole controller, 10 rules of
+    ``[t_mid, rest length x 24]`` (``env.unwrapped.genome`` has the layout). ``t_mid`` maps onto
+    ``[0, t_per]``; rest lengths onto ``natural x (1 ± 0.25)``. Every point decodes to a valid
+    controller; entries outside [-1, 1] are clipped, non-finite entries raise ``ValueError``.
+
+    ## Observation Space
+    ``Box(0, 1, (1,), float32)``, always zero: the episode is decided by the action alone.
+
+    ## Rewards
+    The task's fitness, see :mod:`bsr_gym.tasks.mass_spring`:
+    - ``jump``: peak clearance of the lowest mass + 0.1 x peak rise of the centre of mass (m).
+    - ``tumble``: horizontal travel, credited only in proportion to rolling over (m).
+    - ``shuffle``: horizontal travel until he first tilts past 30 degrees (m).
+    A simulation that diverges (a mass faster than 50 m/s, or NaN) stops and scores -1.0 with
+    ``info["diverged"] = True``.
+
+    ## Starting State
+    Upright cube at natural lengths, lowest masses resting on the ground, at rest. Deterministic.
+
+    ## Episode End
+    Every step terminates (``terminated=True``, ``truncated=False``). ``step`` may be called again
+    without ``reset``: each evaluation starts from the same state.
+
+    ## Info
+    The fitness terms, ``diverged``, ``steps`` simulated, and ``com_path``: the centre of mass
+    every 10 steps, shape (n, 3).
+
+    ## Arguments
+    ``task`` ("jump", "tumble", "shuffle"), ``n_rules`` (10), ``t_per`` (seconds; default the
+    episode length, i.e. aperiodic), ``n_steps`` (670), ``physics`` (a :class:`PhysicsConfig`:
+    time step 1/240 s, solver iterations), and any field of the character's
+    :class:`MassSpringSpec` as a keyword (``edge_stiffness=200.0``, ``rest_range=0.3`` ...).
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    env_name = "MrJello"
+
+    def __init__(
+        self,
+        task: str = "jump",
+        n_rules: int = 10,
+        t_per: float | None = None,
+        n_steps: int = 670,
+        physics: PhysicsConfig = PhysicsConfig(),
+        **character: Any,
+    ) -> None:
+        if task not in TASKS:
+            raise ValueError(f"unknown Mr. Jello task {task!r}; valid: {sorted(TASKS)}")
+        fields = {f.name for f in dataclasses.fields(MassSpringSpec)} - {"name", "nodes", "springs", "spring_kinds"}
+        unknown = set(character) - fields
+        if unknown:
+            raise ValueError(f"unknown Mr. Jello parameters {sorted(unknown)}; valid: {sorted(fields)}")
+        if int(n_steps) < 1:
+            raise ValueError(f"n_steps must be a positive integer, got {n_steps}")
+        self.spec_data: MassSpringSpec = dataclasses.replace(MR_JELLO, **character)
+        self.n_steps = int(n_steps)
+        duration = self.n_steps * physics.time_step
+        super().__init__(
+            MassSpringGenome(n_rules, self.spec_data.natural_lengths, self.spec_data.rest_range, t_per or duration)
+        )
+        self.task: Task = TASKS[task](self.spec_data)
+        self.env_name = f"MrJello[{task}]"
+        self.world = World(physics)
+        self.body = MassSpringBody(self.world, self.spec_data)
+
+    def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
+        controller = self.genome.decode(vector)
+        commands = controller.rest_length_commands(
+            self.n_steps, self.world.config.time_step, self.spec_data.natural_lengths, self.spec_data.actuation_tau
+        )
+        trajectory = self.body.simulate(commands, timed=timed)
+        if trajectory.diverged:
+            fitness, terms = self.task.diverged_fitness, {}
+        else:
+            fitness, terms = self.task.score(trajectory)
+        info = dict(terms)
+        info.update(
+            diverged=trajectory.diverged,
+            steps=len(trajectory.positions) - 1,
+            com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32),
+        )
+        return float(fitness), info
+
+    def close(self) -> None:
+        self.world.close()
+        super().close()

@@ -1,0 +1,75 @@
+"""One PyBullet physics client with gravity and a ground plane."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import pybullet as p
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Settings of the fixed-step simulation shared by every character.
+
+    ``solver_iterations`` is below PyBullet's default of 50: the only constraints here are ground
+    contacts of small spheres, which converge in a few iterations (see benchmarks/).
+    PyBullet multiplies the friction coefficients of the two bodies in contact: the ground's 1.0
+    makes each character's own coefficient the effective Coulomb friction (tested).
+    """
+
+    time_step: float = 1.0 / 240.0
+    solver_iterations: int = 10
+    gravity: float = 9.81
+    ground_friction: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (self.time_step > 0 and self.solver_iterations >= 1 and self.gravity >= 0):
+            raise ValueError(
+                f"PhysicsConfig needs time_step > 0, solver_iterations >= 1, gravity >= 0; got {self}"
+            )
+
+
+class World:
+    """A DIRECT (headless) PyBullet client holding the ground plane.
+
+    Every call passes ``physicsClientId`` so several worlds can live in one process.
+    """
+
+    def __init__(self, config: PhysicsConfig = PhysicsConfig()) -> None:
+        self.config = config
+        self.client = p.connect(p.DIRECT)
+        p.setGravity(0.0, 0.0, -config.gravity, physicsClientId=self.client)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=config.time_step,
+            numSolverIterations=config.solver_iterations,
+            physicsClientId=self.client,
+        )
+        plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client)
+        self.ground = p.createMultiBody(0.0, plane, physicsClientId=self.client)
+        p.changeDynamics(
+            self.ground, -1, lateralFriction=config.ground_friction, physicsClientId=self.client
+        )
+        self.step_seconds = 0.0  # accumulated by the timed stepper only (benchmarks)
+
+    def stepper(self, timed: bool = False):
+        """The function the hot loop calls once per physics step.
+
+        ``timed=True`` wraps it to accumulate the wall time spent inside ``stepSimulation``
+        in ``self.step_seconds``, which is how benchmarks split an evaluation's time.
+        """
+        step, client = p.stepSimulation, self.client
+        if not timed:
+            return lambda: step(physicsClientId=client)
+        clock = time.perf_counter
+
+        def timed_step() -> None:
+            start = clock()
+            step(physicsClientId=client)
+            self.step_seconds += clock() - start
+
+        return timed_step
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None

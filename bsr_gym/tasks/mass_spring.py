@@ -1,0 +1,107 @@
+"""Mr. Jello's tasks: jump, tumble, shuffle (paper §3, Figures 16–18).
+
+All three read the trajectory of the point masses. The cube's orientation at each step is the
+rotation that best maps its rest shape onto the current positions (Kabsch fit), so "rolling over"
+and "staying upright" are measured on the whole body, not on one mass.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from bsr_gym.sim.mass_spring import MassSpringTrajectory
+from bsr_gym.tasks.base import Task
+
+
+def body_rotations(positions: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations best mapping ``reference`` (P, 3) onto each ``positions[k]`` (batched Kabsch)."""
+    p = positions - positions.mean(axis=1, keepdims=True)
+    q = reference - reference.mean(axis=0)
+    u, _, vt = np.linalg.svd(np.einsum("pi,npj->nij", q, p))
+    flip = np.sign(np.linalg.det(np.einsum("nij,njk->nik", u, vt)))  # no reflections
+    u[:, :, -1] *= flip[:, None]
+    return np.einsum("nij,njk->nki", u, vt)
+
+
+def tilt_angles(rotations: np.ndarray) -> np.ndarray:
+    """Angle (rad) between the body's up axis and the world vertical at each step."""
+    return np.arccos(np.clip(rotations[:, 2, 2], -1.0, 1.0))
+
+
+class Jump(Task):
+    """Height reached.
+
+    fitness = peak clearance of the lowest mass above the ground (m)
+              + 0.1 x peak rise of the centre of mass (m).
+    The first term is the jump itself: it is positive only when all eight masses are in the air.
+    The small second term rewards straining upward before he leaves the ground, so searches get
+    a slope instead of a plateau of zeros.
+    """
+
+    name = "jump"
+
+    def __init__(self, radius: float) -> None:
+        self.radius = radius
+
+    def score(self, trajectory: MassSpringTrajectory) -> tuple[float, dict[str, float]]:
+        heights = trajectory.positions[:, :, 2]
+        clearance = float(heights.min(axis=1).max() - self.radius)
+        com_z = trajectory.com[:, 2]
+        rise = float(com_z.max() - com_z[0])
+        return clearance + 0.1 * rise, {"clearance": clearance, "com_rise": rise}
+
+
+class Tumble(Task):
+    """Travel by rolling over.
+
+    fitness = d x min(1, roll / (pi/2 x d / side)), with d the horizontal distance of the centre of
+    mass from start to end (m, any direction) and roll the signed rotation (rad) accumulated about
+    the horizontal axis perpendicular to that direction. A cube that rolls face over face turns
+    pi/2 for every side length travelled, so pure rolling scores the full distance, sliding
+    scores nothing, and wobbling back and forth cancels out.
+    """
+
+    name = "tumble"
+
+    def __init__(self, reference: np.ndarray, side: float) -> None:
+        self.reference, self.side = reference, side
+
+    def score(self, trajectory: MassSpringTrajectory) -> tuple[float, dict[str, float]]:
+        com = trajectory.com
+        travel = com[-1, :2] - com[0, :2]
+        distance = float(np.hypot(*travel))
+        rotations = body_rotations(trajectory.positions, self.reference)
+        steps = Rotation.from_matrix(np.einsum("nij,nkj->nik", rotations[1:], rotations[:-1])).as_rotvec()
+        if distance > 0:
+            axis = np.array([-travel[1], travel[0], 0.0]) / distance  # z x direction of travel
+            roll = float((steps @ axis).sum())
+            factor = float(np.clip(roll / (0.5 * np.pi * distance / self.side), 0.0, 1.0))
+        else:
+            roll, factor = 0.0, 0.0
+        return distance * factor, {"distance": distance, "roll": roll, "rolling_factor": factor}
+
+
+class Shuffle(Task):
+    """Travel while staying upright.
+
+    fitness = horizontal distance of the centre of mass from the start (m, any direction) at the
+    first moment the body tilts more than ``max_tilt`` (30 degrees) from upright, or at the end if
+    he never does. Travel made after tipping over does not count.
+    """
+
+    name = "shuffle"
+
+    def __init__(self, reference: np.ndarray, max_tilt_deg: float = 30.0) -> None:
+        self.reference, self.max_tilt = reference, np.radians(max_tilt_deg)
+
+    def score(self, trajectory: MassSpringTrajectory) -> tuple[float, dict[str, float]]:
+        tilt = tilt_angles(body_rotations(trajectory.positions, self.reference))
+        over = np.flatnonzero(tilt > self.max_tilt)
+        upright_until = int(over[0]) if over.size else len(tilt) - 1
+        com = trajectory.com
+        distance = float(np.hypot(*(com[upright_until, :2] - com[0, :2])))
+        return distance, {
+            "distance": distance,
+            "max_tilt_deg": float(np.degrees(tilt.max())),
+            "upright_seconds": upright_until * trajectory.time_step,
+        }

@@ -1,0 +1,119 @@
+"""The ask/tell protocol every optimizer follows, and the registry that finds them by name.
+
+    opt = optimizers.make("sphc", env.unwrapped.genome, seed=0)
+    while not done:
+        x = opt.ask(opt.batch_size)         # (n, D) in [-1, 1]
+        opt.tell(x, fitness_of(x), infos)   # optimizers MAXIMIZE fitness
+
+External packages add optimizers through the entry-point group ``bsr_gym.optimizers``; each entry
+point names an :class:`Optimizer` subclass and its name is the registry name.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from importlib.metadata import entry_points
+from typing import Any, ClassVar, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from bsr_gym.controllers.genome import Genome
+
+ENTRY_POINT_GROUP = "bsr_gym.optimizers"
+
+
+class Optimizer(ABC):
+    """Maximizes fitness over the box [-1, 1]^D by ask/tell.
+
+    ``problem`` is the env's :class:`Genome` (structure-aware searches use its layout) or just its
+    action space ``Box`` (generic searches need nothing more). ``budget`` is the number of
+    evaluations the driver will spend, for optimizers whose schedule depends on it.
+    ``batch_size`` is how many candidates the driver asks for at once; it is a property of the
+    optimizer, never of the number of workers, so a seed gives the same run on any machine.
+    """
+
+    name: ClassVar[str] = ""
+    batch_size: int = 1
+
+    def __init__(self, problem: Genome | gym.spaces.Box, seed: int = 0, budget: int | None = None) -> None:
+        if isinstance(problem, Genome):
+            self.genome: Genome | None = problem
+            self.dim = problem.size
+        elif isinstance(problem, gym.spaces.Box) and len(problem.shape) == 1:
+            self.genome, self.dim = None, int(problem.shape[0])
+        else:
+            raise TypeError(f"{self.name}: expected a Genome or a 1-D gymnasium Box, got {type(problem).__name__}")
+        self.seed, self.budget = int(seed), budget
+        self.rng = np.random.default_rng(self.seed)
+        self.best_x: np.ndarray | None = None
+        self.best_fitness = -np.inf
+        self.evaluations = 0
+
+    def random(self, n: int) -> np.ndarray:
+        """n uniform random controllers (the paper's random initialization)."""
+        return self.genome.sample(self.rng, n) if self.genome is not None else self.rng.uniform(-1, 1, (n, self.dim))
+
+    @abstractmethod
+    def ask(self, n: int) -> np.ndarray:
+        """n candidates to evaluate, as an (n, D) array in [-1, 1]."""
+
+    def tell(self, x: np.ndarray, fitness: Sequence[float], infos: Sequence[dict] | None = None) -> None:
+        """Report the fitness (and env infos) of candidates returned by :meth:`ask`, in order."""
+        x = np.asarray(x, float).reshape(-1, self.dim)
+        fitness = np.asarray(fitness, float).reshape(-1)
+        if len(fitness) != len(x):
+            raise ValueError(f"{self.name}: {len(x)} candidates but {len(fitness)} fitness values")
+        if not np.isfinite(fitness).all():
+            raise ValueError(f"{self.name}: fitness values must be finite, got {fitness}")
+        infos = list(infos) if infos is not None else [{}] * len(x)
+        best = int(np.argmax(fitness))
+        if fitness[best] > self.best_fitness:
+            self.best_x, self.best_fitness = x[best].copy(), float(fitness[best])
+        self.evaluations += len(x)
+        self.update(x, fitness, infos)
+
+    @abstractmethod
+    def update(self, x: np.ndarray, fitness: np.ndarray, infos: list[dict]) -> None:
+        """Learn from a told batch (validated; best-so-far already updated)."""
+
+    def close(self) -> None:
+        """Release resources (threads, files). Optimizers that hold none need not override."""
+
+
+_REGISTRY: dict[str, type[Optimizer]] = {}
+
+
+def register(cls: type[Optimizer]) -> type[Optimizer]:
+    """Class decorator adding an optimizer under ``cls.name``; a taken name is refused."""
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} has no registry name")
+    if cls.name in _REGISTRY and _REGISTRY[cls.name] is not cls:
+        raise ValueError(f"an optimizer named {cls.name!r} is already registered ({_REGISTRY[cls.name].__module__})")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def _load_entry_points() -> None:
+    for point in entry_points(group=ENTRY_POINT_GROUP):
+        if point.name not in _REGISTRY:
+            cls = point.load()
+            if getattr(cls, "name", None) != point.name:
+                raise ValueError(f"entry point {point.name!r} loads {cls!r} whose name is {getattr(cls, 'name', None)!r}")
+            register(cls)
+
+
+def available() -> list[str]:
+    """Every registered optimizer name, ours and those of installed plug-ins."""
+    _load_entry_points()
+    return sorted(_REGISTRY)
+
+
+def make(name: str, problem: Genome | gym.spaces.Box, seed: int = 0, budget: int | None = None, **hp: Any) -> Optimizer:
+    """A new optimizer by registry name; unknown names and hyperparameters raise ValueError."""
+    names = available()
+    if name not in names:
+        raise ValueError(f"unknown optimizer {name!r}; available: {', '.join(names)}")
+    try:
+        return _REGISTRY[name](problem, seed=seed, budget=budget, **hp)
+    except TypeError as error:
+        raise ValueError(f"optimizer {name!r}: {error}") from None

@@ -1,0 +1,53 @@
+"""CMA-ES through pycma."""
+from __future__ import annotations
+
+import cma
+import numpy as np
+
+from optimizers.base import Optimizer, register
+
+
+@register
+class CMAES(Optimizer):
+    """pycma's CMA-ES on the box [-1, 1]^D, started at the centre.
+
+    Pitfalls handled: pycma minimizes (it is told -fitness); its seed 0 or None means "seed from
+    the clock", so our seed s becomes pycma seed s + 1 (always fixed, never the clock); the box is
+    enforced by pycma's bound handling and candidates are clipped to it.
+
+    ``batch_size`` is the population size lambda, so the driver asks one generation at a time.
+    Asking other sizes works too: candidates are served from sampled generations in order, and a
+    generation is told to pycma once lambda results are in.
+
+    Hyperparameters: ``sigma0`` (0.3), ``popsize`` (pycma's default 4 + 3 ln D), ``options``
+    (a dict passed to pycma as is).
+    """
+
+    name = "cmaes"
+
+    def __init__(self, problem, seed=0, budget=None, sigma0: float = 0.3, popsize: int | None = None,
+                 options: dict | None = None) -> None:
+        super().__init__(problem, seed, budget)
+        opts = {"seed": self.seed + 1, "bounds": [-1.0, 1.0], "verbose": -9, "verb_log": 0, "verb_disp": 0}
+        if popsize is not None:
+            opts["popsize"] = int(popsize)
+        opts.update(options or {})
+        self.es = cma.CMAEvolutionStrategy(np.zeros(self.dim), float(sigma0), opts)
+        self.batch_size = int(self.es.popsize)
+        self._queue: list[np.ndarray] = []
+        self._told_x: list[np.ndarray] = []
+        self._told_f: list[float] = []
+
+    def ask(self, n: int) -> np.ndarray:
+        while len(self._queue) < n:
+            self._queue.extend(np.clip(np.asarray(c, float), -1.0, 1.0) for c in self.es.ask())
+        batch, self._queue = self._queue[:n], self._queue[n:]
+        return np.array(batch)
+
+    def update(self, x: np.ndarray, fitness: np.ndarray, infos: list[dict]) -> None:
+        self._told_x.extend(x)
+        self._told_f.extend(-fitness)  # pycma minimizes
+        while len(self._told_f) >= self.batch_size:
+            k = self.batch_size
+            self.es.tell(self._told_x[:k], self._told_f[:k])
+            self._told_x, self._told_f = self._told_x[k:], self._told_f[k:]

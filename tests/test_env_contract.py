@@ -1,0 +1,122 @@
+"""The one-step env contract (docs/envs.md), for every registered env."""
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from tests.conftest import ENV_IDS
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_check_env(env_id):
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the checker's warnings are failures here
+        check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env(env_id):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_checker.check_env(env.unwrapped, warn=True)
+    assert not [w for w in caught if "stable_baselines3" in str(w.filename)], [str(w.message) for w in caught]
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_step_contract(env_id, rng):
+    env = gym.make(env_id)
+    assert env.action_space == gym.spaces.Box(-1, 1, (250,), np.float32)
+    obs, info = env.reset(seed=3)
+    assert obs in env.observation_space
+    obs2, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert type(reward) is float and np.isfinite(reward)
+    assert terminated is True and truncated is False
+    assert obs2 in env.observation_space
+    assert info["diverged"] is False and info["steps"] == 670
+    assert info["com_path"].ndim == 2 and info["com_path"].shape[1] == 3
+    # another step without reset is another full evaluation from the same start
+    action = rng.uniform(-1, 1, 250)
+    assert env.step(action)[1] == env.step(action)[1]
+    env.close()
+
+
+def test_string_entry_point_registers():
+    out = subprocess.run(
+        [sys.executable, "-c", "import gymnasium as gym; e = gym.make('bsr_gym:BSR/MrJelloJump-v0'); print(e.action_space.shape)"],
+        capture_output=True, text=True, check=True,
+    )
+    assert "(250,)" in out.stdout
+
+
+def test_determinism_same_env_fresh_env_and_other_process(jello, rng):
+    action = rng.uniform(-1, 1, 250).astype(np.float32)
+    first = jello.step(action)[1]
+    jello.step(rng.uniform(-1, 1, 250))  # an unrelated evaluation in between changes nothing
+    assert jello.step(action)[1] == first
+    fresh = gym.make("BSR/MrJelloJump-v0")
+    fresh.reset(seed=99)
+    assert fresh.step(action)[1] == first
+    code = (
+        "import sys, numpy as np, gymnasium as gym, bsr_gym\n"
+        "a = np.frombuffer(bytes.fromhex(sys.argv[1]), np.float32)\n"
+        "e = gym.make('BSR/MrJelloJump-v0'); e.reset()\n"
+        "print(repr(e.step(a)[1]))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code, action.tobytes().hex()], capture_output=True, text=True, check=True)
+    assert float(out.stdout.strip().splitlines()[-1]) == first
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (np.zeros(249), "shape (249,)"),
+        (np.zeros((2, 250)), "shape (2, 250)"),
+        ("not numbers", "cannot convert"),
+        ([object()] * 250, "cannot convert"),
+    ],
+)
+def test_bad_shapes_and_types_raise_value_error(jello, bad, message):
+    with pytest.raises(ValueError) as error:
+        jello.step(bad)
+    text = str(error.value)
+    assert message in text and "(250,)" in text and "MrJelloJump" in text
+
+
+def test_non_finite_entries_are_named(jello):
+    action = np.zeros(250)
+    action[[3, 17]] = [np.nan, np.inf]
+    with pytest.raises(ValueError, match=r"2 non-finite entries: \[3\]=nan, \[17\]=inf"):
+        jello.step(action)
+
+
+def test_out_of_range_values_are_clipped(jello, rng):
+    action = rng.uniform(-1, 1, 250)
+    wild = action * 5.0
+    assert jello.step(wild)[1] == jello.step(np.clip(wild, -1, 1))[1]
+
+
+def test_divergence_gives_finite_penalty():
+    env = gym.make("BSR/MrJelloJump-v0", edge_stiffness=1e7, cross_stiffness=1e7)
+    env.reset()
+    action = np.random.default_rng(0).uniform(-1, 1, 250)
+    _, reward, terminated, truncated, info = env.step(action)
+    assert info["diverged"] is True and reward == env.unwrapped.task.diverged_fitness == -1.0
+    assert terminated and not truncated and info["steps"] < 670
+    # the env is still usable afterwards
+    assert np.isfinite(env.step(np.zeros(250))[1])
+
+
+def test_unknown_task_and_parameter_are_refused():
+    with pytest.raises(ValueError, match="valid: \\['jump', 'shuffle', 'tumble'\\]"):
+        gym.make("BSR/MrJelloJump-v0", task="fly")
+    with pytest.raises(ValueError, match="edge_stiffness"):
+        gym.make("BSR/MrJelloJump-v0", edge_stifness=3.0)
