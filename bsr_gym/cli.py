@@ -42,6 +42,20 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from optimizers import plots
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = {Path(run).name: run for run in args.runs}
+    written = [plots.best_so_far(runs, out / "best_so_far.png")]
+    written += [plots.evaluations(run, out / f"evaluations_{name}.png", title=name) for name, run in runs.items()]
+    print("\n".join(map(str, written)))
+    return 0
+
+
 def _hyperparameters(pairs: list[str]) -> dict:
     """--hp KEY=VALUE pairs, values read as Python literals where they parse."""
     import ast
@@ -76,6 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="an optimizer hyperparameter, e.g. --hp batch_size=8 (repeatable)")
     train.add_argument("--report-every", type=int, default=100, help="evaluations between progress lines")
     train.set_defaults(run=_train)
+    plot = commands.add_parser("plot", help="learning-curve PNGs of run folders")
+    plot.add_argument("runs", nargs="+", metavar="RUN", help="run folders written by train --out")
+    plot.add_argument("--out", default=".", help="folder for the PNGs")
+    plot.set_defaults(run=_plot)
     return parser
 
 

@@ -1,5 +1,10 @@
 """Optimizers for bsr-gym envs behind one ask/tell interface (docs/optimizers.md)."""
+from importlib.util import find_spec
+
 from optimizers import annealing, cmaes, hill_climbing, population, random_search  # noqa: F401  (register)
+
+if find_spec("stable_baselines3") is not None:  # the `rl` extra
+    from optimizers import sb3  # noqa: F401
 from optimizers.base import ENTRY_POINT_GROUP, Optimizer, available, make, register
 from optimizers.driver import Result, load_history, optimize
 

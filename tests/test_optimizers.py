@@ -1,0 +1,154 @@
+"""Every registered optimizer through optimize(), the registry, and the paper's mutations."""
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import mannwhitneyu
+
+import optimizers
+from bsr_gym.controllers.mass_spring_bsr import MassSpringBSR
+from optimizers.mutation import TABLE_1, Mutator, rule_mutation, table_operator
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = {"sphc": {"initial": 12, "population": 4}, "sphc-random": {"population": 4}}
+
+
+@pytest.mark.parametrize("name", optimizers.available())
+def test_every_optimizer_runs_deterministically_with_full_history(name):
+    budget = 24
+    runs = [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=budget, seed=7, **SMALL.get(name, {})) for _ in range(2)]
+    result = runs[0]
+    h = result.history
+    np.testing.assert_array_equal(h["index"], np.arange(budget))
+    np.testing.assert_array_equal(h["best"], np.maximum.accumulate(h["fitness"]))
+    assert (np.diff(h["elapsed"]) >= 0).all()
+    assert result.best_fitness == h["best"][-1] and np.isfinite(result.best_fitness)
+    assert result.best_x.shape == (250,) and np.abs(result.best_x).max() <= 1
+    assert isinstance(result.controller, MassSpringBSR)
+    np.testing.assert_array_equal(runs[1].history["fitness"], h["fitness"])  # same seed, same run
+    np.testing.assert_array_equal(runs[1].best_x, result.best_x)
+
+
+def test_worker_count_does_not_change_the_result(tmp_path):
+    serial = optimizers.optimize("BSR/MrJelloJump-v0", "sphc", budget=16, seed=3, initial=8, population=4, batch_size=4)
+    parallel = optimizers.optimize("BSR/MrJelloJump-v0", "sphc", budget=16, seed=3, initial=8, population=4, batch_size=4,
+                                   workers=2, out=tmp_path)
+    np.testing.assert_array_equal(serial.history["fitness"], parallel.history["fitness"])
+    assert {"config.json", "history.csv", "best.json"} <= {p.name for p in tmp_path.iterdir()}
+    np.testing.assert_array_equal(optimizers.load_history(tmp_path)["fitness"], parallel.history["fitness"])
+
+
+BEAT_RANDOM = {"shc": {}, "sa": {}, "sphc": {"initial": 30, "population": 10}, "sphc-random": {"population": 10}, "cmaes": {}}
+
+
+@pytest.fixture(scope="module")
+def cheap_runs():
+    """Best fitness after 400 evaluations on a cheap jump (150 steps, 3 rules: 75 parameters), 6 seeds.
+
+    At a few hundred evaluations of the full 250-parameter env, the best of as many random
+    controllers is as good as any search (measured; see the issue notes), so the comparison
+    uses a smaller problem where a budget a test can afford separates them.
+    """
+    env_kwargs = {"n_steps": 150, "n_rules": 3}
+    names = {"random": {}, **BEAT_RANDOM}
+    return {
+        name: [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=400, seed=s, env_kwargs=env_kwargs, **hp).best_fitness
+               for s in range(6)]
+        for name, hp in names.items()
+    }
+
+
+@pytest.mark.parametrize("name", list(BEAT_RANDOM))
+def test_searches_beat_random_search(cheap_runs, name):
+    """One-sided Mann-Whitney U over 6 seeds each: p < 0.05 that the search's best beats random's."""
+    p = mannwhitneyu(cheap_runs[name], cheap_runs["random"], alternative="greater").pvalue
+    assert p < 0.05, (name, cheap_runs[name], cheap_runs["random"], p)
+
+
+def test_registry_refuses_duplicates_and_unknown_names():
+    class Impostor(optimizers.Optimizer):
+        name = "shc"
+
+        def ask(self, n):
+            return np.zeros((n, self.dim))
+
+        def update(self, x, fitness, infos):
+            pass
+
+    with pytest.raises(ValueError, match="already registered"):
+        optimizers.register(Impostor)
+    with pytest.raises(ValueError, match="unknown optimizer 'nope'; available: .*cmaes.*shc"):
+        optimizers.make("nope", np.zeros(3))
+
+
+def test_external_plugin_is_found_through_its_entry_point(tmp_path):
+    """The example package, advertised as an installed distribution would be."""
+    dist = tmp_path / "bsr_plugin_example-0.1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: bsr-plugin-example\nVersion: 0.1.0\n")
+    (dist / "entry_points.txt").write_text("[bsr_gym.optimizers]\none-plus-one = bsr_plugin_example:OnePlusOne\n")
+    code = textwrap.dedent("""
+        import optimizers
+        assert "one-plus-one" in optimizers.available(), optimizers.available()
+        r = optimizers.optimize("BSR/MrJelloJump-v0", "one-plus-one", budget=6, seed=1)
+        print(r.optimizer, len(r.history))
+    """)
+    paths = f"{tmp_path}{':'}{ROOT / 'examples' / 'plugin_optimizer'}"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={"PYTHONPATH": paths, "PATH": "/usr/bin:/bin"})
+    assert out.returncode == 0, out.stderr
+    assert "one-plus-one 6" in out.stdout
+
+
+@pytest.fixture(scope="module")
+def genome():
+    import gymnasium as gym
+
+    return gym.make("BSR/MrJelloJump-v0").unwrapped.genome
+
+
+@pytest.mark.parametrize("operator", range(len(TABLE_1)))
+def test_each_table_1_operator_changes_only_what_it_should(genome, operator):
+    rng = np.random.default_rng(operator)
+    _, action, kind, scope = TABLE_1[operator]
+    for _ in range(50):
+        x = rng.uniform(-1, 1, genome.size)
+        child = x.copy()
+        where = table_operator(child, genome, rng, 0.1, operator)
+        changed = np.flatnonzero(child != x)
+        assert set(changed) <= set(where)
+        assert (genome.kinds[where] == kind.value).all()
+        assert len(set(genome.rule_of[where])) == 1  # one rule
+        assert len(where) == (1 if scope == "one" else 24)
+        if action == "creep":
+            assert np.abs(child - x).max() < 0.6  # small changes
+
+
+def test_table_1_frequencies(genome):
+    """Over 6000 draws each operator's share is within 4 binomial standard deviations of Table 1."""
+    rng = np.random.default_rng(0)
+    draws = 6000
+    mutate = Mutator(genome, rng)
+    x = rng.uniform(-1, 1, genome.size) * 0.5
+    counts = {}
+    for _ in range(draws):
+        changed = np.flatnonzero(mutate(x) != x)
+        kind = "time" if (genome.kinds[changed] == "time").all() else "rest_length"
+        key = (kind, "rule" if len(changed) > 1 else "one")
+        counts[key] = counts.get(key, 0) + 1
+    expected = {("time", "one"): 0.2, ("rest_length", "one"): 0.4, ("rest_length", "rule"): 0.4}
+    for key, p in expected.items():
+        sd = np.sqrt(draws * p * (1 - p))
+        assert abs(counts.get(key, 0) - draws * p) < 4 * sd, (key, counts)
+
+
+def test_rule_mutation_creeps_one_rule_and_resets_one_a_fifth_of_the_time(genome):
+    rng = np.random.default_rng(1)
+    x = np.zeros(genome.size)
+    rules_touched = [len(set(genome.rule_of[np.flatnonzero(rule_mutation(x, genome, rng, 0.1) != x)])) for _ in range(3000)]
+    two = np.mean(np.array(rules_touched) == 2)
+    assert set(rules_touched) <= {1, 2}
+    assert 0.2 * 0.9 - 0.03 < two < 0.2 + 0.03  # a reset lands on the crept rule 1 time in 10
