@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bsr_gym.controllers.genome import Genome, ParamKind, from_unit, to_unit
+from bsr_gym.controllers.schedule import first_order_lag
 
 
 @dataclass(frozen=True)
@@ -60,16 +61,7 @@ class MassSpringBSR:
         periodic = self.t_per < n_steps * dt
         active = self.active_rule(np.arange(n_steps) * dt, periodic)
         targets = np.array([r.rest_lengths for r in self.rules])
-        keep = np.exp(-dt / tau)  # fraction of the gap left after one step
-        commands = np.empty((n_steps, targets.shape[1]))
-        starts = np.flatnonzero(np.diff(active, prepend=-1))
-        previous = np.asarray(natural, float)
-        for begin, end in zip(starts, np.append(starts[1:], n_steps)):
-            target = targets[active[begin]]
-            decay = keep ** np.arange(1, end - begin + 1)  # the lag in closed form within a segment
-            commands[begin:end] = target + (previous - target) * decay[:, None]
-            previous = commands[end - 1]
-        return commands
+        return first_order_lag(active, targets, tau, natural, dt)
 
 
 class MassSpringGenome(Genome):
