@@ -28,6 +28,7 @@ test: setup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_mr_jello.py
+	$(BIN)/python benchmarks/bench_articulated.py
 
 clean:
 	rm -rf $(VENV) runs

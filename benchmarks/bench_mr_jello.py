@@ -13,8 +13,9 @@ Prints one table measured in one run, so the ratios hold even on a noisy shared 
 from __future__ import annotations
 
 import argparse
-import statistics
+import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -24,21 +25,8 @@ import bsr_gym
 from bsr_gym.envs.mr_jello import MrJelloEnv
 from bsr_gym.sim.world import PhysicsConfig
 
-
-def measure(env: MrJelloEnv, actions: np.ndarray) -> tuple[float, float, float]:
-    """(median ms per evaluation, ms in stepSimulation per evaluation, share outside)."""
-    walls = []
-    for a in actions:
-        start = time.perf_counter()
-        env.evaluate(a)
-        walls.append(time.perf_counter() - start)
-    env.world.step_seconds = 0.0
-    start = time.perf_counter()
-    for a in actions:
-        env.evaluate(a, timed=True)
-    timed_wall = time.perf_counter() - start
-    inside = env.world.step_seconds
-    return statistics.median(walls) * 1e3, inside / len(actions) * 1e3, 1 - inside / timed_wall
+sys.path.insert(0, str(Path(__file__).parent))
+from timing import measure  # noqa: E402
 
 
 def naive_evaluation(env: MrJelloEnv, action: np.ndarray) -> tuple[float, float]:

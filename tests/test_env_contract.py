@@ -34,18 +34,21 @@ def test_sb3_check_env(env_id):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_step_contract(env_id, rng):
     env = gym.make(env_id)
-    assert env.action_space == gym.spaces.Box(-1, 1, (250,), np.float32)
+    size = env.unwrapped.genome.size
+    assert env.action_space == gym.spaces.Box(-1, 1, (size,), np.float32)
     obs, info = env.reset(seed=3)
     assert obs in env.observation_space
     obs2, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert type(reward) is float and np.isfinite(reward)
     assert terminated is True and truncated is False
     assert obs2 in env.observation_space
-    assert info["diverged"] is False and info["steps"] == 670
+    assert info["diverged"] is False and 0 < info["steps"] <= env.unwrapped.n_steps
     assert info["com_path"].ndim == 2 and info["com_path"].shape[1] == 3
     # another step without reset is another full evaluation from the same start
-    action = rng.uniform(-1, 1, 250)
+    action = rng.uniform(-1, 1, size)
     assert env.step(action)[1] == env.step(action)[1]
+    with pytest.raises(ValueError, match=rf"\({size},\)"):
+        env.step(np.zeros(size + 1))
     env.close()
 
 
@@ -57,21 +60,26 @@ def test_string_entry_point_registers():
     assert "(250,)" in out.stdout
 
 
-def test_determinism_same_env_fresh_env_and_other_process(jello, rng):
-    action = rng.uniform(-1, 1, 250).astype(np.float32)
-    first = jello.step(action)[1]
-    jello.step(rng.uniform(-1, 1, 250))  # an unrelated evaluation in between changes nothing
-    assert jello.step(action)[1] == first
-    fresh = gym.make("BSR/MrJelloJump-v0")
+@pytest.mark.parametrize("env_id", ["BSR/MrJelloJump-v0", "BSR/RexWalk-v0", "BSR/BobBiped-v0"])
+def test_determinism_same_env_fresh_env_and_other_process(env_id, rng):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    size = env.action_space.shape[0]
+    # a controller that keeps the motion going the whole episode is the harder case
+    action = (rng.uniform(-1, 1, size) * 0.3).astype(np.float32)
+    first = env.step(action)[1]
+    env.step(rng.uniform(-1, 1, size))  # an unrelated evaluation in between changes nothing
+    assert env.step(action)[1] == first
+    fresh = gym.make(env_id)
     fresh.reset(seed=99)
     assert fresh.step(action)[1] == first
     code = (
         "import sys, numpy as np, gymnasium as gym, bsr_gym\n"
-        "a = np.frombuffer(bytes.fromhex(sys.argv[1]), np.float32)\n"
-        "e = gym.make('BSR/MrJelloJump-v0'); e.reset()\n"
+        "a = np.frombuffer(bytes.fromhex(sys.argv[2]), np.float32)\n"
+        "e = gym.make(sys.argv[1]); e.reset()\n"
         "print(repr(e.step(a)[1]))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code, action.tobytes().hex()], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code, env_id, action.tobytes().hex()], capture_output=True, text=True, check=True)
     assert float(out.stdout.strip().splitlines()[-1]) == first
 
 

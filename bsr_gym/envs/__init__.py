@@ -8,6 +8,10 @@ ENV_SPECS: dict[str, tuple[str, dict]] = {
     "BSR/MrJelloJump-v0": ("bsr_gym.envs.mr_jello:MrJelloEnv", {"task": "jump"}),
     "BSR/MrJelloTumble-v0": ("bsr_gym.envs.mr_jello:MrJelloEnv", {"task": "tumble"}),
     "BSR/MrJelloShuffle-v0": ("bsr_gym.envs.mr_jello:MrJelloEnv", {"task": "shuffle"}),
+    "BSR/CujoBound-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "cujo", "task": "bound"}),
+    "BSR/RexWalk-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "rex", "task": "walk"}),
+    "BSR/RexTurn-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "rex", "task": "turn"}),
+    "BSR/BobBiped-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "bob", "task": "biped_walk"}),
 }
 
 

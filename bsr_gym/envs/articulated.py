@@ -1,0 +1,131 @@
+"""Cujo, Rex and Bob the Biped with BSR controllers."""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from bsr_gym.characters.articulated import ArticulatedSpec
+from bsr_gym.characters.bob import BOB
+from bsr_gym.characters.quadrupeds import CUJO, REX
+from bsr_gym.controllers.time_bsr import TimeBSRGenome
+from bsr_gym.envs.base import BSREnv
+from bsr_gym.sim.articulated import ArticulatedBody, FigureState
+from bsr_gym.sim.world import PhysicsConfig, World
+from bsr_gym.tasks.articulated import TASKS
+
+CHARACTERS: dict[str, ArticulatedSpec] = {"cujo": CUJO, "rex": REX, "bob": BOB}
+
+
+def _time_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, duration: float) -> TimeBSRGenome:
+    return TimeBSRGenome(n_rules or 4, spec.angle_limits, t_per or duration / 5)
+
+
+# controller kind -> genome factory (the sensor controller adds its entry)
+CONTROLLERS = {"time": _time_genome}
+_SUMMARY_EVERY = 2  # recorded samples (every 10 steps) between centre-of-mass path entries in info
+
+
+class ArticulatedEnv(BSREnv):
+    """An articulated figure of rods with two-angle joints learns to bound, walk or turn.
+
+    ## Description
+    The seed paper's 3D articulated figures (§2): rods joined by joints with two Euler angles
+    (theta, psi), standing on point feet, simulated by PyBullet at a fixed time step. PD torques,
+    limited to plausible maxima, make the joints follow the angles the controller commands. One
+    step of this env simulates the whole motion (1000 physics steps by default).
+
+    ## Action Space
+    ``Box(-1, 1, (D,), float32)``: the whole controller. For the time-based BSR controller
+    (``controller="time"``, paper §2.1) with C = 4 rules, D = 2CN - 1 (87 for Rex and Cujo,
+    87 for Bob, all N = 11 rods): per rule the time it takes over (rule 0 at 0), 2(N-1) target
+    angles within the joint limits and a log-scaled time constant in [0.02, 1] s; the period is
+    T/5. Every point decodes to a valid controller; entries outside [-1, 1] are clipped.
+
+    ## Observation Space
+    ``Box(0, 1, (1,), float32)``, always zero.
+
+    ## Rewards
+    See :mod:`bsr_gym.tasks.articulated`; distances in metres of the centre of mass, relative to
+    the heading at the start of the scored segment:
+    - ``bound`` (Cujo): forward distance.
+    - ``walk`` (Rex): forward - 0.5 x sideways - 1 x fell.
+    - ``turn`` (Rex): 1 - |turn - 90 deg| / 90 deg - 1 x fell.
+    - ``biped_walk`` (Bob): forward - 0.5 x |net turn in rad| - 1 x fell.
+    A fall (root tilted past 60 degrees, or below its fall height) ends the simulation early.
+    A diverged simulation (joint speeds over 200 rad/s, or NaN) scores -10 with
+    ``info["diverged"] = True``.
+
+    ## Starting State
+    The rest pose, at rest, feet on the ground; or, with ``prelude=[v1, v2, ...]``, the exact
+    state where those controllers, run one after another from the rest pose, left the figure.
+    Only the new segment is scored.
+
+    ## Episode End
+    Every step terminates (``terminated=True``, ``truncated=False``); ``step`` may be called
+    again without ``reset``.
+
+    ## Info
+    The fitness terms (``forward``, ``sideways``, ``turn_deg``, ``min_up``, ``fell``, ``seconds``),
+    ``diverged``, ``steps`` and ``com_path`` (the centre of mass every 20 steps).
+
+    ## Arguments
+    ``character`` ("cujo", "rex", "bob"), ``task`` ("bound", "walk", "turn", "biped_walk"),
+    ``controller`` ("time"), ``n_rules`` (4), ``t_per`` (s; default T/5), ``n_steps`` (1000),
+    ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors).
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    def __init__(
+        self,
+        character: str = "rex",
+        task: str = "walk",
+        controller: str = "time",
+        n_rules: int | None = None,
+        t_per: float | None = None,
+        n_steps: int = 1000,
+        physics: PhysicsConfig = PhysicsConfig(),
+        prelude: Sequence[Any] = (),
+    ) -> None:
+        for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
+                                    ("controller", controller, CONTROLLERS)):
+            if value not in valid:
+                raise ValueError(f"unknown {label} {value!r}; valid: {sorted(valid)}")
+        if int(n_steps) < 1:
+            raise ValueError(f"n_steps must be a positive integer, got {n_steps}")
+        self.character = CHARACTERS[character]
+        self.n_steps = int(n_steps)
+        super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, self.n_steps * physics.time_step))
+        self.env_name = f"{self.character.name}[{task}, {controller}]"
+        self.task = TASKS[task]()
+        self.world = World(physics)
+        self.body = ArticulatedBody(self.world, self.character)
+        self.start_state: FigureState = self.body.rest
+        for index, vector in enumerate(prelude):
+            trajectory = self._simulate(self.validate(vector), stop_on_fall=False)
+            if trajectory.diverged:
+                raise ValueError(f"{self.env_name}: prelude controller {index} diverged")
+            self.start_state = trajectory.final
+
+    def _simulate(self, vector: np.ndarray, stop_on_fall: bool = True, timed: bool = False):
+        commands = self.genome.decode(vector).angle_commands(
+            self.n_steps, self.world.config.time_step, self.start_state.command)
+        return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed)
+
+    def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
+        trajectory = self._simulate(vector, timed=timed)
+        self.last_trajectory = trajectory
+        if trajectory.diverged:
+            fitness, terms = self.task.diverged_fitness, {}
+        else:
+            fitness, terms = self.task.score(trajectory)
+        info = dict(terms)
+        info.update(diverged=trajectory.diverged, steps=trajectory.steps,
+                    com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
+        return float(fitness), info
+
+    def close(self) -> None:
+        self.world.close()
+        super().close()

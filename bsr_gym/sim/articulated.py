@@ -1,0 +1,223 @@
+"""An articulated figure on PyBullet: one multibody built from any :class:`ArticulatedSpec`.
+
+Each rod's two-angle joint is two revolute joints (theta, then psi) with a massless link between
+them; the rod is the second link, its frame at the joint, its inertia that of a solid cylinder.
+Only the contact spheres collide (with the ground; self-collision is off): the rods themselves
+have no collision shape, so PyBullet tests just the contact pairs a real figure would use.
+
+Joints are driven by PD torques computed here and applied in TORQUE_CONTROL (PyBullet's default
+velocity motors disabled): per step one getJointStates, a few numpy operations and one
+setJointMotorControlArray. POSITION_CONTROL motors, solved as constraints inside
+stepSimulation, measured 2-4 times slower (benchmarks/bench_articulated.py).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+from scipy.spatial.transform import Rotation
+
+from bsr_gym.characters.articulated import ArticulatedSpec
+from bsr_gym.sim.world import World
+
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+DIVERGENCE_JOINT_SPEED = 200.0  # rad/s: no limb of these figures turns that fast physically
+_CHECK_EVERY = 10  # steps between fall/divergence checks and recorded samples
+
+
+@dataclass
+class FigureState:
+    """Everything needed to continue a motion exactly: body state and commanded angles."""
+
+    base_position: tuple
+    base_orientation: tuple
+    base_linear: tuple
+    base_angular: tuple
+    angles: np.ndarray
+    rates: np.ndarray
+    command: np.ndarray
+
+
+@dataclass
+class ArticulatedTrajectory:
+    """Samples every ``_CHECK_EVERY`` steps (and at the start and end) of one motion."""
+
+    times: np.ndarray  # (m,) s
+    com: np.ndarray  # (m, 3) centre of mass
+    root_position: np.ndarray  # (m, 3)
+    root_orientation: np.ndarray  # (m, 4) quaternions x, y, z, w
+    steps: int
+    fell: bool
+    diverged: bool
+    final: FigureState | None
+
+
+def _rod_inertia(rod) -> tuple[float, float, float]:
+    """Principal inertia of a solid cylinder; the inertial frame's z runs along the rod."""
+    m, r, length = rod.mass, rod.radius, rod.length
+    across = m * (3 * r * r + length * length) / 12
+    return (across, across, m * r * r / 2)
+
+
+def _subtree_inertia(rods, joint_rod: int, axis) -> float:
+    """Rest-pose inertia of rod ``joint_rod`` and its descendants about its joint's ``axis``."""
+    names = {rods[joint_rod].name}
+    for rod in rods[joint_rod + 1:]:  # parents come first, so one pass collects the subtree
+        if rod.parent in names:
+            names.add(rod.name)
+    pivot, a = np.array(rods[joint_rod].start, float), np.array(axis, float)
+    total = 0.0
+    for rod in rods:
+        if rod.name in names:
+            u = rod.vector / rod.length
+            across, _, along = _rod_inertia(rod)
+            cos2 = float(u @ a) ** 2
+            arm = (np.array(rod.start) + rod.vector / 2) - pivot
+            distance2 = float(arm @ arm - (arm @ a) ** 2)
+            total += along * cos2 + across * (1 - cos2) + rod.mass * distance2
+    return total
+
+
+def _depth_first(rods, index) -> list[int]:
+    """Non-root rod indices in depth-first order, children in spec order."""
+    children: dict[int, list[int]] = {i: [] for i in range(len(rods))}
+    for i, rod in enumerate(rods[1:], 1):
+        children[index[rod.parent]].append(i)
+    order, stack = [], list(reversed(children[0]))
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(reversed(children[i]))
+    return order
+
+
+class ArticulatedBody:
+    """Builds an :class:`ArticulatedSpec` in a :class:`World` and simulates it under commands."""
+
+    def __init__(self, world: World, spec: ArticulatedSpec) -> None:
+        self.world, self.spec = world, spec
+        c = world.client
+        rods = spec.rods
+        index = {r.name: i for i, r in enumerate(rods)}
+        root = rods[0]
+        root_origin = (np.array(root.start) + np.array(root.end)) / 2
+
+        def frame_origin(i: int) -> np.ndarray:
+            return root_origin if i == 0 else np.array(rods[i].start, float)
+
+        def contact_shape(i: int) -> int:
+            rod = rods[i]
+            if not rod.contacts:
+                return -1
+            offsets = [tuple(np.array(rod.start) + f * rod.vector - frame_origin(i)) for f in rod.contacts]
+            return p.createCollisionShapeArray(
+                [p.GEOM_SPHERE] * len(offsets), radii=[spec.contact_radius] * len(offsets),
+                collisionFramePositions=offsets, physicsClientId=c)
+
+        masses, shapes, positions, parents, axes, inertial_pos, inertial_orn = [], [], [], [], [], [], []
+        rod_link: dict[int, int] = {}  # spec rod index -> its (0-based) link index
+        # PyBullet stores links depth first, so build them in that order to keep our indices.
+        for i in _depth_first(rods, index):
+            rod = rods[i]
+            parent = index[rod.parent]
+            parent_link = 0 if parent == 0 else rod_link[parent] + 1  # 1-based, 0 = base
+            center = np.array(rod.start) + rod.vector / 2 - frame_origin(i)
+            along = Rotation.align_vectors([rod.vector / rod.length], [[0.0, 0.0, 1.0]])[0].as_quat()
+            # the massless link between theta and psi, then the rod
+            masses += [0.0, rod.mass]
+            shapes += [-1, contact_shape(i)]
+            positions += [tuple(frame_origin(i) - frame_origin(parent)), (0.0, 0.0, 0.0)]
+            parents += [parent_link, len(masses) - 1]
+            axes += [_AXES[rod.axes[0]], _AXES[rod.axes[1]]]
+            inertial_pos += [(0.0, 0.0, 0.0), tuple(center)]
+            inertial_orn += [(0.0, 0.0, 0.0, 1.0), tuple(along)]
+            rod_link[i] = len(masses) - 1
+        self.rod_links = [rod_link[i] for i in range(1, len(rods))]
+        n = len(masses)
+        self.start_position = tuple(root_origin)
+        self.id = p.createMultiBody(
+            root.mass, contact_shape(0), -1, self.start_position, (0, 0, 0, 1),
+            linkMasses=masses, linkCollisionShapeIndices=shapes, linkVisualShapeIndices=[-1] * n,
+            linkPositions=positions, linkOrientations=[(0, 0, 0, 1)] * n,
+            linkInertialFramePositions=inertial_pos, linkInertialFrameOrientations=inertial_orn,
+            linkParentIndices=parents, linkJointTypes=[p.JOINT_REVOLUTE] * n, linkJointAxis=axes,
+            physicsClientId=c)
+        p.changeDynamics(self.id, -1, localInertiaDiagonal=_rod_inertia(root), lateralFriction=spec.friction,
+                         linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        for rod, link in zip(rods[1:], self.rod_links):
+            p.changeDynamics(self.id, link, localInertiaDiagonal=_rod_inertia(rod), lateralFriction=spec.friction,
+                             linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+        built = [p.getJointInfo(self.id, j, physicsClientId=c)[16] + 1 for j in range(n)]
+        if built != parents:
+            raise RuntimeError(f"{spec.name}: PyBullet reordered the links ({built} != {parents})")
+        # joint indices in the spec's angle order: theta then psi of rods[1], rods[2], ...
+        self.joints = [j for link in self.rod_links for j in (link - 1, link)]
+        p.setJointMotorControlArray(self.id, self.joints, p.VELOCITY_CONTROL, forces=[0.0] * n, physicsClientId=c)
+        torque = np.repeat([r.max_torque for r in rods[1:]], 2).astype(float)
+        self.max_torque = torque
+        inertia = np.array([_subtree_inertia(rods, i, _AXES[axis]) for i, rod in enumerate(rods[1:], 1) for axis in rod.axes])
+        dt = world.config.time_step
+        self.kp = np.minimum(torque / spec.saturation, 0.1 * inertia / dt**2)
+        self.kd = np.minimum(self.kp * spec.damping_time, 0.08 * inertia / dt)
+        self.masses = np.array([r.mass for r in rods])
+        self.rest = FigureState(self.start_position, (0, 0, 0, 1), (0, 0, 0), (0, 0, 0),
+                                np.zeros(n), np.zeros(n), np.zeros(n))
+
+    def set_state(self, state: FigureState) -> None:
+        c = self.world.client
+        p.resetBasePositionAndOrientation(self.id, state.base_position, state.base_orientation, physicsClientId=c)
+        p.resetBaseVelocity(self.id, state.base_linear, state.base_angular, physicsClientId=c)
+        for j, q, qd in zip(self.joints, state.angles.tolist(), state.rates.tolist()):
+            p.resetJointState(self.id, j, q, qd, physicsClientId=c)
+
+    def get_state(self, command: np.ndarray) -> FigureState:
+        c = self.world.client
+        position, orientation = p.getBasePositionAndOrientation(self.id, physicsClientId=c)
+        linear, angular = p.getBaseVelocity(self.id, physicsClientId=c)
+        states = p.getJointStates(self.id, self.joints, physicsClientId=c)
+        return FigureState(position, orientation, linear, angular, np.array([s[0] for s in states]),
+                           np.array([s[1] for s in states]), np.array(command, float))
+
+    def center_of_mass(self) -> np.ndarray:
+        c = self.world.client
+        points = [p.getBasePositionAndOrientation(self.id, physicsClientId=c)[0]]
+        points += [s[0] for s in p.getLinkStates(self.id, self.rod_links, physicsClientId=c)]
+        return self.masses @ np.array(points) / self.masses.sum()
+
+    def simulate(self, commands: np.ndarray, start: FigureState, stop_on_fall: bool = True,
+                 timed: bool = False) -> ArticulatedTrajectory:
+        """Run from ``start`` with ``commands[k]`` (target joint angles) during step k."""
+        self.set_state(start)
+        c, body, joints = self.world.client, self.id, self.joints
+        get_states, set_torques, torque_mode = p.getJointStates, p.setJointMotorControlArray, p.TORQUE_CONTROL
+        get_pose = p.getBasePositionAndOrientation
+        step = self.world.stepper(timed)
+        kp, kd, limit = self.kp, self.kd, self.max_torque
+        dt = self.world.config.time_step
+        fall_z = self.spec.fall_height * self.start_position[2]
+        samples = [(0, self.center_of_mass(), *get_pose(body, physicsClientId=c))]
+        fell = diverged = False
+        n_steps = len(commands)
+        for i in range(n_steps):
+            q, qd = np.array([s[:2] for s in get_states(body, joints, physicsClientId=c)]).T
+            torque = np.clip(kp * (commands[i] - q) - kd * qd, -limit, limit)
+            set_torques(body, joints, torque_mode, forces=torque.tolist(), physicsClientId=c)
+            step()
+            if (i + 1) % _CHECK_EVERY == 0 or i + 1 == n_steps:
+                position, orientation = get_pose(body, physicsClientId=c)
+                samples.append((i + 1, self.center_of_mass(), position, orientation))
+                if not np.abs(qd).max() < DIVERGENCE_JOINT_SPEED or not np.isfinite(position).all():
+                    diverged = True
+                    break
+                up_z = 1.0 - 2.0 * (orientation[0] ** 2 + orientation[1] ** 2)  # R[2, 2] of the quaternion
+                if up_z < self.spec.fall_tilt_cos or position[2] < fall_z:
+                    fell = True
+                    if stop_on_fall:
+                        break
+        steps = samples[-1][0]
+        final = None if diverged else self.get_state(commands[steps - 1])
+        return ArticulatedTrajectory(
+            times=np.array([s[0] for s in samples]) * dt, com=np.array([s[1] for s in samples]),
+            root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),
+            steps=steps, fell=fell, diverged=diverged, final=final)

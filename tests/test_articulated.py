@@ -1,0 +1,111 @@
+"""Cujo, Rex and Bob: bodies, the time-based BSR controller, tasks, preludes."""
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+import pytest
+
+from bsr_gym.characters.bob import BOB
+from bsr_gym.characters.quadrupeds import CUJO, REX
+from bsr_gym.controllers.time_bsr import AngleRule, TimeBSR, TimeBSRGenome
+from bsr_gym.envs.articulated import ArticulatedEnv
+from bsr_gym.sim.articulated import ArticulatedBody
+from bsr_gym.sim.world import PhysicsConfig, World
+
+ARTICULATED = ["BSR/CujoBound-v0", "BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/BobBiped-v0"]
+
+
+def test_parameter_counts(capsys):
+    counts = {env_id: gym.make(env_id).action_space.shape[0] for env_id in ARTICULATED}
+    with capsys.disabled():
+        print("\ntime-based parameter counts:", counts)
+    assert counts["BSR/RexWalk-v0"] == 87  # 2CN - 1, C = 4, N = 11: the paper's figure
+    for spec, env_id in ((CUJO, "BSR/CujoBound-v0"), (BOB, "BSR/BobBiped-v0")):
+        assert counts[env_id] == 2 * 4 * spec.n_rods - 1
+    assert REX.n_rods == BOB.n_rods == 11 and len(REX.contact_points) == 12 and len(BOB.contact_points) == 4
+
+
+@pytest.mark.parametrize("spec", [CUJO, REX, BOB], ids=lambda s: s.name)
+def test_contact_spheres_sit_where_the_spec_puts_them(spec):
+    world = World(PhysicsConfig())
+    body = ArticulatedBody(world, spec)
+    for i, rod in enumerate(spec.rods):
+        if len(rod.contacts) != 1:
+            continue
+        low, high = p.getAABB(body.id, -1 if i == 0 else body.rod_links[i - 1], physicsClientId=world.client)
+        expected = np.array(rod.start) + rod.contacts[0] * rod.vector
+        np.testing.assert_allclose((np.array(low) + np.array(high)) / 2, expected, atol=1e-6)
+    world.close()
+
+
+def rest_pose_vector(env) -> np.ndarray:
+    return env.unwrapped.genome.holding()
+
+
+@pytest.mark.parametrize("env_id", ["BSR/RexWalk-v0", "BSR/CujoBound-v0"])
+def test_quadrupeds_stand_still_with_rest_pose_targets(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(rest_pose_vector(env))
+    path = info["com_path"]
+    drift = np.hypot(*(path[:, :2] - path[0, :2]).T).max()
+    assert not info["fell"] and info["steps"] == 1000
+    assert drift < 0.02, drift
+
+
+def test_bob_is_unstable_and_a_fall_ends_the_motion_early():
+    env = gym.make("BSR/BobBiped-v0")
+    env.reset(seed=0)
+    _, fitness, _, _, info = env.step(rest_pose_vector(env))  # point feet: he cannot stand
+    assert info["fell"] == 1.0 and info["steps"] < 1000
+    assert fitness < 0  # the fall penalty outweighs any lunge
+
+
+def test_time_bsr_rules_partition_the_period():
+    rules = (AngleRule(0.0, (0.0,), 0.1), AngleRule(0.6, (1.0,), 0.1), AngleRule(0.2, (2.0,), 0.1))
+    controller = TimeBSR(rules, t_per=1.0)
+    np.testing.assert_array_equal(controller.active_rule(np.array([0.0, 0.19, 0.2, 0.59, 0.6, 0.99, 1.1])),
+                                  [0, 0, 2, 2, 1, 1, 0])  # repeats with the period
+
+
+def test_time_genome_layout_decode_and_round_trip(rng):
+    genome = TimeBSRGenome(4, REX.angle_limits, t_per=1000 / 240 / 5)
+    assert genome.size == 87
+    assert [len(genome.indices(rule=r)) for r in range(4)] == [21, 22, 22, 22]
+    assert len(genome.indices("time")) == 3 and len(genome.indices("time_constant")) == 4
+    for vector in [*rng.uniform(-1, 1, (20, 87)), np.ones(87), -np.ones(87)]:
+        controller = genome.decode(vector)
+        angles = np.array([r.angles for r in controller.rules])
+        assert (angles >= REX.angle_limits[:, 0] - 1e-12).all() and (angles <= REX.angle_limits[:, 1] + 1e-12).all()
+        assert all(0.02 - 1e-12 <= r.tau <= 1.0 + 1e-12 for r in controller.rules)
+        assert controller.rules[0].t_begin == 0.0
+        np.testing.assert_allclose(genome.encode(controller), vector, atol=1e-12)
+
+
+def test_tau_is_log_uniform_in_the_vector():
+    genome = TimeBSRGenome(4, REX.angle_limits, t_per=1.0)
+    taus = [genome.decode(v).rules[0].tau for v in np.random.default_rng(0).uniform(-1, 1, (4000, 87))]
+    # log-uniform on [0.02, 1]: the geometric midpoint sqrt(0.02) is the median
+    assert np.median(taus) == pytest.approx(np.sqrt(0.02), rel=0.08)
+
+
+def test_prelude_starts_exactly_where_the_prelude_ended(rng):
+    walk_env = ArticulatedEnv("rex", "walk")
+    walk = rest_pose_vector(walk_env) * 0.5 + rng.uniform(-0.2, 0.2, 87)
+    walk_env.evaluate(walk_env.validate(walk))
+    end = walk_env.last_trajectory.final
+    turn_env = gym.make("BSR/RexTurn-v0", prelude=[walk]).unwrapped
+    start = turn_env.start_state
+    for field in ("base_position", "base_orientation", "base_linear", "base_angular"):
+        assert getattr(start, field) == getattr(end, field), field
+    for field in ("angles", "rates", "command"):
+        np.testing.assert_array_equal(getattr(start, field), getattr(end, field))
+    # the scored segment is measured from there: a rest-pose controller barely moves or turns
+    fitness, info = turn_env.evaluate(rest_pose_vector(turn_env))
+    assert abs(info["turn_deg"]) < 30 and np.isfinite(fitness)
+
+
+def test_unknown_names_are_refused():
+    with pytest.raises(ValueError, match=r"valid: \['bob', 'cujo', 'rex'\]"):
+        ArticulatedEnv("rover", "walk")
+    with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['time'\]"):
+        ArticulatedEnv("rex", "walk", controller="neural")
