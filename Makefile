@@ -17,11 +17,13 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH)"
-	$(BIN)/python -m pip install --quiet -e ".[rl,viz,test]"
+	$(BIN)/python -m pip install --quiet -e ".[rl,viz,ray,test]"
 	touch $@
 
+# A few minutes on all cores; writes history, best controller, learning curve and a GIF of the jump.
 run: setup
-	$(BIN)/bsr-gym train BSR/MrJelloJump-v0 --optimizer sphc-random --budget 1500 --hp batch_size=8 --seed 0 --out $(RUN_OUT)
+	rm -rf $(RUN_OUT)
+	$(BIN)/bsr-gym train BSR/MrJelloJump-v0 --optimizer cmaes --budget 6000 --seed 0 --out $(RUN_OUT)
 
 test: setup
 	$(BIN)/python -m pytest
@@ -29,6 +31,7 @@ test: setup
 bench: setup
 	$(BIN)/python benchmarks/bench_mr_jello.py
 	$(BIN)/python benchmarks/bench_articulated.py
+	$(BIN)/python benchmarks/bench_workers.py
 
 clean:
 	rm -rf $(VENV) runs

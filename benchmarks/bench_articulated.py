@@ -12,9 +12,7 @@ pose plus small random offsets, checked to run all 1000 steps):
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -23,9 +21,7 @@ import pybullet as p
 import bsr_gym  # noqa: F401
 from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.sim.world import PhysicsConfig
-
-sys.path.insert(0, str(Path(__file__).parent))
-from timing import measure  # noqa: E402
+from bsr_gym.benchmark import measure
 
 ENVS = ["BSR/CujoBound-v0", "BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/BobBiped-v0"]
 

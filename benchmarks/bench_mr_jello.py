@@ -13,9 +13,7 @@ Prints one table measured in one run, so the ratios hold even on a noisy shared 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -24,9 +22,7 @@ import pybullet as p
 import bsr_gym
 from bsr_gym.envs.mr_jello import MrJelloEnv
 from bsr_gym.sim.world import PhysicsConfig
-
-sys.path.insert(0, str(Path(__file__).parent))
-from timing import measure  # noqa: E402
+from bsr_gym.benchmark import measure
 
 
 def naive_evaluation(env: MrJelloEnv, action: np.ndarray) -> tuple[float, float]:

@@ -1,70 +1,28 @@
-"""The ``bsr-gym`` command: list the envs, train a controller."""
+"""The ``bsr-gym`` command: list, train, replay, plot, compose, bench.
+
+Unknown envs, optimizers or options print the valid ones and exit with status 2.
+"""
 from __future__ import annotations
 
 import argparse
+import ast
+import json
 import os
 import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 
 
-def _list(args: argparse.Namespace) -> int:
-    import bsr_gym
-
-    for env_id in bsr_gym.ENV_SPECS:
-        env = gym.make(env_id)
-        genome = env.unwrapped.genome
-        print(f"{env_id:28s} {genome.describe()}")
-        env.close()
-    return 0
-
-
-def _train(args: argparse.Namespace) -> int:
-    import optimizers
-
-    def report(opt, history) -> None:
-        done = len(history)
-        if done % args.report_every < opt.batch_size or done == args.budget:
-            rate = done / max(history["elapsed"][-1], 1e-9)
-            print(f"  {done:6d}/{args.budget} evaluations  best {history['best'][-1]:.4f}  {rate:.1f} eval/s", flush=True)
-
-    print(f"{args.env}: {args.optimizer}, {args.budget} evaluations, seed {args.seed}, {args.workers} workers")
-    start = time.perf_counter()
-    result = optimizers.optimize(
-        args.env, args.optimizer, budget=args.budget, seed=args.seed, workers=args.workers,
-        callback=report, out=args.out, **_hyperparameters(args.hp),
-    )
-    print(f"best fitness {result.best_fitness:.4f} after {len(result.history)} evaluations "
-          f"in {time.perf_counter() - start:.1f} s")
-    if args.out:
-        print(f"results written to {args.out}/ (config.json, history.csv, best.json)")
-    return 0
-
-
-def _plot(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from optimizers import plots
-
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs = {Path(run).name: run for run in args.runs}
-    written = [plots.best_so_far(runs, out / "best_so_far.png")]
-    written += [plots.evaluations(run, out / f"evaluations_{name}.png", title=name) for name, run in runs.items()]
-    print("\n".join(map(str, written)))
-    return 0
-
-
-def _hyperparameters(pairs: list[str]) -> dict:
-    """--hp KEY=VALUE pairs, values read as Python literals where they parse."""
-    import ast
-
+def _key_values(pairs: list[str], flag: str) -> dict:
+    """KEY=VALUE pairs, values read as Python literals where they parse."""
     parsed = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or not key:
-            raise SystemExit(f"bsr-gym train: --hp expects KEY=VALUE, got {pair!r}")
+            raise SystemExit(_usage_error(f"{flag} expects KEY=VALUE, got {pair!r}"))
         try:
             parsed[key] = ast.literal_eval(value)
         except (ValueError, SyntaxError):
@@ -72,33 +30,243 @@ def _hyperparameters(pairs: list[str]) -> dict:
     return parsed
 
 
+def _usage_error(message: str) -> int:
+    print(f"bsr-gym: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _list(args: argparse.Namespace) -> int:
+    import bsr_gym
+
+    print(f"{'env id':26s} {'character':16s} {'task':11s} {'controllers':12s} parameters")
+    for env_id in bsr_gym.ENV_SPECS:
+        env = gym.make(env_id).unwrapped
+        kinds = getattr(env, "controller_kinds", ("time",))
+        counts = []
+        for kind in kinds:
+            size = gym.make(env_id, controller=kind).unwrapped.genome.size if len(kinds) > 1 else env.genome.size
+            counts.append(f"{kind}={size}")
+        character = getattr(env, "character", None)
+        name = character.name if character is not None else env.spec_data.name
+        print(f"{env_id:26s} {name:16s} {env.task.name:11s} {','.join(kinds):12s} {' '.join(counts)}")
+        env.close()
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    import optimizers
+
+    out = Path(args.out) if args.out else None
+    hp, env_kwargs = _key_values(args.hp, "--hp"), _key_values(args.env_kwarg, "--env-kwarg")
+    done = 0
+    if args.resume:
+        if out is None:
+            return _usage_error("--resume needs --out RUN_FOLDER")
+        config = optimizers.RunFolder(out).config
+        args.env, args.optimizer, args.seed, args.budget = config["env_id"], config["optimizer"], config["seed"], config["budget"]
+        hp, env_kwargs = config["hyperparameters"], config["env_kwargs"]
+        done = optimizers.RunFolder(out).checkpoint()["done"]
+    bar = tqdm(total=args.budget, initial=done, unit="eval", dynamic_ncols=True, disable=args.quiet,
+               desc=f"{args.env} {args.optimizer}")
+
+    def report(opt, history) -> None:
+        bar.update(len(history) - bar.n)
+        bar.set_postfix(best=f"{history['best'][-1]:.4f}")
+
+    start = time.perf_counter()
+    try:
+        result = optimizers.optimize(
+            args.env, args.optimizer, budget=args.budget, seed=args.seed, workers=args.workers,
+            executor=args.executor, address=args.address, callback=report, out=out, resume=args.resume,
+            checkpoint_every=args.checkpoint_every, env_kwargs=env_kwargs or None, **hp)
+    except ValueError as error:
+        bar.close()
+        return _usage_error(str(error))
+    bar.close()
+    print(f"best fitness {result.best_fitness:.4f} after {len(result.history)} evaluations in "
+          f"{time.perf_counter() - start:.1f} s ({result.retried} re-run after a worker died)")
+    if out is not None:
+        print(f"run folder: {out}/ (config.json, history.csv, best.json, checkpoint.pkl)")
+        if not args.no_media:
+            _media(out, result)
+    return 0
+
+
+def _media(out: Path, result) -> None:
+    """The learning curve and a GIF of the best motion, when the `viz` extra is installed."""
+    try:
+        from optimizers import plots
+        from bsr_gym.render import write_video
+    except ImportError:
+        return
+    try:
+        plots.evaluations(result.history, out / "learning_curve.png", title=f"{result.env_id}, {result.optimizer}")
+        frames = _frames(result.env_id, result.best_x, prelude=(result_env_kwargs(out).get("prelude") or []))
+        print(f"learning curve: {out / 'learning_curve.png'}\nbest motion: {write_video(frames, out / 'best.gif')}")
+    except ImportError as error:
+        print(f"(no plot or GIF: {error}; pip install 'bsr-gym[viz]')")
+
+
+def result_env_kwargs(folder: Path) -> dict:
+    import optimizers
+
+    return optimizers.RunFolder(folder).config.get("env_kwargs", {})
+
+
+def _frames(env_id: str, x, prelude=(), **env_kwargs) -> list[np.ndarray]:
+    env = gym.make(env_id, render_mode="rgb_array_list", prelude=list(prelude), **env_kwargs) if prelude else \
+        gym.make(env_id, render_mode="rgb_array_list", **env_kwargs)
+    env.reset(seed=0)
+    env.step(np.asarray(x, float))
+    frames = env.render()
+    env.close()
+    return frames
+
+
+def _controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
+    """(env id, vector, env kwargs) from a run folder, or from a .json/.npy vector and --env."""
+    import optimizers
+
+    path = Path(source)
+    if path.is_dir():
+        folder = optimizers.RunFolder(path)
+        config = folder.config
+        return config["env_id"], np.array(folder.best()["x"]), config.get("env_kwargs", {})
+    if not path.is_file():
+        raise ValueError(f"{source} is neither a run folder nor a controller file (.json or .npy)")
+    if env_id is None:
+        raise ValueError("a controller file needs --env ENV")
+    if path.suffix == ".npy":
+        vector = np.load(path)
+    else:
+        data = json.loads(path.read_text())
+        vector = np.array(data["x"] if isinstance(data, dict) else data, float)
+    return env_id, vector, {}
+
+
+def _replay(args: argparse.Namespace) -> int:
+    try:
+        env_id, x, env_kwargs = _controller_source(args.source, args.env)
+    except ValueError as error:
+        return _usage_error(str(error))
+    if args.gui:
+        if not os.environ.get("DISPLAY"):
+            return _usage_error("--gui needs a display (DISPLAY is not set); omit it to write a video")
+        env = gym.make(env_id, gui=True, **env_kwargs)
+        env.reset(seed=0)
+        print(f"fitness {env.step(x)[1]:.4f}")
+        return 0
+    from bsr_gym.render import write_video
+
+    frames = _frames(env_id, x, **env_kwargs)
+    print(write_video(frames, args.out))
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from optimizers import plots
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = {Path(run).name: run for run in args.runs}
+    try:
+        written = [plots.best_so_far(runs, out / "best_so_far.png")]
+        written += [plots.evaluations(run, out / f"evaluations_{name}.png", title=name) for name, run in runs.items()]
+    except ValueError as error:
+        return _usage_error(str(error))
+    print("\n".join(map(str, written)))
+    return 0
+
+
+def _compose(args: argparse.Namespace) -> int:
+    """Each run's best controller in turn, each starting where the previous one left the figure."""
+    from bsr_gym.render import write_video
+
+    frames, prelude = [], []
+    try:
+        segments = [_controller_source(run, None) for run in args.runs]
+    except ValueError as error:
+        return _usage_error(str(error))
+    for env_id, x, _ in segments:
+        env = gym.make(env_id, render_mode="rgb_array_list", prelude=list(prelude))
+        env.reset(seed=0)
+        _, fitness, _, _, info = env.step(x)
+        frames += env.render()
+        print(f"{env_id}: fitness {fitness:.3f}")
+        prelude.append(x)
+        env.close()
+    print(write_video(frames, args.out))
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    import bsr_gym
+    from bsr_gym.benchmark import bench_envs
+
+    print(f"{'env':26s} {'ms/eval':>8s} {'ms in step':>10s} {'outside step':>13s}   (random controllers)")
+    for env_id, ms, step_ms, outside in bench_envs(args.env or list(bsr_gym.ENV_SPECS), args.evaluations):
+        print(f"{env_id:26s} {ms:8.1f} {step_ms:10.1f} {outside:12.0%}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     import bsr_gym
     import optimizers
+    from optimizers.evaluation import EXECUTORS
 
+    envs = list(bsr_gym.ENV_SPECS)
     parser = argparse.ArgumentParser(prog="bsr-gym", description="Motion synthesis with BSR controllers.")
-    commands = parser.add_subparsers(dest="command", required=True)
-    commands.add_parser("list", help="every env id with its parameter count").set_defaults(run=_list)
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands.add_parser("list", help="every env with its character, task and parameter counts").set_defaults(run=_list)
+
     train = commands.add_parser("train", help="search a controller for an env")
-    train.add_argument("env", choices=list(bsr_gym.ENV_SPECS), metavar="ENV", help=f"one of {', '.join(bsr_gym.ENV_SPECS)}")
-    train.add_argument("--optimizer", default="sphc-random", choices=optimizers.available())
+    train.add_argument("env", nargs="?", choices=envs, metavar="ENV", help=f"one of: {', '.join(envs)}")
+    train.add_argument("--optimizer", default="sphc-random", choices=optimizers.available(), metavar="NAME",
+                       help=f"one of: {', '.join(optimizers.available())}")
     train.add_argument("--budget", type=int, default=1000, help="evaluations")
     train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    train.add_argument("--out", default=None, help="folder for the run's results")
-    train.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE",
-                       help="an optimizer hyperparameter, e.g. --hp batch_size=8 (repeatable)")
-    train.add_argument("--report-every", type=int, default=100, help="evaluations between progress lines")
+    train.add_argument("--workers", type=int, default=None, help="evaluation processes (default: all cores)")
+    train.add_argument("--executor", default="process", choices=EXECUTORS)
+    train.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
+    train.add_argument("--out", default=None, help="run folder (history, best, checkpoints)")
+    train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    train.add_argument("--checkpoint-every", type=int, default=500, help="evaluations between checkpoints")
+    train.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help="optimizer hyperparameter")
+    train.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gym.make keyword")
+    train.add_argument("--no-media", action="store_true", help="skip the learning-curve PNG and GIF")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(run=_train)
+
+    replay = commands.add_parser("replay", help="write a GIF/MP4 of a run's best controller (or a vector file)")
+    replay.add_argument("source", metavar="RUN_OR_VECTOR")
+    replay.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
+    replay.add_argument("--out", default="motion.gif", help="a .gif or .mp4 path")
+    replay.add_argument("--gui", action="store_true", help="play in PyBullet's window instead (needs a display)")
+    replay.set_defaults(run=_replay)
+
     plot = commands.add_parser("plot", help="learning-curve PNGs of run folders")
-    plot.add_argument("runs", nargs="+", metavar="RUN", help="run folders written by train --out")
+    plot.add_argument("runs", nargs="+", metavar="RUN")
     plot.add_argument("--out", default=".", help="folder for the PNGs")
     plot.set_defaults(run=_plot)
+
+    compose = commands.add_parser("compose", help="play the best controllers of several runs as one motion")
+    compose.add_argument("runs", nargs="+", metavar="RUN", help="run folders, in order (e.g. walk, turn, walk)")
+    compose.add_argument("--out", default="composed.gif")
+    compose.set_defaults(run=_compose)
+
+    bench = commands.add_parser("bench", help="ms per evaluation and share of time outside stepSimulation")
+    bench.add_argument("--env", action="append", choices=envs, metavar="ENV")
+    bench.add_argument("--evaluations", type=int, default=10)
+    bench.set_defaults(run=_bench)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "train" and args.env is None and not args.resume:
+        return _usage_error("train needs ENV (or --resume --out RUN_FOLDER)")
     return args.run(args)
 
 

@@ -7,5 +7,6 @@ if find_spec("stable_baselines3") is not None:  # the `rl` extra
     from optimizers import sb3  # noqa: F401
 from optimizers.base import ENTRY_POINT_GROUP, Optimizer, available, make, register
 from optimizers.driver import Result, load_history, optimize
+from optimizers.run_folder import RunFolder
 
-__all__ = ["ENTRY_POINT_GROUP", "Optimizer", "Result", "available", "load_history", "make", "optimize", "register"]
+__all__ = ["ENTRY_POINT_GROUP", "Optimizer", "Result", "RunFolder", "available", "load_history", "make", "optimize", "register"]

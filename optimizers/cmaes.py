@@ -12,8 +12,10 @@ class CMAES(Optimizer):
     """pycma's CMA-ES on the box [-1, 1]^D, started at the centre.
 
     Pitfalls handled: pycma minimizes (it is told -fitness); its seed 0 or None means "seed from
-    the clock", so our seed s becomes pycma seed s + 1 (always fixed, never the clock); the box is
-    enforced by pycma's bound handling and candidates are clipped to it.
+    the clock", so our seed s becomes pycma seed s + 1 (always fixed, never the clock); by default
+    it samples from numpy's global RNG, so it is given its own generator instead (other users of
+    np.random cannot change the run, and a checkpoint carries it);
+    the box is enforced by pycma's bound handling and candidates are clipped to it.
 
     ``batch_size`` is the population size lambda, so the driver asks one generation at a time.
     Asking other sizes works too: candidates are served from sampled generations in order, and a
@@ -28,11 +30,15 @@ class CMAES(Optimizer):
     def __init__(self, problem, seed=0, budget=None, sigma0: float = 0.3, popsize: int | None = None,
                  options: dict | None = None) -> None:
         super().__init__(problem, seed, budget)
-        opts = {"seed": self.seed + 1, "bounds": [-1.0, 1.0], "verbose": -9, "verb_log": 0, "verb_disp": 0}
+        self._random = np.random.RandomState(self.seed + 1)  # travels with the optimizer when pickled
+        opts = {"seed": self.seed + 1, "bounds": [-1.0, 1.0], "verbose": -9, "verb_log": 0, "verb_disp": 0,
+                "randn": self._random.randn}
         if popsize is not None:
             opts["popsize"] = int(popsize)
         opts.update(options or {})
+        saved = np.random.get_state()
         self.es = cma.CMAEvolutionStrategy(np.zeros(self.dim), float(sigma0), opts)
+        np.random.set_state(saved)  # pycma seeds numpy's global RNG; leave the caller's alone
         self.batch_size = int(self.es.popsize)
         self._queue: list[np.ndarray] = []
         self._told_x: list[np.ndarray] = []

@@ -1,13 +1,9 @@
 """``optimize()``: one driver for every optimizer, ours or a plug-in's."""
 from __future__ import annotations
 
-import csv
-import dataclasses
-import json
 import os
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable
 
 import gymnasium as gym
@@ -15,8 +11,7 @@ import numpy as np
 
 from optimizers.base import Optimizer, make
 from optimizers.evaluation import make_evaluator
-
-HISTORY_FIELDS = ("index", "fitness", "best", "elapsed")
+from optimizers.run_folder import HISTORY_DTYPE, RunFolder
 
 
 @dataclass
@@ -33,54 +28,13 @@ class Result:
     controller: Any
     history: np.ndarray  # structured: index, fitness, best (so far), elapsed (s)
     seconds: float
+    retried: int = 0  # evaluations re-run because their worker died
     hyperparameters: dict = field(default_factory=dict)
-
-    def save(self, folder: str | os.PathLike) -> Path:
-        """Write config.json, history.csv and best.json into ``folder`` (each atomically)."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        config = {"env_id": self.env_id, "optimizer": self.optimizer, "seed": self.seed,
-                  "budget": self.budget, "hyperparameters": self.hyperparameters}
-        _write_atomic(folder / "config.json", json.dumps(config, indent=2, default=_jsonable))
-        rows = "\n".join(",".join(repr(v.item()) for v in row) for row in self.history)
-        _write_atomic(folder / "history.csv", ",".join(HISTORY_FIELDS) + "\n" + rows + "\n")
-        best = {"fitness": self.best_fitness, "x": self.best_x.tolist(), "seconds": self.seconds,
-                "info": self.best_info, "controller": self.controller}
-        _write_atomic(folder / "best.json", json.dumps(best, indent=1, default=_jsonable))
-        return folder
-
-
-def _jsonable(value: Any) -> Any:
-    if dataclasses.is_dataclass(value):
-        return dataclasses.asdict(value)
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return str(value)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(text)
-    os.replace(temporary, path)
 
 
 def load_history(folder: str | os.PathLike) -> np.ndarray:
-    """The history of a saved run, as the structured array of :class:`Result`."""
-    path = Path(folder) / "history.csv"
-    if not path.is_file():
-        raise FileNotFoundError(f"{folder} is not a bsr-gym run folder: it has no history.csv")
-    with path.open() as handle:
-        reader = csv.reader(handle)
-        header = next(reader, None)
-        if tuple(header or ()) != HISTORY_FIELDS:
-            raise ValueError(f"{path}: expected columns {','.join(HISTORY_FIELDS)}, got {header}")
-        rows = [tuple(map(float, row)) for row in reader if row]
-    return np.array(rows, dtype=_HISTORY_DTYPE)
-
-
-_HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", float), ("elapsed", float)])
+    """The per-evaluation history of a run folder, as the structured array of :class:`Result`."""
+    return RunFolder(folder).history()
 
 
 def optimize(
@@ -88,53 +42,104 @@ def optimize(
     optimizer: str | Optimizer = "sphc",
     budget: int = 1000,
     seed: int = 0,
-    workers: int = 1,
+    workers: int | None = None,
     callback: Callable[[Optimizer, np.ndarray], bool | None] | None = None,
     env_kwargs: dict | None = None,
     out: str | os.PathLike | None = None,
+    resume: bool = False,
+    checkpoint_every: int = 500,
+    executor: str = "process",
+    address: str | None = None,
     **hyperparameters: Any,
 ) -> Result:
     """Search ``env_id`` for ``budget`` evaluations and return the :class:`Result`.
 
     ``optimizer`` is a registry name (hyperparameters as keywords) or a ready instance.
-    ``workers`` processes evaluate each asked batch; the batch size is the optimizer's own, so
-    the result for a seed is the same for any number of workers. ``callback(optimizer, history)``
-    runs after every told batch; returning False stops the run early. ``out`` saves the result.
+    ``workers`` local processes (default: all cores; 1 = this process) or, with
+    ``executor="ray"``, Ray tasks on the cluster at ``address`` evaluate each asked batch. The
+    batch size is the optimizer's own, so a seed gives the same run for any workers or executor.
+    ``callback(optimizer, history)`` runs after every told batch; returning False stops early.
+
+    ``out`` writes a run folder (``optimizers.run_folder``) as the run goes, with a checkpoint
+    every ``checkpoint_every`` evaluations; ``resume=True`` continues the run in ``out`` from its
+    last checkpoint and ends with the same result as an uninterrupted run.
     """
     if budget < 1:
         raise ValueError(f"budget must be >= 1 evaluations, got {budget}")
-    probe = gym.make(env_id, **(env_kwargs or {})) if isinstance(env_id, str) else None
-    if probe is None:
-        raise ValueError(f"env_id must be a registered id such as 'BSR/MrJelloJump-v0', got {env_id!r}")
+    if not isinstance(env_id, str) or env_id not in gym.registry:
+        import bsr_gym
+
+        raise ValueError(f"unknown env {env_id!r}; valid: {', '.join(bsr_gym.ENV_SPECS)}")
+    probe = gym.make(env_id, **(env_kwargs or {}))
     genome = probe.unwrapped.genome
     probe.close()
-    opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
-    evaluator = make_evaluator(env_id, workers, env_kwargs)
-    history = np.zeros(budget, dtype=_HISTORY_DTYPE)
-    done, best_info, best = 0, {}, -np.inf
-    start = time.perf_counter()
+    config = {"env_id": env_id, "optimizer": optimizer if isinstance(optimizer, str) else optimizer.name,
+              "seed": seed, "budget": budget, "hyperparameters": hyperparameters, "env_kwargs": env_kwargs or {}}
+
+    history = np.zeros(budget, dtype=HISTORY_DTYPE)
+    done, best, best_info, elapsed_before = 0, -np.inf, {}, 0.0
+    folder = None
+    if resume:
+        if out is None:
+            raise ValueError("resume=True needs the run folder as out=")
+        folder = RunFolder(out)
+        _check_same_run(folder.config, config)
+        state = folder.checkpoint()
+        opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
+        history[:done], elapsed_before = state["history"], state["elapsed"]
+        folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
+    else:
+        opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
+        if out is not None:
+            folder = RunFolder.create(out, config)
+    evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
+    start = time.perf_counter() - elapsed_before
+    since_checkpoint = 0
     try:
         while done < budget:
             batch = opt.ask(min(opt.batch_size, budget - done))
             fitness, infos = evaluator(batch)
             opt.tell(batch, fitness, infos)
             elapsed = time.perf_counter() - start
+            first, improved = done, False
             for value, info in zip(fitness, infos):
                 if value > best:
-                    best, best_info = value, info
+                    best, best_info, improved = value, info, True
                 history[done] = (done, value, best, elapsed)
                 done += 1
+            since_checkpoint += done - first
+            if folder is not None:
+                folder.append_history(history[first:done])
+                if improved:
+                    folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
+                if (since_checkpoint >= checkpoint_every or done >= budget) and opt.supports_checkpoint:
+                    folder.write_checkpoint({"optimizer": opt, "done": done, "best": best, "best_info": best_info,
+                                             "history": history[:done].copy(), "elapsed": elapsed})
+                    folder.write_status(done=done, retried=evaluator.retried, finished=done >= budget)
+                    since_checkpoint = 0
             if callback is not None and callback(opt, history[:done]) is False:
                 break
     finally:
+        retried = evaluator.retried
         evaluator.close()
         opt.close()
     history = history[:done]
-    result = Result(
+    if folder is not None:
+        folder.write_status(done=done, retried=retried, finished=done >= budget)
+    return Result(
         env_id=env_id, optimizer=opt.name, seed=seed, budget=budget, best_x=opt.best_x,
         best_fitness=float(opt.best_fitness), best_info=best_info, controller=genome.decode(opt.best_x),
-        history=history, seconds=time.perf_counter() - start, hyperparameters=hyperparameters,
+        history=history, seconds=time.perf_counter() - start, retried=retried, hyperparameters=hyperparameters,
     )
-    if out is not None:
-        result.save(out)
-    return result
+
+
+def _check_same_run(saved: dict, asked: dict) -> None:
+    import json
+
+    from optimizers.run_folder import jsonable
+
+    normal = json.loads(json.dumps(asked, default=jsonable))
+    different = [k for k in ("env_id", "optimizer", "seed", "budget", "hyperparameters", "env_kwargs") if saved.get(k) != normal.get(k)]
+    if different:
+        raise ValueError("cannot resume: the run folder was started with different "
+                         + ", ".join(f"{k} ({saved.get(k)!r}, now {normal.get(k)!r})" for k in different))

@@ -1,23 +1,36 @@
-"""Evaluators: run a batch of controllers through an env, serially or in worker processes.
+"""Evaluators: run a batch of controllers through an env, in order, on one core or many.
 
-Each worker process holds its own env (and so its own PyBullet client). Results come back in the
-order of the batch, and an evaluation does not depend on which process ran it, so the number of
-workers never changes a run's outcome.
+- :class:`SerialEvaluator`: in this process.
+- :class:`ProcessEvaluator`: n spawned local processes, one env each, each given one
+  contiguous share of the batch. A worker that dies mid-evaluation (killed, segfault) breaks
+  the pool; the pool is rebuilt and the unfinished shares run again (``retried`` counts the
+  evaluations re-run).
+- :class:`RayEvaluator`: Ray tasks on a local or remote Ray cluster (``address``), each worker
+  process caching its env; Ray itself re-runs tasks whose worker died.
+
+An evaluation does not depend on which process ran it, and results come back in batch order,
+so the number of workers and the executor never change a run's outcome.
 """
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+MAX_RETRIES = 3  # per evaluation; one that kills its worker every time is a bug to report
+
 
 def make_env(env_id: str, env_kwargs: dict | None = None) -> gym.Env:
     import bsr_gym  # noqa: F401  (registers the ids in a fresh worker process)
 
-    return gym.make(env_id, **(env_kwargs or {}))
+    env = gym.make(env_id, **(env_kwargs or {}))
+    env.reset(seed=0)
+    return env
 
 
 def evaluate(env: gym.Env, x: np.ndarray) -> tuple[float, dict[str, Any]]:
@@ -26,16 +39,20 @@ def evaluate(env: gym.Env, x: np.ndarray) -> tuple[float, dict[str, Any]]:
     return float(fitness), info
 
 
+def _split(results: list) -> tuple[list[float], list[dict]]:
+    return [r[0] for r in results], [r[1] for r in results]
+
+
 class SerialEvaluator:
     """Evaluates in this process."""
 
+    retried = 0
+
     def __init__(self, env_id: str, env_kwargs: dict | None = None) -> None:
         self.env = make_env(env_id, env_kwargs)
-        self.env.reset(seed=0)
 
     def __call__(self, batch: np.ndarray) -> tuple[list[float], list[dict]]:
-        results = [evaluate(self.env, x) for x in batch]
-        return [r[0] for r in results], [r[1] for r in results]
+        return _split([evaluate(self.env, x) for x in batch])
 
     def close(self) -> None:
         self.env.close()
@@ -47,31 +64,105 @@ _worker_env: gym.Env | None = None
 def _init_worker(env_id: str, env_kwargs: dict | None) -> None:
     global _worker_env
     _worker_env = make_env(env_id, env_kwargs)
-    _worker_env.reset(seed=0)
 
 
-def _evaluate_in_worker(x: np.ndarray) -> tuple[float, dict[str, Any]]:
-    return evaluate(_worker_env, x)
+def _evaluate_in_worker(chunk: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
+    return [evaluate(_worker_env, x) for x in chunk]
 
 
 class ProcessEvaluator:
-    """Evaluates in ``workers`` spawned processes, one env each."""
+    """Evaluates in ``workers`` spawned processes, one env each, replacing workers that die."""
 
     def __init__(self, env_id: str, workers: int, env_kwargs: dict | None = None) -> None:
-        self.pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=mp.get_context("spawn"),
-            initializer=_init_worker, initargs=(env_id, env_kwargs),
-        )
+        self.env_id, self.workers, self.env_kwargs = env_id, workers, env_kwargs
+        self.retried = 0
+        self.pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        # one BLAS thread per worker: the workers already fill the cores, and BLAS threads of
+        # several processes fighting over them cost 10 % of the throughput here
+        for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(variable, "1")
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                   initializer=_init_worker, initargs=(self.env_id, self.env_kwargs))
+
+    def pids(self) -> list[int]:
+        """Process ids of the live workers (for monitoring, and for tests that kill one)."""
+        return list(getattr(self.pool, "_processes", None) or {})
 
     def __call__(self, batch: np.ndarray) -> tuple[list[float], list[dict]]:
-        results = list(self.pool.map(_evaluate_in_worker, list(batch)))
-        return [r[0] for r in results], [r[1] for r in results]
+        # one contiguous chunk per worker: a message each way per worker and batch, not per evaluation
+        chunks = [c for c in np.array_split(np.arange(len(batch)), self.workers) if c.size]
+        results: list = [None] * len(batch)
+        attempts = np.zeros(len(chunks), int)
+        pending = set(range(len(chunks)))
+        while pending:
+            try:
+                futures = [(k, self.pool.submit(_evaluate_in_worker, batch[chunks[k]])) for k in sorted(pending)]
+                for k, future in futures:
+                    for i, result in zip(chunks[k], future.result()):
+                        results[i] = result
+                    pending.discard(k)
+            except BrokenProcessPool:
+                attempts[list(pending)] += 1
+                if attempts.max() > MAX_RETRIES:
+                    bad = chunks[int(np.argmax(attempts))]
+                    raise RuntimeError(f"{self.env_id}: candidates {bad.tolist()} of the batch killed their worker "
+                                       f"{MAX_RETRIES + 1} times") from None
+                self.retried += sum(len(chunks[k]) for k in pending)
+                self.pool.shutdown(wait=False, cancel_futures=True)
+                self.pool = self._new_pool()
+        return _split(results)
 
     def close(self) -> None:
         self.pool.shutdown(cancel_futures=True)
 
 
-def make_evaluator(env_id: str, workers: int, env_kwargs: dict | None = None):
+def _ray_evaluate(env_id: str, env_kwargs: dict | None, x: np.ndarray) -> tuple[float, dict[str, Any]]:
+    global _worker_env
+    key = (env_id, repr(env_kwargs))
+    if _worker_env is None or getattr(_worker_env, "_bsr_key", None) != key:
+        _worker_env = make_env(env_id, env_kwargs)
+        _worker_env._bsr_key = key
+    return evaluate(_worker_env, x)
+
+
+class RayEvaluator:
+    """Evaluates as Ray tasks (``pip install bsr-gym[ray]``); ``address`` as for ``ray.init``."""
+
+    retried = 0  # Ray re-runs tasks of dead workers itself (max_retries) and does not report it
+
+    def __init__(self, env_id: str, workers: int, env_kwargs: dict | None = None, address: str | None = None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise ValueError("executor='ray' needs Ray: pip install 'bsr-gym[ray]'") from None
+        self.ray = ray
+        if not ray.is_initialized():
+            ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+                     log_to_driver=False, configure_logging=False)
+        self.env_id, self.env_kwargs = env_id, env_kwargs
+        self._task = ray.remote(max_retries=MAX_RETRIES)(_ray_evaluate)
+
+    def __call__(self, batch: np.ndarray) -> tuple[list[float], list[dict]]:
+        refs = [self._task.remote(self.env_id, self.env_kwargs, x) for x in batch]
+        return _split(self.ray.get(refs))
+
+    def close(self) -> None:
+        pass  # the Ray runtime belongs to the caller (or to ray.init's process)
+
+
+EXECUTORS = ("process", "ray")
+
+
+def make_evaluator(env_id: str, workers: int | None = None, env_kwargs: dict | None = None,
+                   executor: str = "process", address: str | None = None):
+    """Serial for one local worker, otherwise the named executor; ``workers`` None = all cores."""
+    workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
+    if executor == "ray":
+        return RayEvaluator(env_id, workers, env_kwargs, address)
     return SerialEvaluator(env_id, env_kwargs) if workers == 1 else ProcessEvaluator(env_id, workers, env_kwargs)

@@ -84,6 +84,7 @@ class SB3Agent(Optimizer):
 
     algorithm: ClassVar[str] = ""
     defaults: ClassVar[dict[str, Any]] = {}
+    supports_checkpoint = False  # the learner is a live thread mid-rollout; runs restart instead
 
     def __init__(self, problem, seed=0, budget=None, n_envs: int = 1, **hp: Any) -> None:
         super().__init__(problem, seed, budget)

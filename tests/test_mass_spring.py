@@ -39,7 +39,7 @@ def test_genome_layout(genome):
 
 def test_every_point_decodes_to_a_valid_controller(genome, rng):
     vectors = np.vstack([rng.uniform(-1, 1, (50, 250)), np.ones(250), -np.ones(250)])
-    low, high = MR_JELLO.natural_lengths * 0.75, MR_JELLO.natural_lengths * 1.25
+    low, high = MR_JELLO.natural_lengths * (1 - MR_JELLO.rest_range), MR_JELLO.natural_lengths * (1 + MR_JELLO.rest_range)
     for vector in vectors:
         controller = genome.decode(vector)
         mids = np.array([r.t_mid for r in controller.rules])

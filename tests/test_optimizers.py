@@ -19,7 +19,7 @@ SMALL = {"sphc": {"initial": 12, "population": 4}, "sphc-random": {"population":
 @pytest.mark.parametrize("name", optimizers.available())
 def test_every_optimizer_runs_deterministically_with_full_history(name):
     budget = 24
-    runs = [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=budget, seed=7, **SMALL.get(name, {})) for _ in range(2)]
+    runs = [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=budget, seed=7, workers=1, **SMALL.get(name, {})) for _ in range(2)]
     result = runs[0]
     h = result.history
     np.testing.assert_array_equal(h["index"], np.arange(budget))
@@ -33,7 +33,8 @@ def test_every_optimizer_runs_deterministically_with_full_history(name):
 
 
 def test_worker_count_does_not_change_the_result(tmp_path):
-    serial = optimizers.optimize("BSR/MrJelloJump-v0", "sphc", budget=16, seed=3, initial=8, population=4, batch_size=4)
+    serial = optimizers.optimize("BSR/MrJelloJump-v0", "sphc", budget=16, seed=3, initial=8, population=4, batch_size=4,
+                                 workers=1)
     parallel = optimizers.optimize("BSR/MrJelloJump-v0", "sphc", budget=16, seed=3, initial=8, population=4, batch_size=4,
                                    workers=2, out=tmp_path)
     np.testing.assert_array_equal(serial.history["fitness"], parallel.history["fitness"])
@@ -55,7 +56,8 @@ def cheap_runs():
     env_kwargs = {"n_steps": 150, "n_rules": 3}
     names = {"random": {}, **BEAT_RANDOM}
     return {
-        name: [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=400, seed=s, env_kwargs=env_kwargs, **hp).best_fitness
+        name: [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=400, seed=s, env_kwargs=env_kwargs,
+                                   workers=1, **hp).best_fitness
                for s in range(6)]
         for name, hp in names.items()
     }
@@ -93,7 +95,7 @@ def test_external_plugin_is_found_through_its_entry_point(tmp_path):
     code = textwrap.dedent("""
         import optimizers
         assert "one-plus-one" in optimizers.available(), optimizers.available()
-        r = optimizers.optimize("BSR/MrJelloJump-v0", "one-plus-one", budget=6, seed=1)
+        r = optimizers.optimize("BSR/MrJelloJump-v0", "one-plus-one", budget=6, seed=1, workers=1)
         print(r.optimizer, len(r.history))
     """)
     paths = f"{tmp_path}{':'}{ROOT / 'examples' / 'plugin_optimizer'}"

@@ -10,6 +10,7 @@ from bsr_gym.characters.bob import BOB
 from bsr_gym.characters.quadrupeds import CUJO, REX
 from bsr_gym.controllers.time_bsr import TimeBSRGenome
 from bsr_gym.envs.base import BSREnv
+from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
 from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.tasks.articulated import TASKS
@@ -69,6 +70,11 @@ class ArticulatedEnv(BSREnv):
     The fitness terms (``forward``, ``sideways``, ``turn_deg``, ``min_up``, ``fell``, ``seconds``),
     ``diverged``, ``steps`` and ``com_path`` (the centre of mass every 20 steps).
 
+    ## Rendering
+    ``gui=True`` simulates in PyBullet's window in real time instead (needs a display).
+    ``render_mode="rgb_array"`` (the last frame) or ``"rgb_array_list"`` (every frame of the last
+    motion at 30 fps): PyBullet's CPU renderer, headless, a camera following the root rod.
+
     ## Arguments
     ``character`` ("cujo", "rex", "bob"), ``task`` ("bound", "walk", "turn", "biped_walk"),
     ``controller`` ("time"), ``n_rules`` (4), ``t_per`` (s; default T/5), ``n_steps`` (1000),
@@ -88,6 +94,8 @@ class ArticulatedEnv(BSREnv):
         n_steps: int = 1000,
         physics: PhysicsConfig = PhysicsConfig(),
         prelude: Sequence[Any] = (),
+        render_mode: str | None = None,
+        gui: bool = False,
     ) -> None:
         for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
                                     ("controller", controller, CONTROLLERS)):
@@ -97,12 +105,14 @@ class ArticulatedEnv(BSREnv):
             raise ValueError(f"n_steps must be a positive integer, got {n_steps}")
         self.character = CHARACTERS[character]
         self.n_steps = int(n_steps)
-        super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, self.n_steps * physics.time_step))
+        super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, self.n_steps * physics.time_step),
+                         render_mode)
         self.env_name = f"{self.character.name}[{task}, {controller}]"
         self.task = TASKS[task]()
-        self.world = World(physics)
+        self.world = World(physics, gui=gui)
         self.body = ArticulatedBody(self.world, self.character)
         self.start_state: FigureState = self.body.rest
+        self._camera = None
         for index, vector in enumerate(prelude):
             trajectory = self._simulate(self.validate(vector), stop_on_fall=False)
             if trajectory.diverged:
@@ -112,7 +122,8 @@ class ArticulatedEnv(BSREnv):
     def _simulate(self, vector: np.ndarray, stop_on_fall: bool = True, timed: bool = False):
         commands = self.genome.decode(vector).angle_commands(
             self.n_steps, self.world.config.time_step, self.start_state.command)
-        return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed)
+        record = steps_per_frame(self.world.config.time_step, self.metadata["render_fps"]) if self.render_mode else 0
+        return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record)
 
     def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
         trajectory = self._simulate(vector, timed=timed)
@@ -125,6 +136,19 @@ class ArticulatedEnv(BSREnv):
         info.update(diverged=trajectory.diverged, steps=trajectory.steps,
                     com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
         return float(fitness), info
+
+    def motion_frames(self) -> list[np.ndarray]:
+        return [self._frame(*pose) for pose in self.last_trajectory.poses]
+
+    def start_frame(self) -> np.ndarray:
+        s = self.start_state
+        return self._frame(s.base_position, s.base_orientation, s.angles)
+
+    def _frame(self, position, orientation, angles) -> np.ndarray:
+        if self._camera is None:
+            self._camera = Camera(self.world.client, distance=4.0 * self.body.start_position[2] + 1.0)
+        self.body.show_pose(position, orientation, angles)
+        return self._camera.frame((position[0], position[1], self.body.start_position[2] * 0.6))
 
     def close(self) -> None:
         self.world.close()

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from bsr_gym.controllers.genome import Genome
+from bsr_gym.render import RENDER_FPS
 
 
 class BSREnv(gym.Env):
@@ -17,10 +18,14 @@ class BSREnv(gym.Env):
     shares: the spaces, input validation, and the one-step episode.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": RENDER_FPS}
     env_name = "BSR env"
 
-    def __init__(self, genome: Genome) -> None:
+    def __init__(self, genome: Genome, render_mode: str | None = None) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._frames: list[np.ndarray] = []
         self.genome = genome
         self.action_space = gym.spaces.Box(-1.0, 1.0, (genome.size,), np.float32)
         # The observation carries nothing: a one-step episode is decided by the action alone.
@@ -34,7 +39,29 @@ class BSREnv(gym.Env):
     def step(self, action):
         """Evaluate one controller; may be called again without ``reset`` (each step starts afresh)."""
         fitness, info = self.evaluate(self.validate(action))
+        if self.render_mode is not None:
+            self._frames = self.motion_frames()
         return self._observation.copy(), fitness, True, False, info
+
+    def render(self):
+        """``rgb_array``: the last frame of the last motion (the start pose before any step).
+        ``rgb_array_list``: every frame of the last motion at ``metadata["render_fps"]``."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gym.make")
+            return None
+        frames = self._frames or [self.start_frame()]
+        if self.render_mode == "rgb_array":
+            return frames[-1]
+        self._frames = []
+        return frames
+
+    @abstractmethod
+    def motion_frames(self) -> list[np.ndarray]:
+        """Frames of the last evaluated motion, uint8 (H, W, 3), at ``metadata["render_fps"]``."""
+
+    @abstractmethod
+    def start_frame(self) -> np.ndarray:
+        """A frame of the starting state."""
 
     def validate(self, action: Any) -> np.ndarray:
         """The action as float64 in [-1, 1]^D, or a ValueError naming what is wrong."""

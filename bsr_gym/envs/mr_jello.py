@@ -10,7 +10,8 @@ from bsr_gym.characters.mass_spring import MassSpringSpec
 from bsr_gym.characters.mr_jello import MR_JELLO
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
 from bsr_gym.envs.base import BSREnv
-from bsr_gym.sim.mass_spring import MassSpringBody
+from bsr_gym.render import steps_per_frame
+from bsr_gym.sim.mass_spring import MassSpringBody, MassSpringPainter
 from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.tasks.base import Task
 from bsr_gym.tasks.mass_spring import Jump, Shuffle, Tumble
@@ -36,7 +37,7 @@ class MrJelloEnv(BSREnv):
     ## Action Space
     ``Box(-1, 1, (250,), float32)`` with the defaults: the whole controller, 10 rules of
     ``[t_mid, rest length x 24]`` (``env.unwrapped.genome`` has the layout). ``t_mid`` maps onto
-    ``[0, t_per]``; rest lengths onto ``natural x (1 ± 0.25)``. Every point decodes to a valid
+    ``[0, t_per]``; rest lengths onto ``natural x (1 ± 0.2)``. Every point decodes to a valid
     controller; entries outside [-1, 1] are clipped, non-finite entries raise ``ValueError``.
 
     ## Observation Space
@@ -61,6 +62,11 @@ class MrJelloEnv(BSREnv):
     The fitness terms, ``diverged``, ``steps`` simulated, and ``com_path``: the centre of mass
     every 10 steps, shape (n, 3).
 
+    ## Rendering
+    ``gui=True`` simulates in PyBullet's window in real time instead (needs a display).
+    ``render_mode="rgb_array"`` (the last frame) or ``"rgb_array_list"`` (every frame of the last
+    motion at 30 fps): PyBullet's CPU renderer, headless, a camera following the centre of mass.
+
     ## Arguments
     ``task`` ("jump", "tumble", "shuffle"), ``n_rules`` (10), ``t_per`` (seconds; default the
     episode length, i.e. aperiodic), ``n_steps`` (670), ``physics`` (a :class:`PhysicsConfig`:
@@ -80,6 +86,8 @@ class MrJelloEnv(BSREnv):
         t_per: float | None = None,
         n_steps: int = 670,
         physics: PhysicsConfig = PhysicsConfig(),
+        render_mode: str | None = None,
+        gui: bool = False,
         **character: Any,
     ) -> None:
         if task not in TASKS:
@@ -94,12 +102,14 @@ class MrJelloEnv(BSREnv):
         self.n_steps = int(n_steps)
         duration = self.n_steps * physics.time_step
         super().__init__(
-            MassSpringGenome(n_rules, self.spec_data.natural_lengths, self.spec_data.rest_range, t_per or duration)
+            MassSpringGenome(n_rules, self.spec_data.natural_lengths, self.spec_data.rest_range, t_per or duration),
+            render_mode,
         )
         self.task: Task = TASKS[task](self.spec_data)
         self.env_name = f"MrJello[{task}]"
-        self.world = World(physics)
+        self.world = World(physics, gui=gui)
         self.body = MassSpringBody(self.world, self.spec_data)
+        self._painter = None
 
     def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
         controller = self.genome.decode(vector)
@@ -107,6 +117,7 @@ class MrJelloEnv(BSREnv):
             self.n_steps, self.world.config.time_step, self.spec_data.natural_lengths, self.spec_data.actuation_tau
         )
         trajectory = self.body.simulate(commands, timed=timed)
+        self.last_trajectory = trajectory
         if trajectory.diverged:
             fitness, terms = self.task.diverged_fitness, {}
         else:
@@ -118,6 +129,19 @@ class MrJelloEnv(BSREnv):
             com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32),
         )
         return float(fitness), info
+
+    def motion_frames(self) -> list[np.ndarray]:
+        trajectory = self.last_trajectory
+        every = steps_per_frame(self.world.config.time_step, self.metadata["render_fps"])
+        return [self._frame(x) for x in trajectory.positions[::every]]
+
+    def start_frame(self) -> np.ndarray:
+        return self._frame(self.body.start)
+
+    def _frame(self, positions: np.ndarray) -> np.ndarray:
+        if self._painter is None:
+            self._painter = MassSpringPainter(self.world, self.body)
+        return self._painter.frame(positions)
 
     def close(self) -> None:
         self.world.close()

@@ -12,7 +12,7 @@ stepSimulation, measured 2-4 times slower (benchmarks/bench_articulated.py).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
@@ -51,6 +51,12 @@ class ArticulatedTrajectory:
     fell: bool
     diverged: bool
     final: FigureState | None
+    poses: list = field(default_factory=list)  # (base position, base orientation, angles) for rendering
+
+
+def _along(vector) -> tuple:
+    """Quaternion turning the z axis onto ``vector`` (the axis of a rod's inertia and capsule)."""
+    return tuple(Rotation.align_vectors([np.asarray(vector) / np.linalg.norm(vector)], [[0.0, 0.0, 1.0]])[0].as_quat())
 
 
 def _rod_inertia(rod) -> tuple[float, float, float]:
@@ -115,7 +121,16 @@ class ArticulatedBody:
                 [p.GEOM_SPHERE] * len(offsets), radii=[spec.contact_radius] * len(offsets),
                 collisionFramePositions=offsets, physicsClientId=c)
 
-        masses, shapes, positions, parents, axes, inertial_pos, inertial_orn = [], [], [], [], [], [], []
+        def visual_shape(i: int) -> int:
+            """A capsule along the rod, for rendering only."""
+            rod = rods[i]
+            center = np.array(rod.start) + rod.vector / 2 - frame_origin(i)
+            return p.createVisualShape(
+                p.GEOM_CAPSULE, radius=rod.radius, length=max(rod.length - 2 * rod.radius, 1e-3),
+                visualFramePosition=tuple(center), visualFrameOrientation=_along(rod.vector),
+                rgbaColor=(0.85, 0.6, 0.25, 1.0), physicsClientId=c)
+
+        masses, shapes, visuals, positions, parents, axes, inertial_pos, inertial_orn = [], [], [], [], [], [], [], []
         rod_link: dict[int, int] = {}  # spec rod index -> its (0-based) link index
         # PyBullet stores links depth first, so build them in that order to keep our indices.
         for i in _depth_first(rods, index):
@@ -123,10 +138,11 @@ class ArticulatedBody:
             parent = index[rod.parent]
             parent_link = 0 if parent == 0 else rod_link[parent] + 1  # 1-based, 0 = base
             center = np.array(rod.start) + rod.vector / 2 - frame_origin(i)
-            along = Rotation.align_vectors([rod.vector / rod.length], [[0.0, 0.0, 1.0]])[0].as_quat()
+            along = _along(rod.vector)
             # the massless link between theta and psi, then the rod
             masses += [0.0, rod.mass]
             shapes += [-1, contact_shape(i)]
+            visuals += [-1, visual_shape(i)]
             positions += [tuple(frame_origin(i) - frame_origin(parent)), (0.0, 0.0, 0.0)]
             parents += [parent_link, len(masses) - 1]
             axes += [_AXES[rod.axes[0]], _AXES[rod.axes[1]]]
@@ -137,8 +153,8 @@ class ArticulatedBody:
         n = len(masses)
         self.start_position = tuple(root_origin)
         self.id = p.createMultiBody(
-            root.mass, contact_shape(0), -1, self.start_position, (0, 0, 0, 1),
-            linkMasses=masses, linkCollisionShapeIndices=shapes, linkVisualShapeIndices=[-1] * n,
+            root.mass, contact_shape(0), visual_shape(0), self.start_position, (0, 0, 0, 1),
+            linkMasses=masses, linkCollisionShapeIndices=shapes, linkVisualShapeIndices=visuals,
             linkPositions=positions, linkOrientations=[(0, 0, 0, 1)] * n,
             linkInertialFramePositions=inertial_pos, linkInertialFrameOrientations=inertial_orn,
             linkParentIndices=parents, linkJointTypes=[p.JOINT_REVOLUTE] * n, linkJointAxis=axes,
@@ -186,8 +202,11 @@ class ArticulatedBody:
         return self.masses @ np.array(points) / self.masses.sum()
 
     def simulate(self, commands: np.ndarray, start: FigureState, stop_on_fall: bool = True,
-                 timed: bool = False) -> ArticulatedTrajectory:
-        """Run from ``start`` with ``commands[k]`` (target joint angles) during step k."""
+                 timed: bool = False, record_every: int = 0) -> ArticulatedTrajectory:
+        """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
+
+        ``record_every`` > 0 also keeps the pose every that many steps (for rendering).
+        """
         self.set_state(start)
         c, body, joints = self.world.client, self.id, self.joints
         get_states, set_torques, torque_mode = p.getJointStates, p.setJointMotorControlArray, p.TORQUE_CONTROL
@@ -197,6 +216,7 @@ class ArticulatedBody:
         dt = self.world.config.time_step
         fall_z = self.spec.fall_height * self.start_position[2]
         samples = [(0, self.center_of_mass(), *get_pose(body, physicsClientId=c))]
+        poses = [(start.base_position, start.base_orientation, start.angles)] if record_every else []
         fell = diverged = False
         n_steps = len(commands)
         for i in range(n_steps):
@@ -204,6 +224,9 @@ class ArticulatedBody:
             torque = np.clip(kp * (commands[i] - q) - kd * qd, -limit, limit)
             set_torques(body, joints, torque_mode, forces=torque.tolist(), physicsClientId=c)
             step()
+            if record_every and (i + 1) % record_every == 0:
+                poses.append((*get_pose(body, physicsClientId=c),
+                              np.array([s[0] for s in get_states(body, joints, physicsClientId=c)])))
             if (i + 1) % _CHECK_EVERY == 0 or i + 1 == n_steps:
                 position, orientation = get_pose(body, physicsClientId=c)
                 samples.append((i + 1, self.center_of_mass(), position, orientation))
@@ -220,4 +243,11 @@ class ArticulatedBody:
         return ArticulatedTrajectory(
             times=np.array([s[0] for s in samples]) * dt, com=np.array([s[1] for s in samples]),
             root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),
-            steps=steps, fell=fell, diverged=diverged, final=final)
+            steps=steps, fell=fell, diverged=diverged, final=final, poses=poses)
+
+    def show_pose(self, base_position, base_orientation, angles) -> None:
+        """Put the figure in a pose (for rendering; the next simulate() resets it)."""
+        c = self.world.client
+        p.resetBasePositionAndOrientation(self.id, base_position, base_orientation, physicsClientId=c)
+        for j, q in zip(self.joints, np.asarray(angles).tolist()):
+            p.resetJointState(self.id, j, q, 0.0, physicsClientId=c)

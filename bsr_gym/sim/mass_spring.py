@@ -105,3 +105,42 @@ class MassSpringBody:
         else:
             i = n_steps
         return MassSpringTrajectory(positions[: i + 1], self.masses, self.world.config.time_step, diverged)
+
+
+class MassSpringPainter:
+    """Draws a mass-spring body for the renderer.
+
+    Each spring is drawn as two visual-only capsules of half its natural length, one from each
+    end toward the other: they leave a gap when the spring is stretched and overlap when it is
+    compressed. Created only when frames are asked for; the capsules have no mass and no
+    collision shape, so they never touch the physics.
+    """
+
+    COLORS = {"edge": (0.85, 0.1, 0.2, 1.0), "cross": (0.95, 0.55, 0.6, 1.0)}
+
+    def __init__(self, world: World, body: MassSpringBody) -> None:
+        from bsr_gym.render import Camera, capsule_between
+
+        self.world, self.body = world, body
+        spec = body.spec
+        self.ends = np.array(spec.springs)
+        self.half = spec.natural_lengths / 2
+        self.capsules = [[capsule_between(world.client, 0.01, half, self.COLORS[kind]) for _ in range(2)]
+                         for kind, half in zip(spec.spring_kinds, self.half)]
+        self.camera = Camera(world.client, distance=4.0 * spec.side)
+
+    def frame(self, positions: np.ndarray) -> np.ndarray:
+        from bsr_gym.render import orientation_along
+
+        c = self.world.client
+        for body, x in zip(self.body.ids, positions):
+            p.resetBasePositionAndOrientation(body, tuple(x), (0, 0, 0, 1), physicsClientId=c)
+        for pair, (a, b), half in zip(self.capsules, self.ends, self.half):
+            along = positions[b] - positions[a]
+            unit = along / np.linalg.norm(along)
+            turn = orientation_along(along)
+            for capsule, origin, sign in zip(pair, (positions[a], positions[b]), (1.0, -1.0)):
+                p.resetBasePositionAndOrientation(capsule, tuple(origin + sign * unit * half / 2), turn, physicsClientId=c)
+        frame = self.camera.frame(positions.mean(axis=0))
+        self.body.reset()
+        return frame

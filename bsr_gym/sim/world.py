@@ -30,14 +30,14 @@ class PhysicsConfig:
 
 
 class World:
-    """A DIRECT (headless) PyBullet client holding the ground plane.
+    """A PyBullet client holding the ground plane: DIRECT (headless), or a GUI window.
 
     Every call passes ``physicsClientId`` so several worlds can live in one process.
     """
 
-    def __init__(self, config: PhysicsConfig = PhysicsConfig()) -> None:
-        self.config = config
-        self.client = p.connect(p.DIRECT)
+    def __init__(self, config: PhysicsConfig = PhysicsConfig(), gui: bool = False) -> None:
+        self.config, self.gui = config, gui
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
         p.setGravity(0.0, 0.0, -config.gravity, physicsClientId=self.client)
         p.setPhysicsEngineParameter(
             fixedTimeStep=config.time_step,
@@ -58,6 +58,14 @@ class World:
         in ``self.step_seconds``, which is how benchmarks split an evaluation's time.
         """
         step, client = p.stepSimulation, self.client
+        if self.gui:  # watched in a window: play in real time
+            dt = self.config.time_step
+
+            def real_time_step() -> None:
+                step(physicsClientId=client)
+                time.sleep(dt)
+
+            return real_time_step
         if not timed:
             return lambda: step(physicsClientId=client)
         clock = time.perf_counter

@@ -1,0 +1,133 @@
+"""The folder a run writes: configuration, per-evaluation history, best controller, checkpoint.
+
+    run/
+      config.json      what was run (env, optimizer, seed, budget, hyperparameters, env kwargs)
+      history.csv      one row per evaluation: index, fitness, best, elapsed  (appended as it goes)
+      best.json        the best controller so far: fitness, vector, decoded controller, info
+      checkpoint.pkl   optimizer and driver state every N evaluations, for --resume
+      status.json      evaluations done, retried evaluations, finished or not
+
+Whole files are written atomically (a temporary file renamed over the old one), so a kill never
+leaves a half-written config, best or checkpoint. The history is appended; on resume it is cut
+back to the checkpoint, so no evaluation before the checkpoint is lost and none after it counted
+twice.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT = "bsr-gym-run/1"
+HISTORY_FIELDS = ("index", "fitness", "best", "elapsed")
+HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", float), ("elapsed", float)])
+
+
+def jsonable(value: Any) -> Any:
+    """JSON for dataclasses, numpy arrays and scalars (and str() for anything else)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.asdict(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
+
+
+def write_atomic(path: Path, data: bytes | str) -> None:
+    temporary = path.with_name(path.name + ".tmp")
+    with open(temporary, "wb") as handle:
+        handle.write(data.encode() if isinstance(data, str) else data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+
+
+def _rows(history: np.ndarray) -> str:
+    return "".join(",".join(repr(v.item()) for v in row) + "\n" for row in history)
+
+
+class RunFolder:
+    """Reads and writes one run's folder (see the module docstring)."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+
+    @classmethod
+    def create(cls, path: str | os.PathLike, config: dict) -> "RunFolder":
+        folder = cls(path)
+        if (folder.path / "config.json").exists():
+            raise ValueError(f"{folder.path} already holds a run; resume it or choose another folder")
+        folder.path.mkdir(parents=True, exist_ok=True)
+        write_atomic(folder.path / "config.json", json.dumps({"format": FORMAT, **config}, indent=2, default=jsonable))
+        write_atomic(folder.path / "history.csv", ",".join(HISTORY_FIELDS) + "\n")
+        return folder
+
+    @property
+    def config(self) -> dict:
+        path = self.path / "config.json"
+        if not path.is_file():
+            raise ValueError(f"{self.path} is not a bsr-gym run folder: it has no config.json")
+        try:
+            config = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise ValueError(f"{path} is corrupt: {error}") from None
+        if not isinstance(config, dict) or config.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a bsr-gym run configuration (expected format {FORMAT!r})")
+        return config
+
+    def append_history(self, rows: np.ndarray) -> None:
+        with open(self.path / "history.csv", "a") as handle:
+            handle.write(_rows(rows))
+
+    def rewrite_history(self, history: np.ndarray) -> None:
+        write_atomic(self.path / "history.csv", ",".join(HISTORY_FIELDS) + "\n" + _rows(history))
+
+    def history(self) -> np.ndarray:
+        path = self.path / "history.csv"
+        if not path.is_file():
+            raise ValueError(f"{self.path} is not a bsr-gym run folder: it has no history.csv")
+        lines = path.read_text().splitlines()
+        if not lines or tuple(lines[0].split(",")) != HISTORY_FIELDS:
+            raise ValueError(f"{path}: expected the columns {','.join(HISTORY_FIELDS)}")
+        try:
+            rows = [tuple(float(v) for v in line.split(",")) for line in lines[1:] if line]
+            return np.array(rows, dtype=HISTORY_DTYPE)
+        except ValueError as error:
+            raise ValueError(f"{path} is corrupt: {error}") from None
+
+    def write_best(self, fitness: float, x: np.ndarray, info: dict, controller: Any) -> None:
+        best = {"fitness": fitness, "x": np.asarray(x).tolist(), "info": info, "controller": controller}
+        write_atomic(self.path / "best.json", json.dumps(best, indent=1, default=jsonable))
+
+    def best(self) -> dict:
+        path = self.path / "best.json"
+        if not path.is_file():
+            raise ValueError(f"{self.path} has no best.json yet")
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{path} is corrupt: {error}") from None
+
+    def write_status(self, **status: Any) -> None:
+        write_atomic(self.path / "status.json", json.dumps(status, default=jsonable))
+
+    def write_checkpoint(self, state: dict) -> None:
+        write_atomic(self.path / "checkpoint.pkl", pickle.dumps({"format": FORMAT, **state}))
+
+    def checkpoint(self) -> dict:
+        path = self.path / "checkpoint.pkl"
+        if not path.is_file():
+            raise ValueError(f"{self.path} has no checkpoint to resume from")
+        try:
+            state = pickle.loads(path.read_bytes())
+        except Exception as error:  # pickle raises many types on garbage
+            raise ValueError(f"{path} is not a readable bsr-gym checkpoint ({type(error).__name__}: {error})") from None
+        if not isinstance(state, dict) or state.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a bsr-gym checkpoint (expected format {FORMAT!r})")
+        return state

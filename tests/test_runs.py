@@ -1,0 +1,137 @@
+"""Workers, Ray, dying workers, run folders that survive kill -9, and the bsr-gym command."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import optimizers
+from optimizers.evaluation import ProcessEvaluator, SerialEvaluator
+
+JUMP = "BSR/MrJelloJump-v0"
+CHEAP = {"n_steps": 120}
+
+
+def test_same_result_for_one_two_workers_and_ray():
+    ray = pytest.importorskip("ray")
+    kwargs = dict(budget=24, seed=5, env_kwargs=CHEAP, batch_size=6, initial=12, population=4)
+    one = optimizers.optimize(JUMP, "sphc", workers=1, **kwargs)
+    two = optimizers.optimize(JUMP, "sphc", workers=2, **kwargs)
+    try:
+        on_ray = optimizers.optimize(JUMP, "sphc", workers=2, executor="ray", **kwargs)  # starts a local Ray
+    finally:
+        ray.shutdown()
+    for other in (two, on_ray):
+        np.testing.assert_array_equal(other.history["fitness"], one.history["fitness"])
+        np.testing.assert_array_equal(other.best_x, one.best_x)
+
+
+def test_a_worker_killed_mid_evaluation_is_replaced_and_its_evaluation_rerun():
+    batch = np.random.default_rng(0).uniform(-1, 1, (12, 250))
+    expected = SerialEvaluator(JUMP)(batch)[0]
+    evaluator = ProcessEvaluator(JUMP, 2)
+    try:
+        evaluator(batch[:2])  # workers up and warm
+        victim = evaluator.pids()[0]
+        killer = threading.Timer(0.1, os.kill, (victim, signal.SIGKILL))
+        killer.start()
+        fitness, _ = evaluator(batch)  # about 0.2 s of work: the kill lands mid-batch
+        killer.join()
+        assert fitness == expected
+        assert evaluator.retried >= 1
+        assert victim not in evaluator.pids()
+    finally:
+        evaluator.close()
+
+
+def _train_command(out, budget=160, extra=()):
+    return [sys.executable, "-m", "bsr_gym.cli", "train", JUMP, "--optimizer", "sa", "--budget", str(budget),
+            "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint-every", "20", "--quiet",
+            "--no-media", "--env-kwarg", "n_steps=120", *extra]
+
+
+def test_resume_after_kill_9_ends_like_the_uninterrupted_run(tmp_path):
+    reference = optimizers.optimize(JUMP, "sa", budget=160, seed=3, workers=1, env_kwargs=CHEAP)
+    out = tmp_path / "run"
+    process = subprocess.Popen(_train_command(out), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        status = out / "status.json"
+        if status.exists() and json.loads(status.read_text())["done"] >= 60:
+            break
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    status = json.loads((out / "status.json").read_text())
+    assert not status["finished"], "the run finished before it could be killed; make it longer"
+    checkpointed = optimizers.RunFolder(out).checkpoint()["done"]
+    before = optimizers.RunFolder(out).history()
+    assert len(before) >= checkpointed  # nothing evaluated before the checkpoint was lost
+    subprocess.run([sys.executable, "-m", "bsr_gym.cli", "train", "--resume", "--out", str(out), "--quiet",
+                    "--no-media", "--workers", "1"], check=True, capture_output=True)
+    history = optimizers.RunFolder(out).history()
+    np.testing.assert_array_equal(history["fitness"], reference.history["fitness"])
+    np.testing.assert_array_equal(history["index"], np.arange(160))
+    assert optimizers.RunFolder(out).best()["fitness"] == reference.best_fitness
+    assert json.loads((out / "status.json").read_text())["finished"]
+
+
+def test_cmaes_resumes_bit_for_bit(tmp_path):
+    reference = optimizers.optimize(JUMP, "cmaes", budget=60, seed=1, workers=1, env_kwargs=CHEAP)
+    out = tmp_path / "run"
+    optimizers.optimize(JUMP, "cmaes", budget=60, seed=1, workers=1, env_kwargs=CHEAP, out=out,
+                        checkpoint_every=20, callback=lambda opt, h: len(h) < 40)  # stops early, like a kill
+    resumed = optimizers.optimize(JUMP, "cmaes", budget=60, seed=1, workers=1, env_kwargs=CHEAP, out=out, resume=True)
+    np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
+
+
+def test_broken_and_foreign_folders_get_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="not a bsr-gym run folder"):
+        optimizers.optimize(JUMP, "random", budget=2, workers=1, out=tmp_path, resume=True)
+    (tmp_path / "config.json").write_text('{"format": "something-else"}')
+    with pytest.raises(ValueError, match="not a bsr-gym run configuration"):
+        optimizers.RunFolder(tmp_path).config
+    run = tmp_path / "run"
+    optimizers.optimize(JUMP, "random", budget=4, workers=1, env_kwargs=CHEAP, out=run, checkpoint_every=2)
+    (run / "checkpoint.pkl").write_bytes(b"\x80\x04garbage")
+    with pytest.raises(ValueError, match="not a readable bsr-gym checkpoint"):
+        optimizers.optimize(JUMP, "random", budget=4, workers=1, env_kwargs=CHEAP, out=run, resume=True)
+    with pytest.raises(ValueError, match="started with different seed"):
+        optimizers.optimize(JUMP, "random", budget=4, seed=9, workers=1, env_kwargs=CHEAP, out=run, resume=True)
+    with pytest.raises(ValueError, match="already holds a run"):
+        optimizers.optimize(JUMP, "random", budget=4, workers=1, env_kwargs=CHEAP, out=run)
+
+
+def _cli(*args, check=True):
+    return subprocess.run([sys.executable, "-m", "bsr_gym.cli", *args], capture_output=True, text=True, check=check)
+
+
+def test_cli_unknown_names_list_the_valid_ones_and_exit_2():
+    for args, valid in ((["train", "BSR/Nope-v0"], "BSR/RexWalk-v0"), (["train", JUMP, "--optimizer", "nope"], "cmaes"),
+                        (["replay", "x", "--env", "nope"], "BSR/MrJelloJump-v0"), (["frobnicate"], "train")):
+        out = _cli(*args, check=False)
+        assert out.returncode == 2 and valid in out.stderr, (args, out.stderr)
+
+
+def test_cli_list_train_replay_plot_compose(tmp_path):
+    listing = _cli("list").stdout
+    assert "BSR/RexWalk-v0" in listing and "time=87" in listing and "time=250" in listing
+    walk, turn = tmp_path / "walk", tmp_path / "turn"
+    _cli("train", "BSR/RexWalk-v0", "--optimizer", "random", "--budget", "4", "--workers", "1", "--out", str(walk),
+         "--quiet", "--env-kwarg", "n_steps=100")
+    assert {"config.json", "history.csv", "best.json", "learning_curve.png", "best.gif"} <= {p.name for p in walk.iterdir()}
+    _cli("train", "BSR/RexTurn-v0", "--optimizer", "random", "--budget", "2", "--workers", "1", "--out", str(turn),
+         "--quiet", "--no-media")
+    video = tmp_path / "walk.mp4"
+    _cli("replay", str(walk), "--out", str(video))
+    assert video.stat().st_size > 1000
+    _cli("plot", str(walk), str(turn), "--out", str(tmp_path / "plots"))
+    assert (tmp_path / "plots" / "best_so_far.png").is_file()
+    composed = _cli("compose", str(walk), str(turn), "--out", str(tmp_path / "both.gif")).stdout
+    assert "BSR/RexTurn-v0" in composed and (tmp_path / "both.gif").is_file()
+    assert "--gui needs a display" in _cli("replay", str(walk), "--gui", check=False).stderr or os.environ.get("DISPLAY")
