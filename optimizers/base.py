@@ -35,6 +35,7 @@ class Optimizer(ABC):
     name: ClassVar[str] = ""
     batch_size: int = 1
     supports_checkpoint = True  # the driver pickles the optimizer to checkpoint a run
+    needs_infos = False  # True: tell() needs the envs' motion records (the driver asks envs for them)
 
     def __init__(self, problem: Genome | gym.spaces.Box, seed: int = 0, budget: int | None = None) -> None:
         if isinstance(problem, Genome):

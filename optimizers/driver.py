@@ -92,6 +92,8 @@ def optimize(
         opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
         if out is not None:
             folder = RunFolder.create(out, config)
+    if opt.needs_infos and "record_senses" not in (env_kwargs or {}):
+        env_kwargs = {**(env_kwargs or {}), "record_senses": True}  # for the relevance heuristic
     evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
     start = time.perf_counter() - elapsed_before
     since_checkpoint = 0

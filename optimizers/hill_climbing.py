@@ -30,19 +30,21 @@ class StochasticHillClimbing(Optimizer):
         self.batch_size = int(batch_size)
         self.current: np.ndarray | None = None
         self.current_fitness = -np.inf
+        self.current_info: dict | None = None
+        self.needs_infos = self.mutate.needs_infos
 
     def ask(self, n: int) -> np.ndarray:
         if self.current is None:
             return self.random(n)  # initialization: the best of these becomes the controller
-        return np.array([self.mutate(self.current) for _ in range(n)])
+        return np.array([self.mutate(self.current, self.current_info) for _ in range(n)])
 
     def accept(self, new: float, old: float) -> bool:
         return new >= old
 
     def update(self, x: np.ndarray, fitness: np.ndarray, infos: list[dict]) -> None:
-        for candidate, value in zip(x, fitness):
+        for candidate, value, info in zip(x, fitness, infos):
             if self.current is None or self.accept(value, self.current_fitness):
-                self.current, self.current_fitness = candidate.copy(), float(value)
+                self.current, self.current_fitness, self.current_info = candidate.copy(), float(value), info
             self.after_evaluation()
 
     def after_evaluation(self) -> None:

@@ -3,6 +3,9 @@
 - Mass-spring genomes: Table 1's six operators with its probabilities.
 - Time-based articulated genomes (rules of angles and a time constant): creep every parameter of
   one random rule, and with probability 1/5 also re-randomize one random rule (paper §2.1).
+- Sensor BSR genomes: either (4/5) creep every parameter of one random rule, or (1/5) replace a
+  rule that never fired with a new one made by the relevance heuristic (paper §2.2): its stimulus
+  contains a point of the parent's sense trajectory and reaches along the path's local direction.
 - A bare Box (no genome): Gaussian creep of every entry.
 
 Creep adds Gaussian noise of standard deviation ``creep`` (in the [-1, 1] units of the vector) and
@@ -17,6 +20,7 @@ import numpy as np
 
 from bsr_gym.controllers.genome import Genome, ParamKind
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
+from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 
 # (probability, action, kind, scope): scope "one" is one entry of one rule, "rule" every entry
 # of that kind in one rule. Paper, Table 1.
@@ -30,7 +34,7 @@ TABLE_1 = (
 )
 RULE_RESET_PROBABILITY = 0.2  # paper §2.1
 
-Mutation = Callable[[np.ndarray, Genome | None, np.random.Generator, float], np.ndarray]
+Mutation = Callable[..., np.ndarray]  # (x, genome, rng, creep, info) -> child
 
 
 def _change(x: np.ndarray, where: np.ndarray, action: str, rng: np.random.Generator, creep: float) -> None:
@@ -50,14 +54,14 @@ def table_operator(x: np.ndarray, genome: Genome, rng: np.random.Generator, cree
     return where
 
 
-def mass_spring_mutation(x: np.ndarray, genome: Genome, rng: np.random.Generator, creep: float) -> np.ndarray:
+def mass_spring_mutation(x: np.ndarray, genome: Genome, rng: np.random.Generator, creep: float, info=None) -> np.ndarray:
     child = x.copy()
     operator = rng.choice(len(TABLE_1), p=[row[0] for row in TABLE_1])
     table_operator(child, genome, rng, creep, int(operator))
     return child
 
 
-def rule_mutation(x: np.ndarray, genome: Genome, rng: np.random.Generator, creep: float) -> np.ndarray:
+def rule_mutation(x: np.ndarray, genome: Genome, rng: np.random.Generator, creep: float, info=None) -> np.ndarray:
     child = x.copy()
     rules = genome.rules
     _change(child, np.arange(child.size)[rules[rng.integers(len(rules))]], "creep", rng, creep)
@@ -66,12 +70,73 @@ def rule_mutation(x: np.ndarray, genome: Genome, rng: np.random.Generator, creep
     return child
 
 
-def gaussian_mutation(x: np.ndarray, genome: Genome | None, rng: np.random.Generator, creep: float) -> np.ndarray:
+def gaussian_mutation(x: np.ndarray, genome: Genome | None, rng: np.random.Generator, creep: float, info=None) -> np.ndarray:
     return np.clip(x + rng.normal(0.0, creep, x.shape), -1.0, 1.0)
 
 
+def relevance_rule(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Generator, info: dict | None) -> int:
+    """Replace one rule of ``x`` (in place) by the relevance heuristic; returns its index.
+
+    The replaced rule is one that never fired in the parent's motion (so the motion is unchanged
+    until the new stimulus is reached), when there is one. The new hyperrectangle spans from a
+    random point s of the parent's recorded sense path to s + l d, with d the path's local
+    direction and l in [0.5, 2], plus a margin of 0.02-0.15 per sense; it is shrunk until it is
+    the most specific stimulus containing s, so arbitration picks it there: it is certain to fire.
+    Without a recorded path (``info["senses"]``) the stimulus is drawn uniformly at random.
+    """
+    fired = set(np.asarray((info or {}).get("rules_fired", ()), int).tolist())
+    candidates = [r for r in range(genome.n_rules) if r not in fired] or list(range(genome.n_rules))
+    rule = int(candidates[rng.integers(len(candidates))])
+    block = genome.rule_slice(rule)
+    low_slice, high_slice = genome.stimulus_slices(rule)
+    angles = slice(high_slice.stop, block.stop)
+    x[angles] = rng.uniform(-1.0, 1.0, angles.stop - angles.start)
+    path = np.asarray((info or {}).get("senses", ()), float)
+    if path.ndim != 2 or len(path) == 0:
+        x[low_slice], x[high_slice] = rng.uniform(-1, 1, genome.n_senses), rng.uniform(-1, 1, genome.n_senses)
+        return rule
+    t = int(rng.integers(len(path)))
+    point = path[t]
+    direction = path[min(t + 1, len(path) - 1)] - path[max(t - 1, 0)]
+    reach, margin = rng.uniform(0.5, 2.0), rng.uniform(0.02, 0.15, genome.n_senses)
+    others = [r for r in range(genome.n_rules) if r != rule]
+    for _ in range(60):  # halve until most specific (a box of margin ~1e-18 would surely be)
+        end = point + reach * direction
+        low = np.clip(np.minimum(point, end) - margin, -1.0, 1.0)
+        high = np.clip(np.maximum(point, end) + margin, -1.0, 1.0)
+        volume = np.log(np.maximum(high - low, 1e-6)).sum()
+        if all(not _contains(x, genome, r, point) or _log_volume(x, genome, r) > volume for r in others):
+            break
+        reach, margin = reach / 2, margin / 2
+    x[low_slice], x[high_slice] = low, high
+    return rule
+
+
+def _contains(x: np.ndarray, genome: SensorBSRGenome, rule: int, point: np.ndarray) -> bool:
+    a, b = (x[s] for s in genome.stimulus_slices(rule))
+    return bool(((point >= np.minimum(a, b)) & (point <= np.maximum(a, b))).all())
+
+
+def _log_volume(x: np.ndarray, genome: SensorBSRGenome, rule: int) -> float:
+    a, b = (x[s] for s in genome.stimulus_slices(rule))
+    return float(np.log(np.maximum(np.abs(b - a), 1e-6)).sum())
+
+
+def sensor_mutation(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Generator, creep: float, info=None) -> np.ndarray:
+    child = x.copy()
+    if rng.random() < RULE_RESET_PROBABILITY:
+        relevance_rule(child, genome, rng, info)
+    else:
+        rules = genome.rules
+        _change(child, np.arange(child.size)[rules[rng.integers(len(rules))]], "creep", rng, creep)
+    return child
+
+
 # Genome type -> its mutation; looked up along the class hierarchy, rule mutation by default.
-MUTATIONS: dict[type, Mutation] = {MassSpringGenome: mass_spring_mutation, Genome: rule_mutation}
+MUTATIONS: dict[type, Mutation] = {MassSpringGenome: mass_spring_mutation, SensorBSRGenome: sensor_mutation,
+                                   Genome: rule_mutation}
+# genomes whose mutation reads the parent's motion: the driver asks the env to record senses
+NEEDS_INFOS = (SensorBSRGenome,)
 
 
 def mutation_for(genome: Genome | None) -> Mutation:
@@ -92,6 +157,16 @@ class Mutator:
             raise ValueError(f"creep must be > 0, got {creep}")
         self.genome, self.rng, self.creep = genome, rng, float(creep)
         self._mutate = mutation_for(genome)
+        self.needs_infos = isinstance(genome, NEEDS_INFOS)
+        # sensor genomes: rounds of relevance mutation that enrich an initial population (§2.2)
+        self.enrich_rounds = 4 if isinstance(genome, SensorBSRGenome) else 0
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        return self._mutate(np.asarray(x, float), self.genome, self.rng, self.creep)
+    def __call__(self, x: np.ndarray, info: dict | None = None) -> np.ndarray:
+        """A mutant of ``x``; ``info`` is the env's info of x's evaluation (for sensor genomes)."""
+        return self._mutate(np.asarray(x, float), self.genome, self.rng, self.creep, info)
+
+    def relevant(self, x: np.ndarray, info: dict | None) -> np.ndarray:
+        """``x`` with one rule replaced by the relevance heuristic (sensor genomes only)."""
+        child = np.array(x, float)
+        relevance_rule(child, self.genome, self.rng, info)
+        return child

@@ -15,13 +15,13 @@ ARTICULATED = ["BSR/CujoBound-v0", "BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/BobB
 
 
 def test_parameter_counts(capsys):
-    counts = {env_id: gym.make(env_id).action_space.shape[0] for env_id in ARTICULATED}
+    counts = {env_id: gym.make(env_id, controller="time").action_space.shape[0] for env_id in ARTICULATED}
     with capsys.disabled():
         print("\ntime-based parameter counts:", counts)
     assert counts["BSR/RexWalk-v0"] == 87  # 2CN - 1, C = 4, N = 11: the paper's figure
     for spec, env_id in ((CUJO, "BSR/CujoBound-v0"), (BOB, "BSR/BobBiped-v0")):
         assert counts[env_id] == 2 * 4 * spec.n_rods - 1
-    assert REX.n_rods == BOB.n_rods == 11 and len(REX.contact_points) == 12 and len(BOB.contact_points) == 4
+    assert REX.n_rods == BOB.n_rods == 11 and len(REX.contact_points) == 12 and len(BOB.contact_points) == 2
 
 
 @pytest.mark.parametrize("spec", [CUJO, REX, BOB], ids=lambda s: s.name)
@@ -53,7 +53,7 @@ def test_quadrupeds_stand_still_with_rest_pose_targets(env_id):
 
 
 def test_bob_is_unstable_and_a_fall_ends_the_motion_early():
-    env = gym.make("BSR/BobBiped-v0")
+    env = gym.make("BSR/BobBiped-v0", controller="time")
     env.reset(seed=0)
     _, fitness, _, _, info = env.step(rest_pose_vector(env))  # point feet: he cannot stand
     assert info["fell"] == 1.0 and info["steps"] < 1000
@@ -107,5 +107,5 @@ def test_prelude_starts_exactly_where_the_prelude_ended(rng):
 def test_unknown_names_are_refused():
     with pytest.raises(ValueError, match=r"valid: \['bob', 'cujo', 'rex'\]"):
         ArticulatedEnv("rover", "walk")
-    with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['time'\]"):
+    with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['sensor', 'time'\]"):
         ArticulatedEnv("rex", "walk", controller="neural")

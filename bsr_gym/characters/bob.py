@@ -1,7 +1,7 @@
 """Bob the Biped (paper §2.2, Figure 15): a 62 kg humanoid of 11 rods on two point feet.
 
 Pelvis (the root), torso, head, two-part arms and legs: 10 joints, 20 angles. With no ankles and
-no feet, only two contact points ever touch the ground, so standing still is impossible and a
+no feet, only two contact points (the point feet) touch the ground, so standing still is impossible and a
 walk is more like stilt-walking (the paper's footnote 3): deliberately unstable. Torques are
 those of a strong adult: 150 N m at hips and waist, 120 N m at knees, 40 and 20 N m at shoulders
 and elbows.
@@ -16,7 +16,7 @@ HIP_Z = THIGH + SHIN + FOOT
 def _limb(side: str, y: float) -> list[Rod]:
     return [
         Rod(f"{side}_thigh", "pelvis", (0.0, y, HIP_Z), (0.0, y, HIP_Z - THIGH), 7.0, 0.06,
-            theta_limits=(-1.0, 0.6), psi_limits=(-0.3, 0.3), max_torque=150.0, contacts=(1.0,)),
+            theta_limits=(-1.0, 0.6), psi_limits=(-0.3, 0.3), max_torque=150.0),
         Rod(f"{side}_shin", f"{side}_thigh", (0.0, y, HIP_Z - THIGH), (0.0, y, FOOT), 4.0, 0.045,
             theta_limits=(0.0, 1.4), psi_limits=(-0.1, 0.1), max_torque=120.0, contacts=(1.0,)),
     ]

@@ -22,6 +22,7 @@ class ParamKind(str, Enum):
     REST_LENGTH = "rest_length"  # a spring's target rest length
     ANGLE = "angle"  # a joint's target Euler angle
     TIME_CONSTANT = "time_constant"  # log-scaled rate of approach to a rule's targets
+    STIMULUS = "stimulus"  # one bound of a sensor rule's hyperrectangle, in normalized sense units
 
 
 class Genome(ABC):

@@ -8,10 +8,12 @@ import numpy as np
 from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.characters.bob import BOB
 from bsr_gym.characters.quadrupeds import CUJO, REX
+from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import TimeBSRGenome
 from bsr_gym.envs.base import BSREnv
 from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
+from bsr_gym.sim.senses import Senses, sense_count
 from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.tasks.articulated import TASKS
 
@@ -22,8 +24,14 @@ def _time_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None
     return TimeBSRGenome(n_rules or 4, spec.angle_limits, t_per or duration / 5)
 
 
-# controller kind -> genome factory (the sensor controller adds its entry)
-CONTROLLERS = {"time": _time_genome}
+def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, duration: float) -> SensorBSRGenome:
+    if t_per is not None:
+        raise ValueError("t_per is a setting of the time-based controller; the sensor controller has no period")
+    return SensorBSRGenome(n_rules or 10, sense_count(spec), spec.angle_limits)
+
+
+# controller kind -> genome factory
+CONTROLLERS = {"time": _time_genome, "sensor": _sensor_genome}
 _SUMMARY_EVERY = 2  # recorded samples (every 10 steps) between centre-of-mass path entries in info
 
 
@@ -38,10 +46,13 @@ class ArticulatedEnv(BSREnv):
 
     ## Action Space
     ``Box(-1, 1, (D,), float32)``: the whole controller. For the time-based BSR controller
-    (``controller="time"``, paper §2.1) with C = 4 rules, D = 2CN - 1 (87 for Rex and Cujo,
-    87 for Bob, all N = 11 rods): per rule the time it takes over (rule 0 at 0), 2(N-1) target
+    (``controller="time"``, paper §2.1) with C = 4 rules, D = 2CN - 1 (87 for Rex, Cujo and
+    Bob, all N = 11 rods): per rule the time it takes over (rule 0 at 0), 2(N-1) target
     angles within the joint limits and a log-scaled time constant in [0.02, 1] s; the period is
-    T/5. Every point decodes to a valid controller; entries outside [-1, 1] are clipped.
+    T/5. For the sensor BSR controller (``controller="sensor"``, §2.2; Bob's default) with 10
+    rules: per rule a low and a high bound for every normalized sense and the joint targets,
+    D = 10 x (2S + 20): 880 for Bob (S = 34), 1280 for Rex (S = 54), 1240 for Cujo (S = 52).
+    Every point decodes to a valid controller; entries outside [-1, 1] are clipped.
 
     ## Observation Space
     ``Box(0, 1, (1,), float32)``, always zero.
@@ -68,7 +79,10 @@ class ArticulatedEnv(BSREnv):
 
     ## Info
     The fitness terms (``forward``, ``sideways``, ``turn_deg``, ``min_up``, ``fell``, ``seconds``),
-    ``diverged``, ``steps`` and ``com_path`` (the centre of mass every 20 steps).
+    ``diverged``, ``steps`` and ``com_path`` (the centre of mass every 20 steps). With the sensor
+    controller also ``rules_fired`` (indices of the rules chosen at least once) and, with
+    ``record_senses=True``, ``senses``: the filtered normalized senses as the controller read them,
+    every 10 steps, (n, S).
 
     ## Rendering
     ``gui=True`` simulates in PyBullet's window in real time instead (needs a display).
@@ -77,12 +91,15 @@ class ArticulatedEnv(BSREnv):
 
     ## Arguments
     ``character`` ("cujo", "rex", "bob"), ``task`` ("bound", "walk", "turn", "biped_walk"),
-    ``controller`` ("time"), ``n_rules`` (4), ``t_per`` (s; default T/5), ``n_steps`` (1000),
+    ``controller`` ("time", "sensor"), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
+    only, default T/5), ``n_steps`` (1000), ``record_senses`` (False),
     ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors).
 
     ## Version History
     - v0: initial release.
     """
+
+    controller_kinds = tuple(CONTROLLERS)
 
     def __init__(
         self,
@@ -96,6 +113,7 @@ class ArticulatedEnv(BSREnv):
         prelude: Sequence[Any] = (),
         render_mode: str | None = None,
         gui: bool = False,
+        record_senses: bool = False,
     ) -> None:
         for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
                                     ("controller", controller, CONTROLLERS)):
@@ -111,6 +129,8 @@ class ArticulatedEnv(BSREnv):
         self.task = TASKS[task]()
         self.world = World(physics, gui=gui)
         self.body = ArticulatedBody(self.world, self.character)
+        self.controller_kind, self.record_senses = controller, bool(record_senses)
+        self.senses = Senses(self.body) if controller == "sensor" else None
         self.start_state: FigureState = self.body.rest
         self._camera = None
         for index, vector in enumerate(prelude):
@@ -120,10 +140,16 @@ class ArticulatedEnv(BSREnv):
             self.start_state = trajectory.final
 
     def _simulate(self, vector: np.ndarray, stop_on_fall: bool = True, timed: bool = False):
-        commands = self.genome.decode(vector).angle_commands(
-            self.n_steps, self.world.config.time_step, self.start_state.command)
-        record = steps_per_frame(self.world.config.time_step, self.metadata["render_fps"]) if self.render_mode else 0
-        return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record)
+        dt = self.world.config.time_step
+        record = steps_per_frame(dt, self.metadata["render_fps"]) if self.render_mode else 0
+        controller = self.genome.decode(vector)
+        if self.senses is None:
+            commands = controller.angle_commands(self.n_steps, dt, self.start_state.command)
+            self.policy = None
+            return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record)
+        self.policy = controller.policy(self.senses, self.start_state.command, dt, record=self.record_senses)
+        return self.body.simulate(None, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record,
+                                  policy=self.policy, n_steps=self.n_steps)
 
     def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
         trajectory = self._simulate(vector, timed=timed)
@@ -135,6 +161,10 @@ class ArticulatedEnv(BSREnv):
         info = dict(terms)
         info.update(diverged=trajectory.diverged, steps=trajectory.steps,
                     com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
+        if self.policy is not None:
+            info["rules_fired"] = np.flatnonzero(self.policy.fired)
+            if self.record_senses:
+                info["senses"] = np.array(self.policy.recorded)  # float64: exact points for the relevance heuristic
         return float(fitness), info
 
     def motion_frames(self) -> list[np.ndarray]:

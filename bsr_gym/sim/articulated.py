@@ -112,6 +112,8 @@ class ArticulatedBody:
         def frame_origin(i: int) -> np.ndarray:
             return root_origin if i == 0 else np.array(rods[i].start, float)
 
+        self.frame_origin = frame_origin  # rest-pose world position of each rod's link frame
+
         def contact_shape(i: int) -> int:
             rod = rods[i]
             if not rod.contacts:
@@ -177,6 +179,8 @@ class ArticulatedBody:
         self.kp = np.minimum(torque / spec.saturation, 0.1 * inertia / dt**2)
         self.kd = np.minimum(self.kp * spec.damping_time, 0.08 * inertia / dt)
         self.masses = np.array([r.mass for r in rods])
+        centers = np.array([np.array(r.start) + r.vector / 2 for r in rods])
+        self.rest_com_height = float(self.masses @ centers[:, 2] / self.masses.sum())
         self.rest = FigureState(self.start_position, (0, 0, 0, 1), (0, 0, 0), (0, 0, 0),
                                 np.zeros(n), np.zeros(n), np.zeros(n))
 
@@ -201,10 +205,12 @@ class ArticulatedBody:
         points += [s[0] for s in p.getLinkStates(self.id, self.rod_links, physicsClientId=c)]
         return self.masses @ np.array(points) / self.masses.sum()
 
-    def simulate(self, commands: np.ndarray, start: FigureState, stop_on_fall: bool = True,
-                 timed: bool = False, record_every: int = 0) -> ArticulatedTrajectory:
+    def simulate(self, commands: np.ndarray | None, start: FigureState, stop_on_fall: bool = True,
+                 timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None) -> ArticulatedTrajectory:
         """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
 
+        A closed-loop controller instead passes ``commands=None``, ``n_steps`` and ``policy``, a
+        callable ``policy(k, joint_angles) -> target angles`` called every step.
         ``record_every`` > 0 also keeps the pose every that many steps (for rendering).
         """
         self.set_state(start)
@@ -218,10 +224,12 @@ class ArticulatedBody:
         samples = [(0, self.center_of_mass(), *get_pose(body, physicsClientId=c))]
         poses = [(start.base_position, start.base_orientation, start.angles)] if record_every else []
         fell = diverged = False
-        n_steps = len(commands)
+        n_steps = len(commands) if commands is not None else int(n_steps)
+        target = start.command
         for i in range(n_steps):
             q, qd = np.array([s[:2] for s in get_states(body, joints, physicsClientId=c)]).T
-            torque = np.clip(kp * (commands[i] - q) - kd * qd, -limit, limit)
+            target = commands[i] if policy is None else policy(i, q)
+            torque = np.clip(kp * (target - q) - kd * qd, -limit, limit)
             set_torques(body, joints, torque_mode, forces=torque.tolist(), physicsClientId=c)
             step()
             if record_every and (i + 1) % record_every == 0:
@@ -239,7 +247,7 @@ class ArticulatedBody:
                     if stop_on_fall:
                         break
         steps = samples[-1][0]
-        final = None if diverged else self.get_state(commands[steps - 1])
+        final = None if diverged else self.get_state(target)
         return ArticulatedTrajectory(
             times=np.array([s[0] for s in samples]) * dt, com=np.array([s[1] for s in samples]),
             root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),

@@ -1,0 +1,134 @@
+"""BSR controller with physical sensors (paper §2.2).
+
+Each rule's stimulus is a hyperrectangle in the space of normalized senses
+(:mod:`bsr_gym.sim.senses`): a low and a high bound per sense, in [-1, 1]. Its response is a
+target angle for every joint. Every physics step the filtered senses are read and:
+
+- **arbitration**: when several stimuli contain the sense point, the most specific one (the
+  smallest hyperrectangle, by the sum of the logarithms of its widths) wins; ties go to the lower
+  rule index;
+- **default**: when no stimulus contains it, the last targets are kept (at the start: the angles
+  the figure was commanded to hold, i.e. the rest pose or where a prelude left it).
+
+The commanded angles follow the chosen targets with a fixed first-order lag ``COMMAND_TAU``,
+as joints would not jump, and the joints' PD controllers track them.
+
+The controller runs at ``CONTROL_RATE`` (48 Hz, every 5th physics step at 240 Hz): senses are
+read, filtered and arbitrated at that rate, while the lag and the PD torques run every step.
+Senses filtered to a 3 Hz cutoff lose nothing at 48 Hz, and reading them every step made an
+evaluation 1.7-1.9x slower than the time-based controller's (benchmarks/bench_sensor.py).
+
+Parameters: rules x (2 x senses + angles); with 10 rules Bob has 10 x (2 x 34 + 20) = 880 and
+Rex 10 x (2 x 54 + 20) = 1280, the paper's counts.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bsr_gym.controllers.genome import Genome, ParamKind, from_unit, to_unit
+
+COMMAND_TAU = 0.05  # s
+CONTROL_RATE = 48.0  # Hz
+_MIN_WIDTH = 1e-6  # widths below this count as this, so volumes stay finite
+_RECORD_EVERY = 2  # control periods between recorded sense points
+
+
+@dataclass(frozen=True)
+class SensorRule:
+    """A stimulus (``low``/``high`` per normalized sense) and its response (joint targets, rad)."""
+
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    angles: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SensorBSR:
+    """A bank of :class:`SensorRule`."""
+
+    rules: tuple[SensorRule, ...]
+
+    def policy(self, senses, start_command: np.ndarray, dt: float, record: bool = False) -> "SensorPolicy":
+        return SensorPolicy(self, senses, start_command, dt, record)
+
+
+class SensorPolicy:
+    """The closed loop of one motion: senses in, commanded joint angles out, once per step."""
+
+    def __init__(self, controller: SensorBSR, senses, start_command: np.ndarray, dt: float, record: bool) -> None:
+        rules = controller.rules
+        self.low = np.array([r.low for r in rules])
+        self.high = np.array([r.high for r in rules])
+        self.targets = np.array([r.angles for r in rules])
+        self.log_volume = np.log(np.maximum(self.high - self.low, _MIN_WIDTH)).sum(axis=1)
+        self.senses = senses
+        senses.reset()
+        self.command = np.array(start_command, float)
+        self.target = self.command.copy()
+        self.alpha = 1.0 - np.exp(-dt / COMMAND_TAU)
+        self.fired = np.zeros(len(rules), bool)  # which rules were ever chosen
+        self.every = max(1, round(1.0 / (CONTROL_RATE * dt)))  # physics steps per control period
+        senses.set_period(self.every * dt)
+        self.record_every = self.every * _RECORD_EVERY if record else 0
+        self.recorded: list[np.ndarray] = []
+
+    def choose(self, s: np.ndarray) -> int:
+        """The rule arbitration picks for sense point ``s``, or -1 when no stimulus contains it."""
+        # the sign of a float difference is exact, so this is exactly low <= s <= high
+        inside = np.maximum(self.low - s, s - self.high).max(axis=1) <= 0.0
+        if not inside.any():
+            return -1
+        return int(np.argmin(np.where(inside, self.log_volume, np.inf)))
+
+    def __call__(self, i: int, q: np.ndarray) -> np.ndarray:
+        if i % self.every == 0:
+            s = self.senses.read(q)
+            if self.record_every and i % self.record_every == 0:
+                self.recorded.append(s)
+            rule = self.choose(s)
+            if rule >= 0:
+                self.target = self.targets[rule]
+                self.fired[rule] = True
+        self.command += (self.target - self.command) * self.alpha
+        return self.command
+
+
+class SensorBSRGenome(Genome):
+    """Vector layout per rule: ``[a_1..a_S, b_1..b_S, angle_1..angle_J]``.
+
+    A sense's bounds are ``min(a, b)`` and ``max(a, b)`` (normalized sense units, as the vector),
+    so every vector is a valid controller; angles map onto their joint limits.
+    """
+
+    def __init__(self, n_rules: int, n_senses: int, angle_limits: np.ndarray) -> None:
+        if n_rules < 1 or n_senses < 1:
+            raise ValueError(f"SensorBSRGenome needs n_rules >= 1 and n_senses >= 1, got {n_rules}, {n_senses}")
+        self.n_senses, self.limits = int(n_senses), np.asarray(angle_limits, float)
+        per_rule = [ParamKind.STIMULUS.value] * (2 * n_senses) + [ParamKind.ANGLE.value] * len(self.limits)
+        self.kinds = np.array(per_rule * n_rules)
+        self.rule_of = np.repeat(np.arange(n_rules), len(per_rule))
+
+    def decode(self, vector: np.ndarray) -> SensorBSR:
+        table = np.asarray(vector, float).reshape(self.n_rules, -1)
+        a, b = table[:, : self.n_senses], table[:, self.n_senses : 2 * self.n_senses]
+        angles = from_unit(table[:, 2 * self.n_senses :], self.limits[:, 0], self.limits[:, 1])
+        low, high = np.minimum(a, b), np.maximum(a, b)
+        return SensorBSR(tuple(SensorRule(tuple(map(float, lo)), tuple(map(float, hi)), tuple(map(float, an)))
+                               for lo, hi, an in zip(low, high, angles)))
+
+    def encode(self, controller: SensorBSR) -> np.ndarray:
+        if len(controller.rules) != self.n_rules:
+            raise ValueError(f"expected {self.n_rules} rules, got {len(controller.rules)}")
+        rows = []
+        for r in controller.rules:
+            if len(r.low) != self.n_senses or len(r.high) != self.n_senses or len(r.angles) != len(self.limits):
+                raise ValueError(f"a rule needs {self.n_senses} low and high bounds and {len(self.limits)} angles")
+            rows.append(np.concatenate([r.low, r.high, to_unit(np.array(r.angles), self.limits[:, 0], self.limits[:, 1])]))
+        return np.concatenate(rows)
+
+    def stimulus_slices(self, rule: int) -> tuple[slice, slice]:
+        """The vector slices of one rule's two bound vectors."""
+        start = self.rule_slice(rule).start
+        return slice(start, start + self.n_senses), slice(start + self.n_senses, start + 2 * self.n_senses)

@@ -1,0 +1,119 @@
+"""The physical senses of an articulated figure (paper §2.2, footnote 4), filtered and normalized.
+
+In order: the height of the centre of mass; the linear velocity, angular velocity and up vector
+of the root rod, each 3D in the root's own frame; the normal contact force and the collision
+impulse at every possible contact point; the Euler angles of every joint. For Bob the Biped that
+is 1 + 3 + 3 + 3 + 2 + 2 + 20 = 34 senses.
+
+- Contact force: the sum of PyBullet's normal forces at the contact sphere (N), as solved in
+  the previous step; the first step of a motion reads none (before any step PyBullet still
+  reports the contacts where the previous motion ended, which would leak between evaluations).
+- Collision impulse: the rise of that force since the last reading times the reading period
+  (N s), zero while the force holds or falls, so it marks impacts.
+- Every sense passes a first-order low-pass filter with time constant ``FILTER_TAU`` (cutoff
+  about 3 Hz) and is mapped linearly onto [-1, 1] from the documented range below, then clipped.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+FILTER_TAU = 0.05  # s
+
+
+def sense_count(spec) -> int:
+    """Number of senses of a character: 10 + 2 per contact point + 1 per joint angle."""
+    return 10 + 2 * len(spec.contact_points) + spec.n_angles
+
+
+class Senses:
+    """Reads, filters and normalizes the senses of one :class:`ArticulatedBody` each step."""
+
+    def __init__(self, body) -> None:
+        spec, world = body.spec, body.world
+        self.body, self.client, self.ground = body, world.client, world.ground
+        self.dt = world.config.time_step
+        self.keep = np.exp(-self.dt / FILTER_TAU)
+        rods = spec.rods
+        self.rest_height = float(body.rest_com_height)
+        weight = spec.total_mass * world.config.gravity
+        contacts = spec.contact_points
+        self.n_contacts = len(contacts)
+        n_angles = spec.n_angles
+        self.names = (["com_height"] + [f"velocity.{a}" for a in "xyz"] + [f"angular_velocity.{a}" for a in "xyz"]
+                      + [f"up.{a}" for a in "xyz"] + [f"contact_force.{r}@{f:g}" for r, f in contacts]
+                      + [f"impulse.{r}@{f:g}" for r, f in contacts] + [f"angle.{n}" for n in spec.angle_names])
+        low = np.concatenate([[0.0], [-3.0] * 3, [-10.0] * 3, [-1.0] * 3, [0.0] * self.n_contacts,
+                              [0.0] * self.n_contacts, spec.angle_limits[:, 0]])
+        high = np.concatenate([[1.5 * self.rest_height], [3.0] * 3, [10.0] * 3, [1.0] * 3, [weight] * self.n_contacts,
+                               [0.05 * weight] * self.n_contacts, spec.angle_limits[:, 1]])
+        self.low, self.high = low, high
+        self.center, self.scale = (low + high) / 2, 2.0 / (high - low)
+        self.size = len(low)
+        assert self.size == 10 + 2 * self.n_contacts + n_angles
+        # link index -> (contact indices, their offsets in the link frame) to tell spheres apart
+        self._contact_of: dict[int, list[tuple[int, np.ndarray]]] = {}
+        for k, (rod_name, fraction) in enumerate(contacts):
+            i = [r.name for r in rods].index(rod_name)
+            link = -1 if i == 0 else body.rod_links[i - 1]
+            rod = rods[i]
+            offset = np.array(rod.start) + fraction * rod.vector - body.frame_origin(i)
+            self._contact_of.setdefault(link, []).append((k, offset))
+        self._raw = np.empty(self.size)
+        self._rod_links = body.rod_links
+        self._root_mass, self._link_masses = float(body.masses[0]), [float(m) for m in body.masses[1:]]
+        self._mass = float(body.masses.sum())
+        self.reset()
+
+    def reset(self) -> None:
+        self.filtered = None
+        self.last_force = np.zeros(self.n_contacts)
+
+    def set_period(self, period: float) -> None:
+        """How often :meth:`read` is called (s): the filter and the impulse use it."""
+        self.dt, self.keep = period, np.exp(-period / FILTER_TAU)
+
+    def read(self, q: np.ndarray) -> np.ndarray:
+        """The filtered, normalized senses now (``q``: the joint angles just read).
+
+        This runs every physics step, so it makes five PyBullet calls and a dozen numpy
+        operations on preallocated arrays, and the centre-of-mass height is summed in plain
+        Python over the links' z coordinates.
+        """
+        c, body = self.client, self.body.id
+        position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        linear, angular = p.getBaseVelocity(body, physicsClientId=c)
+        rotation = np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3))
+        links = p.getLinkStates(body, self._rod_links, physicsClientId=c)
+        raw, n = self._raw, self.n_contacts
+        raw[0] = (self._root_mass * position[2] + sum(m * s[0][2] for m, s in zip(self._link_masses, links))) / self._mass
+        raw[1:7] = (np.array((linear, angular)) @ rotation).ravel()  # both velocities in the root's frame
+        raw[7:10] = rotation[2]  # the world's up axis in the root's frame
+        force = raw[10 : 10 + n]
+        force[:] = 0.0
+        contacts = () if self.filtered is None else p.getContactPoints(bodyA=body, bodyB=self.ground, physicsClientId=c)
+        for contact in contacts:
+            spheres = self._contact_of.get(contact[3], ())
+            if len(spheres) == 1:
+                force[spheres[0][0]] += contact[9]
+            elif spheres:  # several spheres on one rod: the nearest to the contact point
+                local = rotation.T @ (np.array(contact[5]) - self._link_origin(contact[3], position))
+                force[min(spheres, key=lambda sphere: float(np.sum((sphere[1] - local) ** 2)))[0]] += contact[9]
+        impulse = raw[10 + n : 10 + 2 * n]
+        np.subtract(force, self.last_force, out=impulse)
+        np.maximum(impulse, 0.0, out=impulse)
+        impulse *= self.dt
+        self.last_force[:] = force
+        raw[10 + 2 * n :] = q
+        normalized = (raw - self.center) * self.scale  # affine, so filtering before or after is the same
+        if self.filtered is None:
+            self.filtered = normalized
+        else:
+            self.filtered = normalized + (self.filtered - normalized) * self.keep
+        return np.clip(self.filtered, -1.0, 1.0)
+
+    def _link_origin(self, link: int, position) -> np.ndarray:
+        if link == -1:
+            return np.asarray(position)
+        state = p.getLinkState(self.body.id, link, computeForwardKinematics=True, physicsClientId=self.client)
+        return np.asarray(state[4])

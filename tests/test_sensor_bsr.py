@@ -1,0 +1,106 @@
+"""The sensor BSR controller (paper §2.2): senses, arbitration, default, and the relevance heuristic."""
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule
+from bsr_gym.envs.articulated import ArticulatedEnv
+from optimizers.mutation import Mutator, relevance_rule
+
+
+def test_parameter_counts_match_the_paper(capsys):
+    counts = {(c, t): ArticulatedEnv(c, t, controller="sensor").genome.size
+              for c, t in (("bob", "biped_walk"), ("rex", "walk"), ("cujo", "bound"))}
+    with capsys.disabled():
+        print("\nsensor BSR parameter counts:", counts)
+    assert counts[("bob", "biped_walk")] == 880  # 34 senses: 10 x (2 x 34 + 20)
+    assert counts[("rex", "walk")] == 1280  # 54 senses: 12 contact points
+    assert gym.make("BSR/BobBiped-v0").unwrapped.controller_kind == "sensor"  # Bob's default, as in the paper
+    assert gym.make("BSR/RexWalk-v0").unwrapped.controller_kind == "time"
+
+
+def test_senses_are_named_normalized_and_filtered():
+    env = ArticulatedEnv("bob", "biped_walk", controller="sensor", record_senses=True)
+    senses = env.senses
+    assert senses.size == 34 and senses.names[0] == "com_height" and senses.names[-1].startswith("angle.")
+    _, info = env.evaluate(np.random.default_rng(0).uniform(-1, 1, 880))
+    path = info["senses"]
+    assert path.shape[1] == 34 and np.abs(path).max() <= 1.0
+    # standing at the start: up vector along the root's z, centre of mass at its rest height
+    assert path[0, senses.names.index("up.z")] == pytest.approx(1.0)
+    rest = (senses.rest_height - senses.center[0]) * senses.scale[0]
+    assert path[0, 0] == pytest.approx(rest, abs=1e-3)
+
+
+def _box(n, low, high, angle):
+    return SensorRule((low,) * n, (high,) * n, (angle,) * 2)
+
+
+def test_arbitration_picks_the_most_specific_stimulus_and_default_keeps_the_last_targets():
+    class FixedSenses:
+        def __init__(self):
+            self.values = iter([np.full(3, 0.1), np.full(3, 0.6), np.full(3, 0.95), np.full(3, -0.5)])
+
+        def reset(self):
+            pass
+
+        def set_period(self, period):
+            pass
+
+        def read(self, q):
+            return next(self.values)
+
+    rules = (_box(3, -0.2, 0.9, 1.0), _box(3, 0.0, 0.2, 2.0), _box(3, 0.5, 1.0, 3.0))
+    policy = SensorBSR(rules).policy(FixedSenses(), np.zeros(2), dt=1.0)  # dt >> tau: commands jump; reads every step
+    assert policy(0, None)[0] == pytest.approx(2.0)  # 0.1 is in rules 0 and 1; rule 1 is smaller
+    assert policy(1, None)[0] == pytest.approx(3.0)  # 0.6 in rules 0 and 2; rule 2 is smaller
+    assert policy(2, None)[0] == pytest.approx(3.0)  # 0.95: only rule 2
+    assert policy(3, None)[0] == pytest.approx(3.0)  # -0.5: no stimulus, the last targets hold
+    np.testing.assert_array_equal(policy.fired, [False, True, True])
+
+
+def test_no_rule_firing_holds_the_start_pose():
+    env = ArticulatedEnv("rex", "walk", controller="sensor")
+    empty = env.genome.encode(SensorBSR(tuple(SensorRule((1.0,) * 54, (1.0,) * 54, (0.5,) * 20) for _ in range(10))))
+    fitness, info = env.evaluate(empty)
+    assert len(info["rules_fired"]) == 0 and not info["fell"] and abs(info["forward"]) < 0.02
+
+
+@pytest.mark.parametrize("character, task", [("bob", "biped_walk"), ("rex", "walk")])
+def test_a_relevance_heuristic_rule_always_fires(character, task):
+    env = ArticulatedEnv(character, task, controller="sensor", record_senses=True, n_steps=400)
+    rng = np.random.default_rng(2024)
+    for trial in range(15):
+        x = rng.uniform(-1, 1, env.genome.size)
+        _, info = env.evaluate(x)
+        for _ in range(2):  # also on a parent whose rules already fire
+            child = x.copy()
+            rule = relevance_rule(child, env.genome, rng, info)
+            _, child_info = env.evaluate(child)
+            assert rule in child_info["rules_fired"], (trial, rule, child_info["rules_fired"])
+            x, info = child, child_info
+
+
+def test_sensor_mutation_creeps_or_adds_a_relevant_rule():
+    env = ArticulatedEnv("bob", "biped_walk", controller="sensor", record_senses=True, n_steps=200)
+    mutate = Mutator(env.genome, np.random.default_rng(0))
+    assert mutate.needs_infos and mutate.enrich_rounds == 4
+    x = np.random.default_rng(1).uniform(-1, 1, 880)
+    _, info = env.evaluate(x)
+    touched = [set(env.genome.rule_of[np.flatnonzero(mutate(x, info) != x)]) for _ in range(300)]
+    assert all(len(t) == 1 for t in touched)  # one rule either way
+
+
+def test_population_enrichment_makes_rules_fire_and_the_driver_records_senses():
+    import optimizers
+
+    env_kwargs = {"n_steps": 200}
+    genome = gym.make("BSR/BobBiped-v0", **env_kwargs).unwrapped.genome
+    opt = optimizers.make("sphc", genome, seed=0, initial=6, population=6)
+    assert opt.needs_infos
+    # 6 random controllers, then 4 rounds of relevance mutation of all 6: 30 evaluations
+    optimizers.optimize("BSR/BobBiped-v0", opt, budget=30, workers=1, env_kwargs=env_kwargs)
+    assert len(opt.ranked) == 6
+    for _, _, _, info in opt.ranked:
+        assert "senses" in info  # the driver asked the env to record them
+        assert len(info["rules_fired"]) >= 1  # random sensor controllers fire nothing; enriched ones do
