@@ -69,9 +69,9 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
 
-    print(f"{'env (1000 steps, 1/240 s)':34s} {'ms/eval':>8s} {'ms in step':>10s} {'outside step':>13s}")
+    print(f"{'env, time-based (1000 steps, 1/240 s)':34s} {'ms/eval':>8s} {'ms in step':>10s} {'outside step':>13s}")
     for env_id in ENVS:
-        env = gym.make(env_id).unwrapped
+        env = gym.make(env_id, controller="time").unwrapped  # benchmarks/bench_sensor.py: the sensor one
         actions = upright_controllers(env, args.evaluations, rng)
         ms, step_ms, outside = measure(env, actions)
         steps = np.mean([env.evaluate(a)[1]["steps"] for a in actions])

@@ -60,7 +60,7 @@ def main() -> None:
     actions = rng.uniform(-1, 1, (args.evaluations, 250))
 
     print(f"{'env':26s} {'ms/eval':>8s} {'ms in step':>10s} {'outside step':>13s}")
-    for env_id in bsr_gym.ENV_SPECS:
+    for env_id in [e for e in bsr_gym.ENV_SPECS if e.startswith("BSR/MrJello")]:
         env = gym.make(env_id).unwrapped
         env.evaluate(actions[0])  # warm-up
         ms, step_ms, outside = measure(env, actions)
