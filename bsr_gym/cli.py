@@ -103,21 +103,17 @@ def _media(out: Path, result) -> None:
         return
     try:
         plots.evaluations(result.history, out / "learning_curve.png", title=f"{result.env_id}, {result.optimizer}")
-        frames = _frames(result.env_id, result.best_x, prelude=(result_env_kwargs(out).get("prelude") or []))
+        import optimizers
+
+        frames = _frames(result.env_id, result.best_x, **optimizers.RunFolder(out).config.get("env_kwargs", {}))
         print(f"learning curve: {out / 'learning_curve.png'}\nbest motion: {write_video(frames, out / 'best.gif')}")
     except ImportError as error:
         print(f"(no plot or GIF: {error}; pip install 'bsr-gym[viz]')")
 
 
-def result_env_kwargs(folder: Path) -> dict:
-    import optimizers
-
-    return optimizers.RunFolder(folder).config.get("env_kwargs", {})
-
-
-def _frames(env_id: str, x, prelude=(), **env_kwargs) -> list[np.ndarray]:
-    env = gym.make(env_id, render_mode="rgb_array_list", prelude=list(prelude), **env_kwargs) if prelude else \
-        gym.make(env_id, render_mode="rgb_array_list", **env_kwargs)
+def _frames(env_id: str, x, **env_kwargs) -> list[np.ndarray]:
+    """Frames of one evaluation of ``x`` (env keywords as the run used them)."""
+    env = gym.make(env_id, render_mode="rgb_array_list", **env_kwargs)
     env.reset(seed=0)
     env.step(np.asarray(x, float))
     frames = env.render()
