@@ -107,8 +107,9 @@ class ProcessEvaluator:
                 attempts[list(pending)] += 1
                 if attempts.max() > MAX_RETRIES:
                     bad = chunks[int(np.argmax(attempts))]
-                    raise RuntimeError(f"{self.env_id}: candidates {bad.tolist()} of the batch killed their worker "
-                                       f"{MAX_RETRIES + 1} times") from None
+                    raise RuntimeError(f"{self.env_id}: the worker evaluating candidates {bad.tolist()} of the batch "
+                                       f"died {MAX_RETRIES + 1} times (killed, crashed, or could not start: "
+                                       f"see its traceback above)") from None
                 self.retried += sum(len(chunks[k]) for k in pending)
                 self.pool.shutdown(wait=False, cancel_futures=True)
                 self.pool = self._new_pool()
