@@ -153,19 +153,13 @@ class ArticulatedEnv(BSREnv):
 
     def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
         trajectory = self._simulate(vector, timed=timed)
-        self.last_trajectory = trajectory
-        if trajectory.diverged:
-            fitness, terms = self.task.diverged_fitness, {}
-        else:
-            fitness, terms = self.task.score(trajectory)
-        info = dict(terms)
-        info.update(diverged=trajectory.diverged, steps=trajectory.steps,
-                    com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
+        fitness, info = self.score(trajectory, steps=trajectory.steps,
+                                   com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
         if self.policy is not None:
             info["rules_fired"] = np.flatnonzero(self.policy.fired)
             if self.record_senses:
                 info["senses"] = np.array(self.policy.recorded)  # float64: exact points for the relevance heuristic
-        return float(fitness), info
+        return fitness, info
 
     def motion_frames(self) -> list[np.ndarray]:
         return [self._frame(*pose) for pose in self.last_trajectory.poses]

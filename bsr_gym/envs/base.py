@@ -79,6 +79,16 @@ class BSREnv(gym.Env):
             raise ValueError(f"{name}: action must be {expected}; {bad.size} non-finite entries: {shown}")
         return np.clip(vector, -1.0, 1.0)
 
+    def score(self, trajectory: Any, **summary: Any) -> tuple[float, dict[str, Any]]:
+        """The task's fitness of a simulated motion and the info dict: its terms, ``diverged`` and
+        ``summary``. A diverged motion is not scored: it gets the task's ``diverged_fitness``."""
+        self.last_trajectory = trajectory
+        if trajectory.diverged:
+            fitness, terms = self.task.diverged_fitness, {}
+        else:
+            fitness, terms = self.task.score(trajectory)
+        return float(fitness), {**terms, "diverged": trajectory.diverged, **summary}
+
     @abstractmethod
     def evaluate(self, vector: np.ndarray) -> tuple[float, dict[str, Any]]:
         """Simulate the controller ``vector`` (already valid) and return (fitness, info)."""

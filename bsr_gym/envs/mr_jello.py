@@ -117,18 +117,8 @@ class MrJelloEnv(BSREnv):
             self.n_steps, self.world.config.time_step, self.spec_data.natural_lengths, self.spec_data.actuation_tau
         )
         trajectory = self.body.simulate(commands, timed=timed)
-        self.last_trajectory = trajectory
-        if trajectory.diverged:
-            fitness, terms = self.task.diverged_fitness, {}
-        else:
-            fitness, terms = self.task.score(trajectory)
-        info = dict(terms)
-        info.update(
-            diverged=trajectory.diverged,
-            steps=len(trajectory.positions) - 1,
-            com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32),
-        )
-        return float(fitness), info
+        return self.score(trajectory, steps=len(trajectory.positions) - 1,
+                          com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
 
     def motion_frames(self) -> list[np.ndarray]:
         trajectory = self.last_trajectory
