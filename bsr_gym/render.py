@@ -10,6 +10,7 @@ from typing import Sequence
 
 import numpy as np
 import pybullet as p
+from scipy.spatial.transform import Rotation
 
 RENDER_FPS = 30
 WIDTH, HEIGHT = 320, 240
@@ -40,9 +41,8 @@ def capsule_between(client: int, radius: float, length: float, color: Sequence[f
 
 
 def orientation_along(vector: np.ndarray) -> tuple[float, float, float, float]:
-    """Quaternion turning the z axis onto ``vector``."""
-    from scipy.spatial.transform import Rotation
-
+    """Quaternion turning the z axis onto ``vector`` (capsules, and rods' inertial frames)."""
+    vector = np.asarray(vector, float)
     return tuple(Rotation.align_vectors([vector / np.linalg.norm(vector)], [[0.0, 0.0, 1.0]])[0].as_quat())
 
 

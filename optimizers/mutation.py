@@ -20,7 +20,7 @@ import numpy as np
 
 from bsr_gym.controllers.genome import Genome, ParamKind
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
-from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
+from bsr_gym.controllers.sensor_bsr import MIN_WIDTH, SensorBSRGenome
 
 # (probability, action, kind, scope): scope "one" is one entry of one rule, "rule" every entry
 # of that kind in one rule. Paper, Table 1.
@@ -104,7 +104,7 @@ def relevance_rule(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Genera
         end = point + reach * direction
         low = np.clip(np.minimum(point, end) - margin, -1.0, 1.0)
         high = np.clip(np.maximum(point, end) + margin, -1.0, 1.0)
-        volume = np.log(np.maximum(high - low, 1e-6)).sum()
+        volume = np.log(np.maximum(high - low, MIN_WIDTH)).sum()
         if all(not _contains(x, genome, r, point) or _log_volume(x, genome, r) > volume for r in others):
             break
         reach, margin = reach / 2, margin / 2
@@ -119,7 +119,7 @@ def _contains(x: np.ndarray, genome: SensorBSRGenome, rule: int, point: np.ndarr
 
 def _log_volume(x: np.ndarray, genome: SensorBSRGenome, rule: int) -> float:
     a, b = (x[s] for s in genome.stimulus_slices(rule))
-    return float(np.log(np.maximum(np.abs(b - a), 1e-6)).sum())
+    return float(np.log(np.maximum(np.abs(b - a), MIN_WIDTH)).sum())
 
 
 def sensor_mutation(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Generator, creep: float, info=None) -> np.ndarray:

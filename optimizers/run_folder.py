@@ -68,17 +68,22 @@ class RunFolder:
         write_atomic(folder.path / "history.csv", ",".join(HISTORY_FIELDS) + "\n")
         return folder
 
+    def _read(self, name: str, what: str, missing: str, parse):
+        """``parse(path)`` of one file of the folder; a missing or unparsable file is a ValueError."""
+        path = self.path / name
+        if not path.is_file():
+            raise ValueError(f"{self.path} {missing}")
+        try:
+            return parse(path)
+        except Exception as error:  # json, csv and pickle raise many types on garbage
+            raise ValueError(f"{path} is not a readable bsr-gym {what} ({type(error).__name__}: {error})") from None
+
     @property
     def config(self) -> dict:
-        path = self.path / "config.json"
-        if not path.is_file():
-            raise ValueError(f"{self.path} is not a bsr-gym run folder: it has no config.json")
-        try:
-            config = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as error:
-            raise ValueError(f"{path} is corrupt: {error}") from None
+        config = self._read("config.json", "run configuration", "is not a bsr-gym run folder: it has no config.json",
+                            lambda path: json.loads(path.read_text()))
         if not isinstance(config, dict) or config.get("format") != FORMAT:
-            raise ValueError(f"{path} is not a bsr-gym run configuration (expected format {FORMAT!r})")
+            raise ValueError(f"{self.path / 'config.json'} is not a bsr-gym run configuration (expected format {FORMAT!r})")
         return config
 
     def append_history(self, rows: np.ndarray) -> None:
@@ -89,30 +94,21 @@ class RunFolder:
         write_atomic(self.path / "history.csv", ",".join(HISTORY_FIELDS) + "\n" + _rows(history))
 
     def history(self) -> np.ndarray:
-        path = self.path / "history.csv"
-        if not path.is_file():
-            raise ValueError(f"{self.path} is not a bsr-gym run folder: it has no history.csv")
-        lines = path.read_text().splitlines()
-        if not lines or tuple(lines[0].split(",")) != HISTORY_FIELDS:
-            raise ValueError(f"{path}: expected the columns {','.join(HISTORY_FIELDS)}")
-        try:
+        def parse(path: Path) -> np.ndarray:
+            lines = path.read_text().splitlines()
+            if not lines or tuple(lines[0].split(",")) != HISTORY_FIELDS:
+                raise ValueError(f"expected the columns {','.join(HISTORY_FIELDS)}")
             rows = [tuple(float(v) for v in line.split(",")) for line in lines[1:] if line]
             return np.array(rows, dtype=HISTORY_DTYPE)
-        except ValueError as error:
-            raise ValueError(f"{path} is corrupt: {error}") from None
+
+        return self._read("history.csv", "history", "is not a bsr-gym run folder: it has no history.csv", parse)
 
     def write_best(self, fitness: float, x: np.ndarray, info: dict, controller: Any) -> None:
         best = {"fitness": fitness, "x": np.asarray(x).tolist(), "info": info, "controller": controller}
         write_atomic(self.path / "best.json", json.dumps(best, indent=1, default=jsonable))
 
     def best(self) -> dict:
-        path = self.path / "best.json"
-        if not path.is_file():
-            raise ValueError(f"{self.path} has no best.json yet")
-        try:
-            return json.loads(path.read_text())
-        except json.JSONDecodeError as error:
-            raise ValueError(f"{path} is corrupt: {error}") from None
+        return self._read("best.json", "best controller", "has no best.json yet", lambda path: json.loads(path.read_text()))
 
     def write_status(self, **status: Any) -> None:
         write_atomic(self.path / "status.json", json.dumps(status, default=jsonable))
@@ -121,13 +117,7 @@ class RunFolder:
         write_atomic(self.path / "checkpoint.pkl", pickle.dumps({"format": FORMAT, **state}))
 
     def checkpoint(self) -> dict:
-        path = self.path / "checkpoint.pkl"
-        if not path.is_file():
-            raise ValueError(f"{self.path} has no checkpoint to resume from")
-        try:
-            state = pickle.loads(path.read_bytes())
-        except Exception as error:  # pickle raises many types on garbage
-            raise ValueError(f"{path} is not a readable bsr-gym checkpoint ({type(error).__name__}: {error})") from None
+        state = self._read("checkpoint.pkl", "checkpoint", "has no checkpoint to resume from", lambda path: pickle.loads(path.read_bytes()))
         if not isinstance(state, dict) or state.get("format") != FORMAT:
-            raise ValueError(f"{path} is not a bsr-gym checkpoint (expected format {FORMAT!r})")
+            raise ValueError(f"{self.path / 'checkpoint.pkl'} is not a bsr-gym checkpoint (expected format {FORMAT!r})")
         return state

@@ -2,7 +2,7 @@
 
 Each rule's stimulus is a hyperrectangle in the space of normalized senses
 (:mod:`bsr_gym.sim.senses`): a low and a high bound per sense, in [-1, 1]. Its response is a
-target angle for every joint. Every physics step the filtered senses are read and:
+target angle for every joint. At every control period the filtered senses are read and:
 
 - **arbitration**: when several stimuli contain the sense point, the most specific one (the
   smallest hyperrectangle, by the sum of the logarithms of its widths) wins; ties go to the lower
@@ -31,7 +31,7 @@ from bsr_gym.controllers.genome import Genome, ParamKind, from_unit, to_unit
 
 COMMAND_TAU = 0.05  # s
 CONTROL_RATE = 48.0  # Hz
-_MIN_WIDTH = 1e-6  # widths below this count as this, so volumes stay finite
+MIN_WIDTH = 1e-6  # widths below this count as this, so volumes stay finite
 _RECORD_EVERY = 2  # control periods between recorded sense points
 
 
@@ -55,14 +55,14 @@ class SensorBSR:
 
 
 class SensorPolicy:
-    """The closed loop of one motion: senses in, commanded joint angles out, once per step."""
+    """The closed loop of one motion: senses in at the control rate, commanded angles out every step."""
 
     def __init__(self, controller: SensorBSR, senses, start_command: np.ndarray, dt: float, record: bool) -> None:
         rules = controller.rules
         self.low = np.array([r.low for r in rules])
         self.high = np.array([r.high for r in rules])
         self.targets = np.array([r.angles for r in rules])
-        self.log_volume = np.log(np.maximum(self.high - self.low, _MIN_WIDTH)).sum(axis=1)
+        self.log_volume = np.log(np.maximum(self.high - self.low, MIN_WIDTH)).sum(axis=1)
         self.senses = senses
         senses.reset()
         self.command = np.array(start_command, float)

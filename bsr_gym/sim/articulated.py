@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
-from scipy.spatial.transform import Rotation
 
 from bsr_gym.characters.articulated import ArticulatedSpec
+from bsr_gym.render import orientation_along
 from bsr_gym.sim.world import World
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -52,11 +52,6 @@ class ArticulatedTrajectory:
     diverged: bool
     final: FigureState | None
     poses: list = field(default_factory=list)  # (base position, base orientation, angles) for rendering
-
-
-def _along(vector) -> tuple:
-    """Quaternion turning the z axis onto ``vector`` (the axis of a rod's inertia and capsule)."""
-    return tuple(Rotation.align_vectors([np.asarray(vector) / np.linalg.norm(vector)], [[0.0, 0.0, 1.0]])[0].as_quat())
 
 
 def _rod_inertia(rod) -> tuple[float, float, float]:
@@ -129,7 +124,7 @@ class ArticulatedBody:
             center = np.array(rod.start) + rod.vector / 2 - frame_origin(i)
             return p.createVisualShape(
                 p.GEOM_CAPSULE, radius=rod.radius, length=max(rod.length - 2 * rod.radius, 1e-3),
-                visualFramePosition=tuple(center), visualFrameOrientation=_along(rod.vector),
+                visualFramePosition=tuple(center), visualFrameOrientation=orientation_along(rod.vector),
                 rgbaColor=(0.85, 0.6, 0.25, 1.0), physicsClientId=c)
 
         masses, shapes, visuals, positions, parents, axes, inertial_pos, inertial_orn = [], [], [], [], [], [], [], []
@@ -140,7 +135,7 @@ class ArticulatedBody:
             parent = index[rod.parent]
             parent_link = 0 if parent == 0 else rod_link[parent] + 1  # 1-based, 0 = base
             center = np.array(rod.start) + rod.vector / 2 - frame_origin(i)
-            along = _along(rod.vector)
+            along = orientation_along(rod.vector)
             # the massless link between theta and psi, then the rod
             masses += [0.0, rod.mass]
             shapes += [-1, contact_shape(i)]

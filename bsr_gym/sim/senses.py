@@ -32,14 +32,12 @@ class Senses:
     def __init__(self, body) -> None:
         spec, world = body.spec, body.world
         self.body, self.client, self.ground = body, world.client, world.ground
-        self.dt = world.config.time_step
-        self.keep = np.exp(-self.dt / FILTER_TAU)
+        self.set_period(world.config.time_step)  # the controller sets its own reading period
         rods = spec.rods
         self.rest_height = float(body.rest_com_height)
         weight = spec.total_mass * world.config.gravity
         contacts = spec.contact_points
         self.n_contacts = len(contacts)
-        n_angles = spec.n_angles
         self.names = (["com_height"] + [f"velocity.{a}" for a in "xyz"] + [f"angular_velocity.{a}" for a in "xyz"]
                       + [f"up.{a}" for a in "xyz"] + [f"contact_force.{r}@{f:g}" for r, f in contacts]
                       + [f"impulse.{r}@{f:g}" for r, f in contacts] + [f"angle.{n}" for n in spec.angle_names])
@@ -49,8 +47,7 @@ class Senses:
                                [0.05 * weight] * self.n_contacts, spec.angle_limits[:, 1]])
         self.low, self.high = low, high
         self.center, self.scale = (low + high) / 2, 2.0 / (high - low)
-        self.size = len(low)
-        assert self.size == 10 + 2 * self.n_contacts + n_angles
+        self.size = sense_count(spec)
         # link index -> (contact indices, their offsets in the link frame) to tell spheres apart
         self._contact_of: dict[int, list[tuple[int, np.ndarray]]] = {}
         for k, (rod_name, fraction) in enumerate(contacts):
@@ -76,9 +73,9 @@ class Senses:
     def read(self, q: np.ndarray) -> np.ndarray:
         """The filtered, normalized senses now (``q``: the joint angles just read).
 
-        This runs every physics step, so it makes five PyBullet calls and a dozen numpy
-        operations on preallocated arrays, and the centre-of-mass height is summed in plain
-        Python over the links' z coordinates.
+        This runs at the controller's rate inside the simulation loop, so it makes five PyBullet
+        calls and a dozen numpy operations on preallocated arrays, and the centre-of-mass height
+        is summed in plain Python over the links' z coordinates.
         """
         c, body = self.client, self.body.id
         position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=c)
