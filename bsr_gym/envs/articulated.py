@@ -63,7 +63,7 @@ class ArticulatedEnv(BSREnv):
     - ``bound`` (Cujo): forward distance.
     - ``walk`` (Rex): forward - 0.5 x sideways - 1 x fell.
     - ``turn`` (Rex): 1 - |turn - 90 deg| / 90 deg - 1 x fell.
-    - ``biped_walk`` (Bob): forward - 0.5 x |net turn in rad| - 1 x fell.
+    - ``biped_walk`` (Bob): forward - 0.5 x |net turn in rad| - 1 x fell + 0.5 x seconds before a fall.
     A fall (root tilted past 60 degrees, or below its fall height) ends the simulation early.
     A diverged simulation (joint speeds over 200 rad/s, or NaN) scores -10 with
     ``info["diverged"] = True``.

@@ -38,19 +38,26 @@ def motion_terms(trajectory: ArticulatedTrajectory) -> dict[str, float]:
 
 
 class Locomotion(Task):
-    """fitness = forward - side_weight x sideways - turn_weight x |net turn (rad)| - fall_penalty x fell.
+    """fitness = forward - side_weight x sideways - turn_weight x |net turn (rad)| - fall_penalty x fell
+    + alive_bonus x seconds simulated.
 
-    Distances in metres, of the centre of mass, along and across the heading at the start.
+    Distances in metres, of the centre of mass, along and across the heading at the start. The
+    alive bonus (per second before a fall ends the motion, as Gymnasium's Humanoid pays per step)
+    is for the unstable biped: without it, lunging forward and falling beats every first step.
     """
 
-    def __init__(self, name: str, side_weight: float = 0.0, turn_weight: float = 0.0, fall_penalty: float = 1.0) -> None:
+    def __init__(self, name: str, side_weight: float = 0.0, turn_weight: float = 0.0, fall_penalty: float = 1.0,
+                 alive_bonus: float = 0.0) -> None:
         self.name, self.side_weight, self.turn_weight, self.fall_penalty = name, side_weight, turn_weight, fall_penalty
+        self.alive_bonus = alive_bonus
         self.diverged_fitness = -10.0
 
     def score(self, trajectory: ArticulatedTrajectory) -> tuple[float, dict[str, float]]:
         t = motion_terms(trajectory)
         fitness = (t["forward"] - self.side_weight * t["sideways"]
                    - self.turn_weight * abs(np.radians(t["turn_deg"])) - self.fall_penalty * t["fell"])
+        if self.alive_bonus:
+            fitness += self.alive_bonus * t["seconds"]
         return float(fitness), t
 
 
@@ -77,5 +84,5 @@ TASKS = {
     "bound": lambda: Locomotion("bound", fall_penalty=0.0),
     "walk": lambda: Locomotion("walk", side_weight=0.5, fall_penalty=1.0),
     "turn": lambda: Turn(),
-    "biped_walk": lambda: Locomotion("biped_walk", turn_weight=0.5, fall_penalty=1.0),
+    "biped_walk": lambda: Locomotion("biped_walk", turn_weight=0.5, fall_penalty=1.0, alive_bonus=0.5),
 }
