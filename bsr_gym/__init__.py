@@ -2,9 +2,9 @@
 
 Importing the package registers every env (``gym.make("BSR/MrJelloJump-v0")``).
 """
-from bsr_gym.envs import ENV_SPECS, register_all
+from bsr_gym.envs import CONTROL_SPECS, ENV_SPECS, control_twin, register_all
 
 __version__ = "0.1.0"
-__all__ = ["ENV_SPECS", "register_all", "__version__"]
+__all__ = ["CONTROL_SPECS", "ENV_SPECS", "control_twin", "register_all", "__version__"]
 
 register_all()

@@ -43,8 +43,8 @@ SEARCHES = {
     "jello-shuffle": Search(("BSR/MrJelloShuffle-v0",), 6000),
     "cujo-bound": Search(("BSR/CujoBound-v0",), 8000),
     "rex-walk-turn-walk": Search(("BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/RexWalk-v0"), 3000),
-    "bob-sensor": Search(("BSR/BobBiped-v0",), 30000),
-    "bob-time": Search(("BSR/BobBiped-v0",), 30000, {"controller": "time"}),
+    "bob-sensor": Search(("BSR/BobBiped-v0",), 20000),
+    "bob-time": Search(("BSR/BobBiped-v0",), 20000, {"controller": "time"}),
 }
 OPTIMIZERS = ("sphc", "cmaes")
 

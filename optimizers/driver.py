@@ -26,7 +26,7 @@ class Result:
     best_fitness: float
     best_info: dict
     controller: Any
-    history: np.ndarray  # structured: index, fitness, best (so far), elapsed (s)
+    history: np.ndarray  # structured: index, fitness, best (so far), elapsed (s), steps (simulation steps so far)
     seconds: float
     retried: int = 0  # evaluations re-run because their worker died
     hyperparameters: dict = field(default_factory=dict)
@@ -40,7 +40,7 @@ def load_history(folder: str | os.PathLike) -> np.ndarray:
 def optimize(
     env_id: str,
     optimizer: str | Optimizer = "sphc",
-    budget: int = 1000,
+    budget: int | None = None,
     seed: int = 0,
     workers: int | None = None,
     callback: Callable[[Optimizer, np.ndarray], bool | None] | None = None,
@@ -50,9 +50,10 @@ def optimize(
     checkpoint_every: int = 500,
     executor: str = "process",
     address: str | None = None,
+    steps: int | None = None,
     **hyperparameters: Any,
 ) -> Result:
-    """Search ``env_id`` for ``budget`` evaluations and return the :class:`Result`.
+    """Search ``env_id`` for ``budget`` evaluations (default 1000) or ``steps`` simulation steps.
 
     ``optimizer`` is a registry name (hyperparameters as keywords) or a ready instance.
     ``workers`` local processes (default: all cores; 1 = this process) or, with
@@ -60,24 +61,42 @@ def optimize(
     batch size is the optimizer's own, so a seed gives the same run for any workers or executor.
     ``callback(optimizer, history)`` runs after every told batch; returning False stops early.
 
+    ``steps`` budgets simulation steps instead, the currency shared with per-step agents: the run
+    stops after the batch that used them up (evaluations that end early, by a fall, cost less),
+    and the optimizer plans for ``steps / n_steps`` evaluations unless ``budget`` says otherwise.
+    On a per-step twin (``BSR/RexWalkControl-v0``) ``optimizer`` is an SB3 agent (``ppo``, ``sac``,
+    ``td3``) acting at every control step; see :mod:`optimizers.per_step`. The history has a row
+    per evaluation (per episode on a twin) with the simulation steps used so far.
+
     ``out`` writes a run folder (``optimizers.run_folder``) as the run goes, with a checkpoint
     every ``checkpoint_every`` evaluations; ``resume=True`` continues the run in ``out`` from its
     last checkpoint and ends with the same result as an uninterrupted run.
     """
-    if budget < 1:
-        raise ValueError(f"budget must be >= 1 evaluations, got {budget}")
+    for name, value in (("budget", budget), ("steps", steps)):
+        if value is not None and int(value) < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value}")
     if not isinstance(env_id, str) or env_id not in gym.registry:
         import bsr_gym
 
-        raise ValueError(f"unknown env {env_id!r}; valid: {', '.join(bsr_gym.ENV_SPECS)}")
+        raise ValueError(f"unknown env {env_id!r}; valid: {', '.join([*bsr_gym.ENV_SPECS, *bsr_gym.CONTROL_SPECS])}")
     probe = gym.make(env_id, **(env_kwargs or {}))
+    episode_steps = probe.unwrapped.n_steps
+    if hasattr(probe.unwrapped, "motion_env"):  # a per-step twin
+        probe.close()
+        from optimizers.per_step import learn_per_step
+
+        return learn_per_step(env_id, optimizer, steps or (budget or 1000) * episode_steps, seed, callback,
+                              env_kwargs, out, resume, **hyperparameters)
     genome = probe.unwrapped.genome
     probe.close()
+    if budget is None:
+        budget = -(-int(steps) // episode_steps) if steps is not None else 1000
     config = {"env_id": env_id, "optimizer": optimizer if isinstance(optimizer, str) else optimizer.name,
-              "seed": seed, "budget": budget, "hyperparameters": hyperparameters, "env_kwargs": env_kwargs or {}}
+              "seed": seed, "budget": budget, "steps": steps, "hyperparameters": hyperparameters,
+              "env_kwargs": env_kwargs or {}}
 
-    history = np.zeros(budget, dtype=HISTORY_DTYPE)
-    done, best, best_info, elapsed_before = 0, -np.inf, {}, 0.0
+    history = np.zeros(budget, dtype=HISTORY_DTYPE)  # grows when a steps budget allows more
+    done, used, best, best_info, elapsed_before = 0, 0, -np.inf, {}, 0.0
     folder = None
     if resume:
         if out is None:
@@ -86,8 +105,10 @@ def optimize(
         _check_same_run(folder.config, config)
         state = folder.checkpoint()
         opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
+        history = _room(history, done)
         history[:done], elapsed_before = state["history"], state["elapsed"]
-        folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
+        used = int(history["steps"][done - 1]) if done else 0
+        folder.rewrite_history(state["history"])  # drop rows evaluated after the checkpoint
     else:
         opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
         if out is not None:
@@ -97,27 +118,33 @@ def optimize(
     evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
     start = time.perf_counter() - elapsed_before
     since_checkpoint = 0
+
+    def more() -> bool:
+        return used < steps if steps is not None else done < budget
+
     try:
-        while done < budget:
-            batch = opt.ask(min(opt.batch_size, budget - done))
+        while more():
+            batch = opt.ask(opt.batch_size if steps is not None else min(opt.batch_size, budget - done))
             fitness, infos = evaluator(batch)
             opt.tell(batch, fitness, infos)
             elapsed = time.perf_counter() - start
             first, improved = done, False
+            history = _room(history, done + len(fitness))
             for value, info in zip(fitness, infos):
                 if value > best:
                     best, best_info, improved = value, info, True
-                history[done] = (done, value, best, elapsed)
+                used += int(info.get("steps", episode_steps))
+                history[done] = (done, value, best, elapsed, used)
                 done += 1
             since_checkpoint += done - first
             if folder is not None:
                 folder.append_history(history[first:done])
                 if improved:
                     folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
-                if (since_checkpoint >= checkpoint_every or done >= budget) and opt.supports_checkpoint:
+                if (since_checkpoint >= checkpoint_every or not more()) and opt.supports_checkpoint:
                     folder.write_checkpoint({"optimizer": opt, "done": done, "best": best, "best_info": best_info,
                                              "history": history[:done].copy(), "elapsed": elapsed})
-                    folder.write_status(done=done, retried=evaluator.retried, finished=done >= budget)
+                    folder.write_status(done=done, steps=used, retried=evaluator.retried, finished=not more())
                     since_checkpoint = 0
             if callback is not None and callback(opt, history[:done]) is False:
                 break
@@ -125,14 +152,22 @@ def optimize(
         retried = evaluator.retried
         evaluator.close()
         opt.close()
-    history = history[:done]
     if folder is not None:
-        folder.write_status(done=done, retried=retried, finished=done >= budget)
+        folder.write_status(done=done, steps=used, retried=retried, finished=not more())
     return Result(
         env_id=env_id, optimizer=opt.name, seed=seed, budget=budget, best_x=opt.best_x,
         best_fitness=float(opt.best_fitness), best_info=best_info, controller=genome.decode(opt.best_x),
-        history=history, seconds=time.perf_counter() - start, retried=retried, hyperparameters=hyperparameters,
+        history=history[:done], seconds=time.perf_counter() - start, retried=retried, hyperparameters=hyperparameters,
     )
+
+
+def _room(history: np.ndarray, n: int) -> np.ndarray:
+    """``history`` with room for at least ``n`` rows (doubling, so growth costs O(rows))."""
+    if n <= len(history):
+        return history
+    grown = np.zeros(max(n, 2 * len(history)), dtype=history.dtype)
+    grown[: len(history)] = history
+    return grown
 
 
 def _check_same_run(saved: dict, asked: dict) -> None:
@@ -141,7 +176,8 @@ def _check_same_run(saved: dict, asked: dict) -> None:
     from optimizers.run_folder import jsonable
 
     normal = json.loads(json.dumps(asked, default=jsonable))
-    different = [k for k in ("env_id", "optimizer", "seed", "budget", "hyperparameters", "env_kwargs") if saved.get(k) != normal.get(k)]
+    different = [k for k in ("env_id", "optimizer", "seed", "budget", "steps", "hyperparameters", "env_kwargs")
+                 if saved.get(k) != normal.get(k)]
     if different:
         raise ValueError("cannot resume: the run folder was started with different "
                          + ", ".join(f"{k} ({saved.get(k)!r}, now {normal.get(k)!r})" for k in different))

@@ -30,13 +30,24 @@ def _as_history(run: History | str | os.PathLike) -> History:
     return run if isinstance(run, np.ndarray) else load_history(run)
 
 
+def _x(history: History, per_evaluation: int | None) -> np.ndarray:
+    """Evaluations, or evaluation-equivalents (simulation steps / steps of a full evaluation)."""
+    return history["index"] + 1.0 if per_evaluation is None else history["steps"] / per_evaluation
+
+
+def _xlabel(per_evaluation: int | None) -> str:
+    if per_evaluation is None:
+        return "evaluations"
+    return f"evaluation-equivalents (simulation steps / {per_evaluation})"
+
+
 @contextmanager
-def _figure(path: str | os.PathLike, title: str, ylabel: str):
+def _figure(path: str | os.PathLike, title: str, ylabel: str, xlabel: str = "evaluations"):
     """Axes to draw on; labelled, saved to ``path`` and closed on exit."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     yield ax
-    ax.set(xlabel="evaluations", ylabel=ylabel, title=title)
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -52,16 +63,23 @@ def best_so_far(runs: Mapping[str, History | str], path: str | os.PathLike, titl
     return Path(path)
 
 
-def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLike, title: str = "") -> Path:
-    """Figure 4: per optimizer, the median best-so-far over seeds with the min-max band."""
-    with _figure(path, title, "best fitness so far") as ax:
+def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLike, title: str = "",
+           per_evaluation: int | None = None) -> Path:
+    """Figure 4: per optimizer, the median best-so-far over seeds with the min-max band.
+
+    ``per_evaluation`` (simulation steps of one full evaluation) puts every run on the axis of
+    simulation steps, in evaluation-equivalents, so per-step agents and searches share a plot.
+    """
+    with _figure(path, title, "best fitness so far", _xlabel(per_evaluation)) as ax:
         for label, runs in groups.items():
             histories = [_as_history(r) for r in runs]
-            n = min(len(h) for h in histories)
-            curves = np.array([h["best"][:n] for h in histories])
-            x = np.arange(1, n + 1)
+            end = min(_x(h, per_evaluation)[-1] for h in histories)
+            x = np.linspace(end / 200, end, 200)
+            # best so far at each x: that of the last row at or before it (nan before the first)
+            curves = np.array([np.r_[np.nan, h["best"]][np.searchsorted(_x(h, per_evaluation), x, side="right")]
+                               for h in histories])
             (line,) = ax.plot(x, np.median(curves, axis=0), label=f"{label} (median of {len(curves)})")
-            ax.fill_between(x, curves.min(axis=0), curves.max(axis=0), color=line.get_color(), alpha=0.2)
+            ax.fill_between(x, np.min(curves, axis=0), np.max(curves, axis=0), color=line.get_color(), alpha=0.2)
     return Path(path)
 
 

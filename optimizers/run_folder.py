@@ -24,8 +24,11 @@ from typing import Any
 import numpy as np
 
 FORMAT = "bsr-gym-run/1"
-HISTORY_FIELDS = ("index", "fitness", "best", "elapsed")
-HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", float), ("elapsed", float)])
+# One row per evaluation (per episode for a per-step agent); steps = simulation steps so far.
+HISTORY_FIELDS = ("index", "fitness", "best", "elapsed", "steps")
+HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", float), ("elapsed", float),
+                          ("steps", np.int64)])
+_FIELDS_BEFORE_STEPS = HISTORY_FIELDS[:4]  # folders written before the steps column; read with steps = -1
 
 
 def jsonable(value: Any) -> Any:
@@ -96,15 +99,18 @@ class RunFolder:
     def history(self) -> np.ndarray:
         def parse(path: Path) -> np.ndarray:
             lines = path.read_text().splitlines()
-            if not lines or tuple(lines[0].split(",")) != HISTORY_FIELDS:
+            header = tuple(lines[0].split(",")) if lines else ()
+            if header not in (HISTORY_FIELDS, _FIELDS_BEFORE_STEPS):
                 raise ValueError(f"expected the columns {','.join(HISTORY_FIELDS)}")
-            rows = [tuple(float(v) for v in line.split(",")) for line in lines[1:] if line]
+            missing = (-1.0,) * (len(HISTORY_FIELDS) - len(header))
+            rows = [tuple(float(v) for v in line.split(",")) + missing for line in lines[1:] if line]
             return np.array(rows, dtype=HISTORY_DTYPE)
 
         return self._read("history.csv", "history", "is not a bsr-gym run folder: it has no history.csv", parse)
 
-    def write_best(self, fitness: float, x: np.ndarray, info: dict, controller: Any) -> None:
-        best = {"fitness": fitness, "x": np.asarray(x).tolist(), "info": info, "controller": controller}
+    def write_best(self, fitness: float, x: np.ndarray | None, info: dict, controller: Any) -> None:
+        """The best so far; ``x`` is None for a per-step agent (its controller is its policy file)."""
+        best = {"fitness": fitness, "x": None if x is None else np.asarray(x).tolist(), "info": info, "controller": controller}
         write_atomic(self.path / "best.json", json.dumps(best, indent=1, default=jsonable))
 
     def best(self) -> dict:

@@ -57,7 +57,9 @@ def test_bob_is_unstable_and_a_fall_ends_the_motion_early():
     env.reset(seed=0)
     _, fitness, _, _, info = env.step(rest_pose_vector(env))  # point feet: he cannot stand
     assert info["fell"] == 1.0 and info["steps"] < 1000
-    assert fitness < 0  # the fall penalty outweighs any lunge
+    # the fall costs 1, the time before it earns the alive bonus of 0.5 per second
+    expected = info["forward"] - 0.5 * abs(np.radians(info["turn_deg"])) - 1.0 + 0.5 * info["seconds"]
+    assert fitness == pytest.approx(expected) and info["seconds"] < 4.0
 
 
 def test_time_bsr_rules_partition_the_period():

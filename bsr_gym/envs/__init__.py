@@ -14,8 +14,27 @@ ENV_SPECS: dict[str, tuple[str, dict]] = {
     "BSR/BobBiped-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "bob", "task": "biped_walk", "controller": "sensor"}),
 }
 
+# Every one-step env has a per-step control twin (bsr_gym.envs.per_step): BSR/RexWalk-v0 ->
+# BSR/RexWalkControl-v0, same kwargs.
+_TWIN_ENTRY_POINTS = {
+    "bsr_gym.envs.mr_jello:MrJelloEnv": "bsr_gym.envs.per_step:MrJelloControlEnv",
+    "bsr_gym.envs.articulated:ArticulatedEnv": "bsr_gym.envs.per_step:ArticulatedControlEnv",
+}
+CONTROL_SPECS: dict[str, tuple[str, dict]] = {
+    env_id.replace("-v0", "Control-v0"): (_TWIN_ENTRY_POINTS[entry_point], kwargs)
+    for env_id, (entry_point, kwargs) in ENV_SPECS.items()
+}
+
+
+def control_twin(env_id: str) -> str:
+    """The id of the per-step twin of a one-step env id."""
+    twin = env_id.replace("-v0", "Control-v0")
+    if twin not in CONTROL_SPECS:
+        raise ValueError(f"{env_id!r} has no per-step twin; one-step envs: {', '.join(ENV_SPECS)}")
+    return twin
+
 
 def register_all() -> None:
-    for env_id, (entry_point, kwargs) in ENV_SPECS.items():
+    for env_id, (entry_point, kwargs) in {**ENV_SPECS, **CONTROL_SPECS}.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point, kwargs=kwargs, disable_env_checker=False)

@@ -92,7 +92,8 @@ class ArticulatedEnv(BSREnv):
     ## Arguments
     ``character`` ("cujo", "rex", "bob"), ``task`` ("bound", "walk", "turn", "biped_walk"),
     ``controller`` ("time", "sensor"), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
-    only, default T/5), ``n_steps`` (1000), ``record_senses`` (False),
+    only, default T/5), ``n_steps`` (1000), ``record_senses`` (False), ``record_poses`` (0: physics steps
+    between poses kept in ``env.last_trajectory.poses`` for analysis, :mod:`bsr_gym.metrics`),
     ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors).
 
     ## Version History
@@ -114,6 +115,7 @@ class ArticulatedEnv(BSREnv):
         render_mode: str | None = None,
         gui: bool = False,
         record_senses: bool = False,
+        record_poses: int = 0,
     ) -> None:
         for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
                                     ("controller", controller, CONTROLLERS)):
@@ -129,7 +131,7 @@ class ArticulatedEnv(BSREnv):
         self.task = TASKS[task]()
         self.world = World(physics, gui=gui)
         self.body = ArticulatedBody(self.world, self.character)
-        self.controller_kind, self.record_senses = controller, bool(record_senses)
+        self.controller_kind, self.record_senses, self.record_poses = controller, bool(record_senses), int(record_poses)
         self.senses = Senses(self.body) if controller == "sensor" else None
         self.start_state: FigureState = self.body.rest
         self._camera = None
@@ -141,7 +143,7 @@ class ArticulatedEnv(BSREnv):
 
     def _simulate(self, vector: np.ndarray, stop_on_fall: bool = True, timed: bool = False):
         dt = self.world.config.time_step
-        record = steps_per_frame(dt, self.metadata["render_fps"]) if self.render_mode else 0
+        record = steps_per_frame(dt, self.metadata["render_fps"]) if self.render_mode else self.record_poses
         controller = self.genome.decode(vector)
         if self.senses is None:
             commands = controller.angle_commands(self.n_steps, dt, self.start_state.command)
@@ -168,10 +170,13 @@ class ArticulatedEnv(BSREnv):
         s = self.start_state
         return self._frame(s.base_position, s.base_orientation, s.angles)
 
-    def _frame(self, position, orientation, angles) -> np.ndarray:
+    def _frame(self, position, orientation, angles, live: bool = False) -> np.ndarray:
+        """A frame of the figure in this pose; ``live=True``: it is in that pose now, mid-motion
+        (a per-step env), so nothing is moved."""
         if self._camera is None:
             self._camera = Camera(self.world.client, distance=4.0 * self.body.start_position[2] + 1.0)
-        self.body.show_pose(position, orientation, angles)
+        if not live:
+            self.body.show_pose(position, orientation, angles)
         return self._camera.frame((position[0], position[1], self.body.start_position[2] * 0.6))
 
     def close(self) -> None:

@@ -65,19 +65,7 @@ class BSREnv(gym.Env):
 
     def validate(self, action: Any) -> np.ndarray:
         """The action as float64 in [-1, 1]^D, or a ValueError naming what is wrong."""
-        expected = f"a finite array of shape ({self.genome.size},) in [-1, 1]"
-        name = self.spec.id if self.spec is not None else self.env_name
-        try:
-            vector = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"{name}: action must be {expected}; cannot convert it to floats ({error})") from None
-        if vector.shape != (self.genome.size,):
-            raise ValueError(f"{name}: action must be {expected}; got shape {vector.shape}")
-        bad = np.flatnonzero(~np.isfinite(vector))
-        if bad.size:
-            shown = ", ".join(f"[{i}]={vector[i]}" for i in bad[:8]) + (" ..." if bad.size > 8 else "")
-            raise ValueError(f"{name}: action must be {expected}; {bad.size} non-finite entries: {shown}")
-        return np.clip(vector, -1.0, 1.0)
+        return validate_vector(action, self.genome.size, self.spec.id if self.spec is not None else self.env_name)
 
     def score(self, trajectory: Any, **summary: Any) -> tuple[float, dict[str, Any]]:
         """The task's fitness of a simulated motion and the info dict: its terms, ``diverged`` and
@@ -92,3 +80,20 @@ class BSREnv(gym.Env):
     @abstractmethod
     def evaluate(self, vector: np.ndarray) -> tuple[float, dict[str, Any]]:
         """Simulate the controller ``vector`` (already valid) and return (fitness, info)."""
+
+
+def validate_vector(action: Any, size: int, name: str, low: Any = -1.0, high: Any = 1.0) -> np.ndarray:
+    """``action`` as float64 in [low, high]^size (clipped), or a ValueError naming ``name`` and the problem."""
+    bounds = "[-1, 1]" if np.all(np.equal(low, -1.0)) and np.all(np.equal(high, 1.0)) else "the action space's bounds"
+    expected = f"a finite array of shape ({size},) in {bounds}"
+    try:
+        vector = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name}: action must be {expected}; cannot convert it to floats ({error})") from None
+    if vector.shape != (size,):
+        raise ValueError(f"{name}: action must be {expected}; got shape {vector.shape}")
+    bad = np.flatnonzero(~np.isfinite(vector))
+    if bad.size:
+        shown = ", ".join(f"[{i}]={vector[i]}" for i in bad[:8]) + (" ..." if bad.size > 8 else "")
+        raise ValueError(f"{name}: action must be {expected}; {bad.size} non-finite entries: {shown}")
+    return np.clip(vector, low, high)

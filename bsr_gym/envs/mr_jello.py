@@ -128,10 +128,10 @@ class MrJelloEnv(BSREnv):
     def start_frame(self) -> np.ndarray:
         return self._frame(self.body.start)
 
-    def _frame(self, positions: np.ndarray) -> np.ndarray:
+    def _frame(self, positions: np.ndarray, live: bool = False) -> np.ndarray:
         if self._painter is None:
             self._painter = MassSpringPainter(self.world, self.body)
-        return self._painter.frame(positions)
+        return self._painter.frame(positions, live)
 
     def close(self) -> None:
         self.world.close()

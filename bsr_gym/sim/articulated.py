@@ -208,45 +208,33 @@ class ArticulatedBody:
         callable ``policy(k, joint_angles) -> target angles`` called every step.
         ``record_every`` > 0 also keeps the pose every that many steps (for rendering).
         """
-        self.set_state(start)
-        c, body, joints = self.world.client, self.id, self.joints
-        get_states, set_torques, torque_mode = p.getJointStates, p.setJointMotorControlArray, p.TORQUE_CONTROL
-        get_pose = p.getBasePositionAndOrientation
-        step = self.world.stepper(timed)
-        kp, kd, limit = self.kp, self.kd, self.max_torque
-        dt = self.world.config.time_step
-        fall_z = self.spec.fall_height * self.start_position[2]
-        samples = [(0, self.center_of_mass(), *get_pose(body, physicsClientId=c))]
-        poses = [(start.base_position, start.base_orientation, start.angles)] if record_every else []
-        fell = diverged = False
         n_steps = len(commands) if commands is not None else int(n_steps)
-        target = start.command
+        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every)
+        read, advance = motion.read, motion.advance
         for i in range(n_steps):
-            q, qd = np.array([s[:2] for s in get_states(body, joints, physicsClientId=c)]).T
-            target = commands[i] if policy is None else policy(i, q)
-            torque = np.clip(kp * (target - q) - kd * qd, -limit, limit)
-            set_torques(body, joints, torque_mode, forces=torque.tolist(), physicsClientId=c)
-            step()
-            if record_every and (i + 1) % record_every == 0:
-                poses.append((*get_pose(body, physicsClientId=c),
-                              np.array([s[0] for s in get_states(body, joints, physicsClientId=c)])))
-            if (i + 1) % _CHECK_EVERY == 0 or i + 1 == n_steps:
-                position, orientation = get_pose(body, physicsClientId=c)
-                samples.append((i + 1, self.center_of_mass(), position, orientation))
-                if not np.abs(qd).max() < DIVERGENCE_JOINT_SPEED or not np.isfinite(position).all():
-                    diverged = True
-                    break
-                up_z = 1.0 - 2.0 * (orientation[0] ** 2 + orientation[1] ** 2)  # R[2, 2] of the quaternion
-                if up_z < self.spec.fall_tilt_cos or position[2] < fall_z:
-                    fell = True
-                    if stop_on_fall:
-                        break
-        steps = samples[-1][0]
-        final = None if diverged else self.get_state(target)
-        return ArticulatedTrajectory(
-            times=np.array([s[0] for s in samples]) * dt, com=np.array([s[1] for s in samples]),
-            root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),
-            steps=steps, fell=fell, diverged=diverged, final=final, poses=poses)
+            q, qd = read()
+            if advance(commands[i] if policy is None else policy(i, q), q, qd):
+                break
+        return motion.trajectory()
+
+    def contact_positions(self, base_position, base_orientation, angles) -> np.ndarray:
+        """World positions (k, 3) of the spec's contact points in a pose (analysis; poses the figure)."""
+        self.show_pose(base_position, base_orientation, angles)
+        c, rods = self.world.client, self.spec.rods
+        names = [r.name for r in rods]
+        points = []
+        for rod_name, fraction in self.spec.contact_points:
+            i = names.index(rod_name)
+            rod = rods[i]
+            offset = np.array(rod.start) + fraction * rod.vector - self.frame_origin(i)
+            if i == 0:
+                origin, orientation = p.getBasePositionAndOrientation(self.id, physicsClientId=c)
+            else:
+                state = p.getLinkState(self.id, self.rod_links[i - 1], computeForwardKinematics=True, physicsClientId=c)
+                origin, orientation = state[4], state[5]
+            rotation = np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3))
+            points.append(np.asarray(origin) + rotation @ offset)
+        return np.array(points)
 
     def show_pose(self, base_position, base_orientation, angles) -> None:
         """Put the figure in a pose (for rendering; the next simulate() resets it)."""
@@ -254,3 +242,68 @@ class ArticulatedBody:
         p.resetBasePositionAndOrientation(self.id, base_position, base_orientation, physicsClientId=c)
         for j, q in zip(self.joints, np.asarray(angles).tolist()):
             p.resetJointState(self.id, j, q, 0.0, physicsClientId=c)
+
+
+class ArticulatedMotion:
+    """One motion of an :class:`ArticulatedBody`, a physics step at a time.
+
+    The one-step envs (:meth:`ArticulatedBody.simulate`) and the per-step twins drive the same
+    object, so both make the same PyBullet calls in the same order and see the same samples,
+    fall checks and divergence checks: a motion is bit for bit the same motion either way.
+    Per step: :meth:`read` the joints, then :meth:`advance` with the target angles.
+    """
+
+    def __init__(self, body: ArticulatedBody, start: FigureState, n_steps: int, stop_on_fall: bool = True,
+                 timed: bool = False, record_every: int = 0) -> None:
+        body.set_state(start)
+        self.body, self.n_steps, self.stop_on_fall, self.record_every = body, n_steps, stop_on_fall, record_every
+        c = self.client = body.world.client
+        self._step = body.world.stepper(timed)
+        self.dt = body.world.config.time_step
+        self.fall_z = body.spec.fall_height * body.start_position[2]
+        position, orientation = p.getBasePositionAndOrientation(body.id, physicsClientId=c)
+        self.samples = [(0, body.center_of_mass(), position, orientation)]
+        self.poses = [(start.base_position, start.base_orientation, start.angles)] if record_every else []
+        self.steps = 0  # physics steps done
+        self.fell = self.diverged = self.ended = False
+        self.target = start.command
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles and rates now."""
+        return np.array([s[:2] for s in p.getJointStates(self.body.id, self.body.joints, physicsClientId=self.client)]).T
+
+    def advance(self, target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> bool:
+        """One physics step under PD torques toward ``target`` from the joint state ``q, qd`` that
+        :meth:`read` just gave. Returns True when the motion has ended: the step count reached, a
+        fall (when stopping on falls) or a divergence."""
+        body, c = self.body, self.client
+        self.target = target
+        torque = np.clip(body.kp * (target - q) - body.kd * qd, -body.max_torque, body.max_torque)
+        p.setJointMotorControlArray(body.id, body.joints, p.TORQUE_CONTROL, forces=torque.tolist(), physicsClientId=c)
+        self._step()
+        self.steps = i = self.steps + 1
+        if self.record_every and i % self.record_every == 0:
+            self.poses.append((*p.getBasePositionAndOrientation(body.id, physicsClientId=c),
+                               np.array([s[0] for s in p.getJointStates(body.id, body.joints, physicsClientId=c)])))
+        if i % _CHECK_EVERY == 0 or i == self.n_steps:
+            position, orientation = p.getBasePositionAndOrientation(body.id, physicsClientId=c)
+            self.samples.append((i, body.center_of_mass(), position, orientation))
+            if not np.abs(qd).max() < DIVERGENCE_JOINT_SPEED or not np.isfinite(position).all():
+                self.diverged = self.ended = True
+                return True
+            up_z = 1.0 - 2.0 * (orientation[0] ** 2 + orientation[1] ** 2)  # R[2, 2] of the quaternion
+            if up_z < body.spec.fall_tilt_cos or position[2] < self.fall_z:
+                self.fell = True
+                self.ended = self.stop_on_fall
+        self.ended = self.ended or i == self.n_steps
+        return self.ended
+
+    def trajectory(self, with_final: bool = True) -> ArticulatedTrajectory:
+        """The samples so far (every ``_CHECK_EVERY`` steps, the start and the last step), and
+        the state to continue from (``with_final``, unless diverged)."""
+        samples = self.samples
+        final = self.body.get_state(self.target) if with_final and not self.diverged else None
+        return ArticulatedTrajectory(
+            times=np.array([s[0] for s in samples]) * self.dt, com=np.array([s[1] for s in samples]),
+            root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),
+            steps=samples[-1][0], fell=self.fell, diverged=self.diverged, final=final, poses=self.poses)

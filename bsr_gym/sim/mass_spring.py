@@ -10,10 +10,11 @@ saves a third of the per-step Python time.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
+from scipy.spatial.transform import Rotation
 
 from bsr_gym.characters.mass_spring import MassSpringSpec
 from bsr_gym.sim.world import World
@@ -21,6 +22,16 @@ from bsr_gym.sim.world import World
 # A point mass of a 0.5 m jelly moving faster than this has left physics behind.
 DIVERGENCE_SPEED = 50.0  # m/s
 _DIVERGENCE_CHECK_EVERY = 8  # steps; cheap enough, and early enough to stop before inf
+
+
+def body_rotations(positions: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations best mapping ``reference`` (P, 3) onto each ``positions[k]`` (batched Kabsch)."""
+    moved = positions - positions.mean(axis=1, keepdims=True)
+    rest = reference - reference.mean(axis=0)
+    u, _, vt = np.linalg.svd(np.einsum("pi,npj->nij", rest, moved))
+    flip = np.sign(np.linalg.det(np.einsum("nij,njk->nik", u, vt)))  # no reflections
+    u[:, :, -1] *= flip[:, None]
+    return np.einsum("nij,njk->nki", u, vt)
 
 
 @dataclass
@@ -31,6 +42,33 @@ class MassSpringTrajectory:
     masses: np.ndarray  # (n_masses,)
     time_step: float
     diverged: bool
+    fitted: dict = field(default_factory=dict)  # reference id -> rotations of a prefix (shared by views of one motion)
+
+    def rotations(self, reference: np.ndarray) -> np.ndarray:
+        """(n, 3, 3) :func:`body_rotations` of every frame."""
+        return self._per_frame("rotations", reference, len(self.positions),
+                               lambda start: body_rotations(self.positions[start:], reference))
+
+    def rotation_steps(self, reference: np.ndarray) -> np.ndarray:
+        """(n - 1, 3) rotation vectors of the body's turn from each frame to the next."""
+        rotations = self.rotations(reference)
+        return self._per_frame("steps", reference, len(rotations) - 1, lambda start: Rotation.from_matrix(
+            np.einsum("nij,nkj->nik", rotations[start + 1:], rotations[start:-1])).as_rotvec())
+
+    def _per_frame(self, name: str, reference: np.ndarray, n: int, compute) -> np.ndarray:
+        """Rows 0..n-1 of a per-frame quantity; ``compute(start)`` gives rows start..n-1.
+
+        A per-step env scores a growing view of one motion every step; the views share
+        ``fitted``, so rows computed for an earlier view are kept, not computed again.
+        """
+        key = (name, id(reference))
+        done = self.fitted[key][1] if key in self.fitted else None
+        if done is None or len(done) < n:
+            # the whole array when nothing is cached, not a concatenation: the memory layout
+            # decides the rounding of later einsums, and one-step fitnesses stay what they were
+            done = compute(0) if done is None else np.concatenate([done, compute(len(done))])
+            self.fitted[key] = (reference, done)  # keeps reference alive, so its id stays its own
+        return done[:n]
 
     @property
     def com(self) -> np.ndarray:
@@ -74,37 +112,68 @@ class MassSpringBody:
 
     def simulate(self, rest_lengths: np.ndarray, timed: bool = False) -> MassSpringTrajectory:
         """Run one motion from the start state; ``rest_lengths[k]`` holds during step k."""
-        self.reset()
-        n_steps = len(rest_lengths)
-        client, ids = self.world.client, self.ids
-        get_position, apply_force, world_frame = p.getBasePositionAndOrientation, p.applyExternalForce, p.WORLD_FRAME
-        step = self.world.stepper(timed)
-        inv_dt = 1.0 / self.world.config.time_step
-        B, Bt = self.incidence, np.ascontiguousarray(-self.incidence.T)
-        k, c_per_dt = self.stiffness, self.damping * inv_dt
-        positions = np.empty((n_steps + 1, len(ids), 3))
-        positions[0] = previous = self.start
-        d_previous = B @ previous
-        diverged = False
-        for i in range(n_steps):
-            x = positions[i]
-            if i % _DIVERGENCE_CHECK_EVERY == 0 and not np.abs(x - previous).max() * inv_dt < DIVERGENCE_SPEED:
-                diverged = True  # also catches NaN, for which every comparison is False
+        motion = MassSpringMotion(self, len(rest_lengths), timed)
+        advance = motion.advance
+        for lengths in rest_lengths:
+            if advance(lengths):
                 break
-            # Spring s joins masses a -> b along d = x_b - x_a; its tension (positive when
-            # stretched) is k (|d| - rest) + c (relative velocity along d), and the relative
-            # velocity is the change of d over the step (see the module docstring).
-            d = B @ x
-            length = np.sqrt((d * d).sum(axis=1))
-            tension_per_length = (k * (length - rest_lengths[i]) + c_per_dt * ((d - d_previous) * d).sum(axis=1) / length) / length
-            for body, force, at in zip(ids, (Bt @ (tension_per_length[:, None] * d)).tolist(), x.tolist()):
-                apply_force(body, -1, force, at, world_frame, physicsClientId=client)
-            step()
-            previous, d_previous = x, d
-            positions[i + 1] = [get_position(body, physicsClientId=client)[0] for body in ids]
-        else:
-            i = n_steps
-        return MassSpringTrajectory(positions[: i + 1], self.masses, self.world.config.time_step, diverged)
+        return motion.trajectory()
+
+
+class MassSpringMotion:
+    """One motion of a :class:`MassSpringBody` from its start state, a physics step at a time.
+
+    Both the one-step envs (:meth:`MassSpringBody.simulate`) and the per-step twins drive this
+    object, so a motion is the same, bit for bit, whichever env runs it.
+    """
+
+    def __init__(self, body: MassSpringBody, n_steps: int, timed: bool = False) -> None:
+        body.reset()
+        self.body, self.n_steps = body, n_steps
+        self._step = body.world.stepper(timed)
+        self.inv_dt = 1.0 / body.world.config.time_step
+        self.Bt = np.ascontiguousarray(-body.incidence.T)
+        self.c_per_dt = body.damping * self.inv_dt
+        self.positions = np.empty((n_steps + 1, len(body.ids), 3))
+        self.positions[0] = self.previous = body.start
+        self.d_previous = body.incidence @ body.start
+        self.steps = 0  # physics steps done
+        self.diverged = self.ended = False
+        self.fell = False  # a cube has no fall (the per-step twins ask every motion)
+        self._fitted: dict = {}  # body rotations of the frames so far, for every trajectory() view
+
+    def advance(self, rest_lengths: np.ndarray) -> bool:
+        """One physics step with these spring rest lengths; True when the motion has ended (the
+        step count reached, or a divergence found before the step, which is then not taken)."""
+        body, i = self.body, self.steps
+        client, inv_dt = body.world.client, self.inv_dt
+        x = self.positions[i]
+        if i % _DIVERGENCE_CHECK_EVERY == 0 and not np.abs(x - self.previous).max() * inv_dt < DIVERGENCE_SPEED:
+            self.diverged = self.ended = True  # also catches NaN, for which every comparison is False
+            return True
+        # Spring s joins masses a -> b along d = x_b - x_a; its tension (positive when
+        # stretched) is k (|d| - rest) + c (relative velocity along d), and the relative
+        # velocity is the change of d over the step (see the module docstring).
+        d = body.incidence @ x
+        length = np.sqrt((d * d).sum(axis=1))
+        tension_per_length = (body.stiffness * (length - rest_lengths)
+                              + self.c_per_dt * ((d - self.d_previous) * d).sum(axis=1) / length) / length
+        apply_force, world_frame = p.applyExternalForce, p.WORLD_FRAME
+        for mass, force, at in zip(body.ids, (self.Bt @ (tension_per_length[:, None] * d)).tolist(), x.tolist()):
+            apply_force(mass, -1, force, at, world_frame, physicsClientId=client)
+        self._step()
+        self.previous, self.d_previous = x, d
+        get_position = p.getBasePositionAndOrientation
+        self.positions[i + 1] = [get_position(mass, physicsClientId=client)[0] for mass in body.ids]
+        self.steps = i + 1
+        self.ended = self.steps == self.n_steps
+        return self.ended
+
+    def trajectory(self) -> MassSpringTrajectory:
+        """The positions so far (a view: the motion keeps writing into it)."""
+        body = self.body
+        return MassSpringTrajectory(self.positions[: self.steps + 1], body.masses, body.world.config.time_step,
+                                    self.diverged, self._fitted)
 
 
 class MassSpringPainter:
@@ -129,12 +198,15 @@ class MassSpringPainter:
                          for kind, half in zip(spec.spring_kinds, self.half)]
         self.camera = Camera(world.client, distance=4.0 * spec.side)
 
-    def frame(self, positions: np.ndarray) -> np.ndarray:
+    def frame(self, positions: np.ndarray, live: bool = False) -> np.ndarray:
+        """A frame of the body at ``positions``. ``live=True``: the body is there now, mid-motion
+        (a per-step env), so draw it without moving or resetting anything."""
         from bsr_gym.render import orientation_along
 
         c = self.world.client
-        for body, x in zip(self.body.ids, positions):
-            p.resetBasePositionAndOrientation(body, tuple(x), (0, 0, 0, 1), physicsClientId=c)
+        if not live:
+            for body, x in zip(self.body.ids, positions):
+                p.resetBasePositionAndOrientation(body, tuple(x), (0, 0, 0, 1), physicsClientId=c)
         for pair, (a, b), half in zip(self.capsules, self.ends, self.half):
             along = positions[b] - positions[a]
             unit = along / np.linalg.norm(along)
@@ -142,5 +214,6 @@ class MassSpringPainter:
             for capsule, origin, sign in zip(pair, (positions[a], positions[b]), (1.0, -1.0)):
                 p.resetBasePositionAndOrientation(capsule, tuple(origin + sign * unit * half / 2), turn, physicsClientId=c)
         frame = self.camera.frame(positions.mean(axis=0))
-        self.body.reset()
+        if not live:
+            self.body.reset()
         return frame

@@ -114,3 +114,40 @@ class Senses:
             return np.asarray(position)
         state = p.getLinkState(self.body.id, link, computeForwardKinematics=True, physicsClientId=self.client)
         return np.asarray(state[4])
+
+
+class MassSpringSenses:
+    """What Mr. Jello's per-step twin observes, normalized to [-1, 1] like the figures' senses.
+
+    In order: the centre of mass's height (0 to 2 side lengths) and velocity (3, +-3 m/s), the
+    body's up axis (3, from the Kabsch fit of its rest shape), every mass's position relative to
+    the centre of mass (24, +-1 side length), every mass's velocity (24, +-3 m/s) and whether it
+    touches the ground (8, +1 within 2 mm of it, else -1): 63 senses. Velocities are finite
+    differences of the positions, exact for PyBullet's integrator (see :mod:`bsr_gym.sim.mass_spring`).
+    They are the state itself, so unlike the figures' senses they are not low-pass filtered.
+    """
+
+    def __init__(self, body) -> None:
+        spec = body.spec
+        self.reference, self.radius, self.side = spec.nodes, spec.radius, spec.side
+        self.weights = body.masses / body.masses.sum()
+        self.inv_dt = 1.0 / body.world.config.time_step
+        n = len(body.ids)
+        self.size = 7 + 7 * n
+        self.names = (["com_height"] + [f"com_velocity.{a}" for a in "xyz"] + [f"up.{a}" for a in "xyz"]
+                      + [f"position.{m}.{a}" for m in range(n) for a in "xyz"]
+                      + [f"velocity.{m}.{a}" for m in range(n) for a in "xyz"] + [f"contact.{m}" for m in range(n)])
+        self.scale = np.concatenate([[1.0 / self.side], [1 / 3.0] * 3, [1.0] * 3, [1.0 / self.side] * 3 * n,
+                                     [1 / 3.0] * 3 * n, [1.0] * n])
+
+    def read(self, positions: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """The senses at ``positions`` (n, 3), one physics step after ``previous``."""
+        from bsr_gym.sim.mass_spring import body_rotations
+
+        com = self.weights @ positions
+        velocity = (positions - previous) * self.inv_dt
+        up = body_rotations(positions[None], self.reference)[0][:, 2]
+        touching = np.where(positions[:, 2] - self.radius < 0.002, 1.0, -1.0)
+        raw = np.concatenate([[com[2] - self.side], self.weights @ velocity, up, (positions - com).ravel(),
+                              velocity.ravel(), touching])
+        return np.clip(np.nan_to_num(raw * self.scale), -1.0, 1.0)

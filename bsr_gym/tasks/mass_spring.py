@@ -7,20 +7,9 @@ and "staying upright" are measured on the whole body, not on one mass.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from bsr_gym.sim.mass_spring import MassSpringTrajectory
 from bsr_gym.tasks.base import Task
-
-
-def body_rotations(positions: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) rotations best mapping ``reference`` (P, 3) onto each ``positions[k]`` (batched Kabsch)."""
-    p = positions - positions.mean(axis=1, keepdims=True)
-    q = reference - reference.mean(axis=0)
-    u, _, vt = np.linalg.svd(np.einsum("pi,npj->nij", q, p))
-    flip = np.sign(np.linalg.det(np.einsum("nij,njk->nik", u, vt)))  # no reflections
-    u[:, :, -1] *= flip[:, None]
-    return np.einsum("nij,njk->nki", u, vt)
 
 
 def tilt_angles(rotations: np.ndarray) -> np.ndarray:
@@ -70,8 +59,7 @@ class Tumble(Task):
         com = trajectory.com
         travel = com[-1, :2] - com[0, :2]
         distance = float(np.hypot(*travel))
-        rotations = body_rotations(trajectory.positions, self.reference)
-        steps = Rotation.from_matrix(np.einsum("nij,nkj->nik", rotations[1:], rotations[:-1])).as_rotvec()
+        steps = trajectory.rotation_steps(self.reference)
         if distance > 0:
             axis = np.array([-travel[1], travel[0], 0.0]) / distance  # z x direction of travel
             roll = float((steps @ axis).sum())
@@ -95,7 +83,7 @@ class Shuffle(Task):
         self.reference, self.max_tilt = reference, np.radians(max_tilt_deg)
 
     def score(self, trajectory: MassSpringTrajectory) -> tuple[float, dict[str, float]]:
-        tilt = tilt_angles(body_rotations(trajectory.positions, self.reference))
+        tilt = tilt_angles(trajectory.rotations(self.reference))
         over = np.flatnonzero(tilt > self.max_tilt)
         upright_until = int(over[0]) if over.size else len(tilt) - 1
         com = trajectory.com

@@ -1,0 +1,244 @@
+"""Per-step control twins of the one-step envs: the Gymnasium locomotion shape, same fitness.
+
+Each twin wraps its one-step env (same character, world, task and starting state) and drives
+the same motion object (:class:`ArticulatedMotion`, :class:`MassSpringMotion`), so a motion is
+the same motion whichever env runs it. The reward of a step is the increase of the task's
+fitness of the motion so far; every task's fitness of a motion that has not started is 0, so
+the undiscounted return of an episode telescopes to the one-step env's fitness of that motion.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from bsr_gym.controllers.genome import from_unit
+from bsr_gym.envs.articulated import ArticulatedEnv
+from bsr_gym.envs.base import BSREnv, validate_vector
+from bsr_gym.envs.mr_jello import MrJelloEnv
+from bsr_gym.sim.articulated import ArticulatedMotion
+from bsr_gym.sim.mass_spring import MassSpringMotion
+from bsr_gym.sim.senses import MassSpringSenses, Senses
+
+DEFAULT_FRAME_SKIP = 5  # physics steps per control step: 48 Hz at 240 Hz, the sensor controller's rate
+
+
+class PerStepEnv(gym.Env):
+    """Base of the twins: one control step = ``frame_skip`` physics steps under one action.
+
+    Subclasses build ``self.motion_env`` (the one-step env), the spaces, and implement
+    :meth:`_start`, :meth:`_advance`, :meth:`_observe`, :meth:`_trajectory` and :meth:`_frame`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 48}
+
+    def __init__(self, motion_env: BSREnv, frame_skip: int, render_mode: str | None, normalize_actions: bool) -> None:
+        if int(frame_skip) < 1:
+            raise ValueError(f"frame_skip must be a positive integer (physics steps per action), got {frame_skip}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.motion_env, self.frame_skip, self.render_mode = motion_env, int(frame_skip), render_mode
+        self.task, self.n_steps = motion_env.task, motion_env.n_steps
+        self.control_rate = 1.0 / (self.frame_skip * motion_env.world.config.time_step)
+        self.metadata = {**self.metadata, "render_fps": round(self.control_rate)}
+        self.motion = None
+        self.normalize_actions = bool(normalize_actions)
+        self.timed = False  # benchmarks: accumulate stepSimulation time in motion_env.world.step_seconds
+
+    def _spaces(self, low: np.ndarray, high: np.ndarray, n_senses: int) -> None:
+        """Actions in [-1, 1] mapped onto [low, high], or (``normalize_actions=False``) in those units."""
+        self.low, self.high = low, high
+        bounds = (-1.0, 1.0) if self.normalize_actions else (low, high)
+        self.action_space = gym.spaces.Box(*bounds, (len(low),), np.float64 if not self.normalize_actions else np.float32)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, (n_senses,), np.float32)
+
+    def _command(self, action: np.ndarray) -> np.ndarray:
+        return from_unit(action, self.low, self.high) if self.normalize_actions else action
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Back to the starting state (deterministic: ``seed`` only seeds ``self.np_random``)."""
+        super().reset(seed=seed)
+        self.motion = self._start()
+        self.fitness, self._scored_samples = 0.0, 1
+        return self._observe(), {"fitness": 0.0, "steps": 0}
+
+    def step(self, action):
+        if self.motion is None or self.motion.ended:
+            raise RuntimeError(f"{self._name()}: the episode has ended (or never began); call reset() first")
+        space = self.action_space
+        target = self._command(validate_vector(action, space.shape[0], self._name(), space.low, space.high))
+        for _ in range(self.frame_skip):
+            if self._advance(target):
+                break
+        motion, info = self.motion, {}
+        if self._samples() > self._scored_samples or motion.ended:  # the fitness changes only with new samples
+            trajectory = self._trajectory()
+            fitness, info = (self.task.diverged_fitness, {}) if motion.diverged else self.task.score(trajectory)
+            self._scored_samples = self._samples()
+        else:
+            fitness = self.fitness
+        reward, self.fitness = float(fitness) - self.fitness, float(fitness)
+        terminated = bool(motion.diverged or motion.fell)
+        truncated = bool(motion.ended and not terminated)
+        info.update(fitness=self.fitness, steps=motion.steps, diverged=motion.diverged)
+        return self._observe(), reward, terminated, truncated, info
+
+    def render(self):
+        """``rgb_array``: the figure as it is now."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gym.make")
+            return None
+        return self._frame()
+
+    def close(self) -> None:
+        self.motion_env.close()
+        super().close()
+
+    def _name(self) -> str:
+        return self.spec.id if self.spec is not None else type(self).__name__
+
+    def _samples(self) -> int:
+        return self.motion.steps + 1
+
+
+class ArticulatedControlEnv(PerStepEnv):
+    """Per-step twin of :class:`ArticulatedEnv`: a policy sets Cujo's, Rex's or Bob's joint targets.
+
+    ## Description
+    The same figure, task and physics as the one-step env (``BSR/RexWalk-v0`` for
+    ``BSR/RexWalkControl-v0``), controlled the way Gymnasium's locomotion envs are: every control
+    step the agent observes the figure's senses and sets the target angles its PD joints track.
+
+    ## Action Space
+    ``Box(-1, 1, (2(N-1),), float32)``: one target per joint angle, mapped linearly onto the joint
+    limits (20 for all three figures). The targets hold for ``frame_skip`` physics steps (5:
+    48 Hz, the sensor controller's rate). Non-finite entries or a wrong shape raise ``ValueError``.
+
+    ## Observation Space
+    ``Box(-1, 1, (S,), float32)``: the sensor BSR controller's senses (:mod:`bsr_gym.sim.senses`),
+    low-pass filtered and normalized, read every control step: S = 34 Bob, 54 Rex, 52 Cujo.
+
+    ## Rewards
+    The increase, over the step, of the one-step env's fitness of the motion so far (computed
+    on the samples taken every 10 physics steps, so every second step at 48 Hz). The episode's
+    undiscounted return equals the one-step env's fitness for the same motion (tested to 1e-6).
+
+    ## Starting State
+    As the one-step env: the rest pose, or where ``prelude`` controllers left the figure.
+
+    ## Episode End
+    ``terminated`` when the figure falls (root tilted past 60 degrees or below its fall height,
+    checked every 10 physics steps, as in the one-step env) or the simulation diverges (joint
+    speeds over 200 rad/s: the reward then brings the return to the task's divergence fitness,
+    -10); ``truncated`` after ``n_steps`` physics steps (1000: 200 control steps).
+
+    ## Info
+    ``fitness`` (so far), ``steps`` (physics steps so far), ``diverged``, and on steps that took a
+    sample the task's terms (``forward``, ``sideways``, ``turn_deg``, ``min_up``, ``fell``, ``seconds``).
+
+    ## Arguments
+    ``character``, ``task``, ``n_steps``, ``physics``, ``prelude`` and ``controller`` (the kind of the
+    prelude's vectors) as :class:`ArticulatedEnv`; ``frame_skip`` (5); ``render_mode`` ("rgb_array").
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    def __init__(self, character: str = "rex", task: str = "walk", controller: str = "time", frame_skip: int = DEFAULT_FRAME_SKIP,
+                 normalize_actions: bool = True, render_mode: str | None = None, **one_step: Any) -> None:
+        env = ArticulatedEnv(character, task, controller, **one_step)
+        super().__init__(env, frame_skip, render_mode, normalize_actions)
+        self.senses = Senses(env.body)
+        self.senses.set_period(self.frame_skip * env.world.config.time_step)
+        limits = env.character.angle_limits
+        self._spaces(limits[:, 0], limits[:, 1], self.senses.size)
+
+    def _start(self) -> ArticulatedMotion:
+        self.senses.reset()
+        return ArticulatedMotion(self.motion_env.body, self.motion_env.start_state, self.n_steps, timed=self.timed)
+
+    def _advance(self, target: np.ndarray) -> bool:
+        q, qd = self.motion.read()
+        return self.motion.advance(target, q, qd)
+
+    def _samples(self) -> int:
+        return len(self.motion.samples)
+
+    def _trajectory(self):
+        return self.motion.trajectory(with_final=False)
+
+    def _observe(self) -> np.ndarray:
+        q, _ = self.motion.read()
+        return np.nan_to_num(self.senses.read(q)).astype(np.float32)
+
+    def _frame(self) -> np.ndarray:
+        body = self.motion_env.body
+        state = body.get_state(self.motion.target)
+        return self.motion_env._frame(state.base_position, state.base_orientation, state.angles, live=True)
+
+
+class MrJelloControlEnv(PerStepEnv):
+    """Per-step twin of :class:`MrJelloEnv`: a policy sets Mr. Jello's 24 spring rest lengths.
+
+    ## Description
+    The same cube, task and physics as the one-step env (``BSR/MrJelloJump-v0`` for
+    ``BSR/MrJelloJumpControl-v0``); every control step the agent observes his state and sets the
+    rest lengths of his springs.
+
+    ## Action Space
+    ``Box(-1, 1, (24,), float32)``: each spring's rest length, mapped onto natural x (1 +- 0.2) as
+    in the BSR controller, held for ``frame_skip`` physics steps (5: 48 Hz). The BSR controller's
+    lag is the controller's, not the body's: an agent may change a rest length at once.
+
+    ## Observation Space
+    ``Box(-1, 1, (63,), float32)``: :class:`bsr_gym.sim.senses.MassSpringSenses` (centre of mass
+    height and velocity, up axis, mass positions and velocities relative to the centre of mass,
+    ground contacts), read every control step.
+
+    ## Rewards
+    The increase, over the step, of the one-step env's fitness of the motion so far; the return
+    of an episode equals the one-step fitness of the same motion (tested to 1e-6).
+
+    ## Starting State
+    The upright cube at rest, as the one-step env.
+
+    ## Episode End
+    ``terminated`` only when the simulation diverges (a mass faster than 50 m/s; the return is
+    then the task's divergence fitness, -1); ``truncated`` after ``n_steps`` physics steps (670:
+    134 control steps). Mr. Jello cannot fall.
+
+    ## Info
+    ``fitness`` (so far), ``steps`` (physics steps so far), ``diverged`` and the task's terms.
+
+    ## Arguments
+    ``task``, ``n_steps``, ``physics`` and the character keywords as :class:`MrJelloEnv`;
+    ``frame_skip`` (5); ``render_mode`` ("rgb_array").
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    def __init__(self, task: str = "jump", frame_skip: int = DEFAULT_FRAME_SKIP, normalize_actions: bool = True,
+                 render_mode: str | None = None, **one_step: Any) -> None:
+        env = MrJelloEnv(task, **one_step)
+        super().__init__(env, frame_skip, render_mode, normalize_actions)
+        natural, rest_range = env.spec_data.natural_lengths, env.spec_data.rest_range
+        self.senses = MassSpringSenses(env.body)
+        self._spaces(natural * (1 - rest_range), natural * (1 + rest_range), self.senses.size)
+
+    def _start(self) -> MassSpringMotion:
+        return MassSpringMotion(self.motion_env.body, self.n_steps, self.timed)
+
+    def _advance(self, target: np.ndarray) -> bool:
+        return self.motion.advance(target)
+
+    def _trajectory(self):
+        return self.motion.trajectory()
+
+    def _observe(self) -> np.ndarray:
+        positions, i = self.motion.positions, self.motion.steps
+        return self.senses.read(positions[i], positions[max(i - 1, 0)]).astype(np.float32)
+
+    def _frame(self) -> np.ndarray:
+        return self.motion_env._frame(self.motion.positions[self.motion.steps], live=True)

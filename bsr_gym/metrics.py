@@ -1,0 +1,170 @@
+"""What a motion achieved, measured from the simulated state, and the bars it must pass.
+
+:func:`motion_report` replays a controller on its env and returns the fitness, the motion
+metrics and one check per bar of :data:`BARS` (the seed paper's results, as docs/reproduction.md
+states them). The metrics come from the env's ``info`` (distances, turn, uprightness, falls,
+clearance, tilt) and, for footfalls, from the figure's poses recorded every 2 physics steps.
+"""
+from __future__ import annotations
+
+import operator
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+
+FOOT_DOWN, FOOT_UP = 0.005, 0.02  # m above resting height: a foot lands below the first after rising above the second
+STEP_AHEAD = 0.05  # m a footfall must land ahead of that foot's last footfall to count as a step forward
+_POSE_EVERY = 2  # physics steps between recorded poses for footfall analysis
+
+
+def body_length(spec) -> float:
+    """Nose to tail along the heading (x) in the rest pose, every rod included (m)."""
+    xs = [x for rod in spec.rods for x in (rod.start[0], rod.end[0])]
+    return float(max(xs) - min(xs))
+
+
+@dataclass(frozen=True)
+class Footfall:
+    time: float  # s
+    foot: int  # index among the feet
+    position: np.ndarray  # world (3,)
+
+
+def footfalls(heights: np.ndarray, positions: np.ndarray, times: np.ndarray) -> list[Footfall]:
+    """Landings of each foot: ``heights`` (n, feet) above resting height, ``positions`` (n, feet, 3).
+
+    Hysteresis: a foot is up once it rises above ``FOOT_UP`` and lands when it comes back below
+    ``FOOT_DOWN``, so contact chatter is not counted as steps.
+    """
+    down = heights[0] < FOOT_UP
+    events = []
+    for k in range(1, len(times)):
+        for foot in range(heights.shape[1]):
+            if down[foot] and heights[k, foot] > FOOT_UP:
+                down[foot] = False
+            elif not down[foot] and heights[k, foot] < FOOT_DOWN:
+                down[foot] = True
+                events.append(Footfall(float(times[k]), foot, positions[k, foot].copy()))
+    return events
+
+
+def alternating_forward_steps(events: list[Footfall], start: np.ndarray, heading: np.ndarray) -> int:
+    """The longest run of footfalls that alternate feet, each landing ``STEP_AHEAD`` or more
+    ahead (along ``heading``) of where that foot last stood (``start``: (feet, 3) at the start)."""
+    last = {foot: np.asarray(p) for foot, p in enumerate(start)}
+    run = best = 0
+    previous_foot = None
+    for event in events:
+        ahead = float((event.position - last[event.foot])[:2] @ heading) >= STEP_AHEAD
+        last[event.foot] = event.position
+        if ahead and event.foot != previous_foot:
+            run += 1
+        else:
+            run = 1 if ahead else 0
+        previous_foot = event.foot if ahead else None
+        best = max(best, run)
+    return best
+
+
+def foot_metrics(env) -> dict[str, float]:
+    """Footfall counts of the last motion of an :class:`ArticulatedEnv` made with ``record_poses``."""
+    body, spec = env.body, env.character
+    feet = [k for k, (rod, fraction) in enumerate(spec.contact_points) if rod.endswith("shin") and fraction == 1.0]
+    trajectory = env.last_trajectory
+    positions = np.array([body.contact_positions(*pose)[feet] for pose in trajectory.poses])
+    times = np.arange(len(positions)) * env.record_poses * env.world.config.time_step
+    heights = positions[:, :, 2] - spec.contact_radius
+    events = footfalls(heights, positions, times)
+    yaw = float(np.arctan2(*_forward_axis(trajectory.poses[0][1])[::-1]))
+    heading = np.array([np.cos(yaw), np.sin(yaw)])
+    return {"footfalls": float(len(events)),
+            "alternating_forward_footfalls": float(alternating_forward_steps(events, positions[0], heading))}
+
+
+def _forward_axis(quaternion) -> np.ndarray:
+    """The root's x axis projected on the ground, (x, y)."""
+    x, y, z, w = quaternion
+    return np.array([1 - 2 * (y * y + z * z), 2 * (x * y + z * w)])
+
+
+@dataclass(frozen=True)
+class Bar:
+    """One threshold: ``metric op value`` (value may depend on the character, e.g. body lengths)."""
+
+    metric: str
+    op: str  # ">=", "<=", "<", ">", "=="
+    value: Callable[[Any], float] | float
+    says: str
+
+    def check(self, metrics: dict[str, float], env) -> tuple[bool, float]:
+        bar = self.value(env) if callable(self.value) else float(self.value)
+        ops = {">=": operator.ge, "<=": operator.le, "<": operator.lt, ">": operator.gt, "==": operator.eq}
+        return bool(ops[self.op](metrics[self.metric], bar)), bar
+
+
+def _lengths(n: float) -> Callable:
+    return lambda env: n * body_length(env.character)
+
+
+_UPRIGHT = Bar("fell", "==", 0.0, "no fall")
+_WALK = [Bar("forward", ">=", _lengths(2), "forward at least 2 body lengths"),
+         Bar("drift_ratio", "<", 0.25, "sideways drift under a quarter of the forward distance"), _UPRIGHT]
+BARS: dict[str, list[Bar]] = {
+    "BSR/MrJelloJump-v0": [Bar("clearance", ">=", 0.25, "lowest mass clears the ground by half a side length")],
+    "BSR/MrJelloTumble-v0": [Bar("distance", ">=", 1.5, "travels at least 3 side lengths"),
+                             Bar("rolled_distance", ">=", 1.5, "and all of it by rolling over (rolling factor x distance)")],
+    "BSR/MrJelloShuffle-v0": [Bar("distance", ">=", 0.5, "travels at least 1 side length"),
+                              Bar("max_tilt_deg", "<=", 30.0, "never tilting past 30 degrees")],
+    "BSR/CujoBound-v0": [Bar("forward", ">=", _lengths(3), "forward at least 3 body lengths"),
+                         Bar("min_up", ">", 0.5, "up vector's vertical component above 0.5 throughout")],
+    "BSR/RexWalk-v0": _WALK,
+    "BSR/RexTurn-v0": [Bar("turn_error_deg", "<=", 15.0, "turns 90 degrees to within 15"), _UPRIGHT],
+    "BSR/BobBiped-v0": [Bar("alternating_forward_footfalls", ">=", 6.0, "at least 6 alternating footfalls forward"),
+                        _UPRIGHT, Bar("abs_turn_deg", "<", 20.0, "net heading change under 20 degrees")],
+}
+
+
+@dataclass
+class MotionReport:
+    """A controller's fitness, motion metrics and checks against the bars of its env."""
+
+    env_id: str
+    fitness: float
+    metrics: dict[str, float]
+    checks: list[tuple[str, bool, float, float]] = field(default_factory=list)  # (says, passed, value, bar)
+
+    @property
+    def passed(self) -> bool:
+        return all(ok for _, ok, _, _ in self.checks)
+
+    def lines(self) -> list[str]:
+        return [f"  [{'x' if ok else ' '}] {says}: {value:.3f} (bar {bar:.3f})" for says, ok, value, bar in self.checks]
+
+
+def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None) -> MotionReport:
+    """Replay controller ``x`` on ``env_id`` and measure the motion (footfalls too, for bipeds)."""
+    kwargs = dict(env_kwargs or {})
+    env = gym.make(env_id, **kwargs)
+    articulated = hasattr(env.unwrapped, "character")
+    if articulated:
+        env.close()
+        env = gym.make(env_id, record_poses=_POSE_EVERY, **kwargs)
+    env.reset(seed=0)
+    _, fitness, _, _, info = env.step(np.asarray(x, float))
+    metrics = {k: float(v) for k, v in info.items() if np.ndim(v) == 0 and isinstance(v, (int, float, np.number, bool))}
+    if articulated:
+        metrics.update(foot_metrics(env.unwrapped))
+        metrics["drift_ratio"] = metrics["sideways"] / max(metrics["forward"], 1e-9)
+        metrics["turn_error_deg"] = abs(metrics["turn_deg"] - 90.0)
+        metrics["abs_turn_deg"] = abs(metrics["turn_deg"])
+        metrics["body_length"] = body_length(env.unwrapped.character)
+    if "rolling_factor" in metrics:
+        metrics["rolled_distance"] = metrics["distance"] * metrics["rolling_factor"]
+    report = MotionReport(env_id, float(fitness), metrics)
+    for bar in BARS.get(env_id, []):
+        ok, value = bar.check(metrics, env.unwrapped)
+        report.checks.append((bar.says, ok, metrics[bar.metric], value))
+    env.close()
+    return report

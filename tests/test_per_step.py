@@ -1,0 +1,165 @@
+"""The per-step control twins: Gymnasium contract, and the same motion and fitness as the one-step envs."""
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import bsr_gym
+import optimizers
+from bsr_gym.sim.articulated import ArticulatedMotion
+from bsr_gym.sim.mass_spring import MassSpringMotion
+
+from .conftest import ENV_IDS
+
+TWIN_IDS = list(bsr_gym.CONTROL_SPECS)
+
+
+def test_every_one_step_env_has_a_registered_twin():
+    assert TWIN_IDS == [bsr_gym.control_twin(env_id) for env_id in ENV_IDS]
+    with pytest.raises(ValueError, match="no per-step twin"):
+        bsr_gym.control_twin("BSR/Nobody-v0")
+
+
+@pytest.mark.parametrize("twin_id", TWIN_IDS)
+def test_twins_pass_gymnasium_and_sb3_env_checkers(twin_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(twin_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3's checker warns about anything it would not train well on
+        sb3_check_env(env.unwrapped)
+    assert env.action_space.shape == (env.unwrapped.low.size,)
+    env.close()
+
+
+def _one_step_commands(monkeypatch, env_id, x, **kwargs):
+    """The one-step env's fitness for ``x`` and the command its motion applied at every physics step."""
+    commands = []
+    for cls, name in ((ArticulatedMotion, "advance"), (MassSpringMotion, "advance")):
+        original = getattr(cls, name)
+
+        def logged(self, target, *state, original=original):
+            commands.append(np.array(target, float))
+            return original(self, target, *state)
+
+        monkeypatch.setattr(cls, name, logged)
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+    _, fitness, _, _, info = env.step(x)
+    monkeypatch.undo()
+    env.close()
+    return fitness, info, commands
+
+
+@pytest.mark.parametrize("env_id, kwargs", [(e, {}) for e in ENV_IDS] + [("BSR/BobBiped-v0", {"controller": "time"})])
+def test_playing_a_bsr_controller_through_the_twin_returns_its_fitness(monkeypatch, env_id, kwargs):
+    rng = np.random.default_rng(7)
+    probe = gym.make(env_id, **kwargs)
+    x = rng.uniform(-1, 1, probe.action_space.shape)
+    probe.close()
+    fitness, info, commands = _one_step_commands(monkeypatch, env_id, x, **kwargs)
+    twin = gym.make(bsr_gym.control_twin(env_id), frame_skip=1, normalize_actions=False, **kwargs)
+    twin.reset(seed=0)
+    episode_return, n = 0.0, 0
+    for command in commands:
+        _, reward, terminated, truncated, step_info = twin.step(command)
+        episode_return += reward
+        n += 1
+        if terminated or truncated:
+            break
+    assert n == len(commands)  # the episode ends exactly where the one-step motion ended
+    assert terminated == bool(info.get("fell") or info["diverged"]) and truncated != terminated
+    assert abs(episode_return - fitness) <= 1e-6 * max(1.0, abs(fitness)), (episode_return, fitness)
+    assert step_info["fitness"] == pytest.approx(fitness, abs=1e-12)
+    twin.close()
+
+
+@pytest.mark.parametrize("twin_id", ["BSR/RexWalkControl-v0", "BSR/MrJelloTumbleControl-v0"])
+def test_a_policy_episode_at_48_hz_is_a_one_step_motion_with_the_same_fitness(twin_id):
+    """The other direction: random normalized actions at the default rate, replayed by the one-step simulator."""
+    twin = gym.make(twin_id)
+    env = twin.unwrapped
+    twin.reset(seed=0)
+    twin.action_space.seed(3)
+    targets, episode_return = [], 0.0
+    while True:
+        action = twin.action_space.sample() * 0.5
+        _, reward, terminated, truncated, info = twin.step(action)
+        targets += [env._command(np.asarray(action, float))] * env.frame_skip
+        episode_return += reward
+        if terminated or truncated:
+            break
+    one_step = env.motion_env
+    targets = np.array(targets[: info["steps"]])
+    if hasattr(one_step, "start_state"):
+        trajectory = one_step.body.simulate(targets, one_step.start_state)
+    else:
+        trajectory = one_step.body.simulate(targets)
+    fitness, _ = one_step.score(trajectory)
+    assert episode_return == pytest.approx(fitness, rel=1e-9, abs=1e-12)
+    twin.close()
+
+
+def test_make_vec_and_episode_end_and_bad_actions():
+    envs = gym.make_vec("BSR/RexWalkControl-v0", num_envs=2)
+    observations, _ = envs.reset(seed=0)
+    assert observations.shape == (2, 54) and observations.dtype == np.float32
+    _, rewards, terminated, truncated, _ = envs.step(np.zeros((2, 20), np.float32))
+    assert rewards.shape == (2,) and not terminated.any() and not truncated.any()
+    envs.close()
+
+    env = gym.make("BSR/MrJelloJumpControl-v0", n_steps=20)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(24,\)"):
+        env.step(np.zeros(23))
+    with pytest.raises(ValueError, match="non-finite"):
+        env.step(np.full(24, np.nan))
+    for _ in range(4):
+        _, _, terminated, truncated, _ = env.step(np.zeros(24))
+    assert truncated and not terminated  # 20 physics steps = 4 control steps of 5
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.step(np.zeros(24))
+    with pytest.raises(ValueError, match="frame_skip"):
+        gym.make("BSR/RexWalkControl-v0", frame_skip=0)
+
+
+def test_rendering_mid_episode_leaves_the_motion_alone():
+    returns, frames = [], []
+    for render_mode in (None, "rgb_array"):
+        env = gym.make("BSR/CujoBoundControl-v0", render_mode=render_mode, n_steps=200)
+        env.reset(seed=0)
+        env.action_space.seed(0)
+        total = 0.0
+        for k in range(40):
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample() * 0.3)
+            total += reward
+            if render_mode and k % 10 == 0:
+                frames.append(env.render())
+            if terminated or truncated:
+                break
+        returns.append(total)
+        env.close()
+    assert returns[0] == returns[1]
+    assert frames[0].shape == (240, 320, 3) and frames[0].dtype == np.uint8 and frames[0].std() > 0
+
+
+def test_per_step_agents_run_through_the_driver_deterministically(tmp_path):
+    runs = [optimizers.optimize("BSR/MrJelloJumpControl-v0", "ppo", steps=670 * 6, seed=1, n_steps=64, batch_size=32,
+                                out=tmp_path / f"run{k}") for k in range(2)]
+    history = runs[0].history
+    assert len(history) == 6 and history["steps"][-1] == 670 * 6  # Mr. Jello's episodes never end early
+    np.testing.assert_array_equal(history["fitness"], runs[1].history["fitness"])
+    np.testing.assert_array_equal(optimizers.load_history(tmp_path / "run0")["fitness"], history["fitness"])
+    assert (tmp_path / "run0" / "policy.zip").is_file() and runs[0].best_x is None
+    with pytest.raises(ValueError, match="SB3 agent"):
+        optimizers.optimize("BSR/MrJelloJumpControl-v0", "sphc", steps=1000)
+
+
+def test_one_step_searches_take_a_budget_in_simulation_steps():
+    result = optimizers.optimize("BSR/RexWalk-v0", "shc", steps=5000, seed=0, workers=1, env_kwargs={"n_steps": 200})
+    steps = result.history["steps"]
+    assert steps[-1] >= 5000 and steps[-2] < 5000  # stops with the evaluation that used the budget up
+    assert np.all(np.diff(steps) <= 200) and np.all(np.diff(steps) > 0)
