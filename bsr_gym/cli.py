@@ -50,12 +50,18 @@ def _list(args: argparse.Namespace) -> int:
         name = character.name if character is not None else env.spec_data.name
         print(f"{env_id:26s} {name:16s} {env.task.name:11s} {','.join(kinds):12s} {' '.join(counts)}")
         env.close()
+    print(f"\n{'per-step twin':33s} {'observation':>11s} {'action':>6s} {'control rate':>12s}")
+    for env_id in bsr_gym.CONTROL_SPECS:
+        env = gym.make(env_id).unwrapped
+        print(f"{env_id:33s} {env.observation_space.shape[0]:11d} {env.action_space.shape[0]:6d} {env.control_rate:9.0f} Hz")
+        env.close()
     return 0
 
 
 def _train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    import bsr_gym
     import optimizers
 
     out = Path(args.out) if args.out else None
@@ -66,29 +72,33 @@ def _train(args: argparse.Namespace) -> int:
             return _usage_error("--resume needs --out RUN_FOLDER")
         config = optimizers.RunFolder(out).config
         args.env, args.optimizer, args.seed, args.budget = config["env_id"], config["optimizer"], config["seed"], config["budget"]
+        args.steps = config.get("steps")
         hp, env_kwargs = config["hyperparameters"], config["env_kwargs"]
         done = optimizers.RunFolder(out).checkpoint()["done"]
-    bar = tqdm(total=args.budget, initial=done, unit="eval", dynamic_ncols=True, disable=args.quiet,
-               desc=f"{args.env} {args.optimizer}")
+    in_steps = args.steps is not None or args.env in bsr_gym.CONTROL_SPECS
+    bar = tqdm(total=args.steps if in_steps else args.budget, initial=done, unit="step" if in_steps else "eval",
+               dynamic_ncols=True, disable=args.quiet, desc=f"{args.env} {args.optimizer}")
 
     def report(opt, history) -> None:
-        bar.update(len(history) - bar.n)
+        bar.update((int(history["steps"][-1]) if in_steps else len(history)) - bar.n)
         bar.set_postfix(best=f"{history['best'][-1]:.4f}")
 
     start = time.perf_counter()
     try:
         result = optimizers.optimize(
-            args.env, args.optimizer, budget=args.budget, seed=args.seed, workers=args.workers,
+            args.env, args.optimizer, budget=None if args.steps and not args.resume else args.budget, steps=args.steps,
+            seed=args.seed, workers=args.workers,
             executor=args.executor, address=args.address, callback=report, out=out, resume=args.resume,
             checkpoint_every=args.checkpoint_every, env_kwargs=env_kwargs or None, **hp)
     except ValueError as error:
         bar.close()
         return _usage_error(str(error))
     bar.close()
-    print(f"best fitness {result.best_fitness:.4f} after {len(result.history)} evaluations in "
+    unit = "episodes" if result.best_x is None else "evaluations"
+    print(f"best fitness {result.best_fitness:.4f} after {len(result.history)} {unit} in "
           f"{time.perf_counter() - start:.1f} s ({result.retried} re-run after a worker died)")
     if out is not None:
-        print(f"run folder: {out}/ (config.json, history.csv, best.json, checkpoint.pkl)")
+        print(f"run folder: {out}/ ({', '.join(sorted(path.name for path in out.iterdir()))})")
         if not args.no_media:
             _media(out, result)
     return 0
@@ -103,6 +113,9 @@ def _media(out: Path, result) -> None:
         return
     try:
         plots.evaluations(result.history, out / "learning_curve.png", title=f"{result.env_id}, {result.optimizer}")
+        if result.best_x is None:  # a per-step agent: its controller is policy.zip
+            print(f"learning curve: {out / 'learning_curve.png'}\npolicy: {out / 'policy.zip'}")
+            return
         import optimizers
 
         frames = _frames(result.env_id, result.best_x, **optimizers.RunFolder(out).config.get("env_kwargs", {}))
@@ -142,7 +155,23 @@ def _controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray
     return env_id, vector, {}
 
 
+def _pretrained_segments(source: str) -> list:
+    """The shipped controllers that ``source`` names: an env id, a controller name or a sequence."""
+    from bsr_gym import pretrained
+
+    if source in pretrained.SEQUENCES:
+        return [pretrained.load(name) for name in pretrained.SEQUENCES[source]]
+    if source in pretrained.names():
+        return [pretrained.load(source)]
+    if source in gym.registry:
+        return [pretrained.for_env(source)]
+    raise ValueError(f"{source!r} is neither an env id nor a shipped controller; shipped: "
+                     f"{', '.join(pretrained.names() + list(pretrained.SEQUENCES))}")
+
+
 def _replay(args: argparse.Namespace) -> int:
+    if args.pretrained:
+        return _replay_pretrained(args)
     try:
         env_id, x, env_kwargs = _controller_source(args.source, args.env)
     except ValueError as error:
@@ -158,6 +187,30 @@ def _replay(args: argparse.Namespace) -> int:
 
     frames = _frames(env_id, x, **env_kwargs)
     print(write_video(frames, args.out))
+    return 0
+
+
+def _replay_pretrained(args: argparse.Namespace) -> int:
+    """Play shipped controllers: their fitness, motion checks and (unless --no-video) a video."""
+    try:
+        segments = _pretrained_segments(args.source)
+    except ValueError as error:
+        return _usage_error(str(error))
+    from bsr_gym.metrics import motion_report
+
+    frames = []
+    for shipped in segments:
+        report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs)
+        how = shipped.provenance
+        print(f"{shipped.name} on {shipped.env_id}: fitness {report.fitness:.4f} (recorded {shipped.fitness:.4f}); "
+              f"found by {how['optimizer']} seed {how['seed']} in {how['evaluations']:,} evaluations")
+        print("\n".join(report.lines()))
+        if not args.no_video:
+            frames += _frames(shipped.env_id, shipped.x, **shipped.env_kwargs)
+    if frames:
+        from bsr_gym.render import write_video
+
+        print(write_video(frames, args.out))
     return 0
 
 
@@ -213,15 +266,19 @@ def build_parser() -> argparse.ArgumentParser:
     from optimizers.evaluation import EXECUTORS
 
     envs = list(bsr_gym.ENV_SPECS)
+    trainable = envs + list(bsr_gym.CONTROL_SPECS)
     parser = argparse.ArgumentParser(prog="bsr-gym", description="Motion synthesis with BSR controllers.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands.add_parser("list", help="every env with its character, task and parameter counts").set_defaults(run=_list)
 
     train = commands.add_parser("train", help="search a controller for an env")
-    train.add_argument("env", nargs="?", choices=envs, metavar="ENV", help=f"one of: {', '.join(envs)}")
+    train.add_argument("env", nargs="?", choices=trainable, metavar="ENV",
+                       help=f"one of: {', '.join(envs)}; or a per-step twin (ppo, sac, td3): {', '.join(bsr_gym.CONTROL_SPECS)}")
     train.add_argument("--optimizer", default="sphc-random", choices=optimizers.available(), metavar="NAME",
                        help=f"one of: {', '.join(optimizers.available())}")
     train.add_argument("--budget", type=int, default=1000, help="evaluations")
+    train.add_argument("--steps", type=int, default=None, help="budget in simulation steps instead (per-step twins: "
+                       "default 1000 evaluation-equivalents)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--workers", type=int, default=None, help="evaluation processes (default: all cores)")
     train.add_argument("--executor", default="process", choices=EXECUTORS)
@@ -235,8 +292,13 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(run=_train)
 
-    replay = commands.add_parser("replay", help="write a GIF/MP4 of a run's best controller (or a vector file)")
-    replay.add_argument("source", metavar="RUN_OR_VECTOR")
+    replay = commands.add_parser("replay", help="write a GIF/MP4 of a run's best controller (or a vector file, "
+                                               "or with --pretrained a shipped controller)")
+    replay.add_argument("source", metavar="RUN_OR_VECTOR", help="a run folder or vector file; with --pretrained an env "
+                        "id (BSR/RexWalk-v0), a shipped controller's name or a sequence (rex-walk-turn-walk)")
+    replay.add_argument("--pretrained", action="store_true", help="play the controller shipped with the package, "
+                        "with its motion checks")
+    replay.add_argument("--no-video", action="store_true", help="with --pretrained: only the fitness and checks")
     replay.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
     replay.add_argument("--out", default="motion.gif", help="a .gif or .mp4 path")
     replay.add_argument("--gui", action="store_true", help="play in PyBullet's window instead (needs a display)")

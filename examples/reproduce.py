@@ -23,8 +23,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
+import bsr_gym  # noqa: F401  (registers the envs)
 import optimizers
 
 
@@ -72,14 +74,16 @@ def read_improvements(folder: Path) -> list[dict]:
     return [rows[i] for i in sorted(rows)]
 
 
-def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int) -> list[dict]:
-    """Search (or resume, or just read) every segment of one task; returns one summary per segment."""
+def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, search: bool = True) -> list[dict]:
+    """Search (or resume, or just read with ``search=False``) every segment of one task; one summary per segment."""
     search, prelude, summaries = SEARCHES[name], [], []
     for segment, env_id in enumerate(search.segments):
         folder = out / name / optimizer / f"{segment}-{env_id.split('/')[1]}"
         kwargs = {**search.env_kwargs, **({"prelude": [x.tolist() for x in prelude]} if prelude else {})}
         status = folder / "status.json"
         finished = status.exists() and json.loads(status.read_text()).get("finished")
+        if not finished and not search:
+            raise FileNotFoundError(f"{folder} holds no finished search")
         if not finished:
             resume = (folder / "checkpoint.pkl").exists()
             if not resume and folder.exists():
@@ -94,6 +98,89 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int) ->
         summaries.append({"env_id": env_id, "env_kwargs": kwargs, "folder": str(folder), **best})
         prelude.append(np.array(best["x"], float))
     return summaries
+
+
+# task -> shipped controller name per segment
+SHIPPED_AS = {"jello-jump": ("jello-jump",), "jello-tumble": ("jello-tumble",), "jello-shuffle": ("jello-shuffle",),
+              "cujo-bound": ("cujo-bound",), "rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
+              "bob-sensor": ("bob-biped",)}
+
+
+def first_acceptable(segment: dict) -> tuple[int, float] | None:
+    """(evaluations, seconds) until the first logged controller that passes its bars, or None."""
+    from bsr_gym.metrics import motion_report
+
+    folder = Path(segment["folder"])
+    elapsed = optimizers.load_history(folder)["elapsed"]
+    for row in read_improvements(folder):
+        if motion_report(segment["env_id"], np.array(row["x"]), segment["env_kwargs"]).passed:
+            return row["index"] + 1, float(elapsed[row["index"]])
+    return None
+
+
+def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, ship: bool) -> None:
+    """Motion metrics of every finished search, the table for docs/reproduction.md, GIFs, curves."""
+    from bsr_gym import pretrained
+    from bsr_gym.metrics import motion_report
+    from bsr_gym.render import write_video
+    from optimizers import plots
+
+    lines = ["| task | optimizer | segment | fitness | passes | evaluations to acceptable | wall time to acceptable "
+             "| evaluations | wall time |", "|---|---|---|---|---|---|---|---|---|"]
+    for name in tasks:
+        chains = {}
+        for optimizer in optimizer_names:
+            try:
+                chains[optimizer] = run_search(name, optimizer, out, 1, seed, search=False)
+            except FileNotFoundError:
+                continue  # not run (yet)
+        if not chains:
+            continue
+        scored = {}
+        for optimizer, segments in chains.items():
+            reports = [motion_report(s["env_id"], np.array(s["x"]), s["env_kwargs"]) for s in segments]
+            scored[optimizer] = (all(r.passed for r in reports), sum(r.fitness for r in reports), reports)
+            print(f"{name} {optimizer}:")
+            for segment, r in zip(segments, reports):
+                history = optimizers.load_history(segment["folder"])
+                acceptable = first_acceptable(segment) if r.passed else None
+                print(f"  {segment['env_id']} fitness {r.fitness:.4f}, {len(history)} evaluations, "
+                      f"{history['elapsed'][-1]:.0f} s, passes: {r.passed}")
+                print("\n".join(r.lines()))
+                to_ok = f"{acceptable[0]:,} | {acceptable[1]:.0f} s" if acceptable else "- | -"
+                lines.append(f"| {name} | {optimizer} | {segment['env_id']} | {r.fitness:.3f} | "
+                             f"{'yes' if r.passed else 'no'} | {to_ok} | {len(history):,} | {history['elapsed'][-1]:.0f} s |")
+        winner = max(scored, key=lambda o: scored[o][:2])
+        print(f"{name}: winner {winner}")
+        media = out / "media"
+        media.mkdir(parents=True, exist_ok=True)
+        for segment_index, segment in enumerate(chains[winner]):
+            plots.best_so_far({o: chains[o][segment_index]["folder"] for o in chains},
+                              media / f"{name}-{segment_index}.png", title=f"{name}: {segment['env_id']}")
+        frames = []
+        for segment in chains[winner]:
+            env = gym.make(segment["env_id"], render_mode="rgb_array_list", **segment["env_kwargs"])
+            env.reset(seed=0)
+            env.step(np.array(segment["x"]))
+            frames += env.render()
+            env.close()
+        write_video(frames, media / f"{name}.gif")
+        if ship and name in SHIPPED_AS:
+            earlier = []  # env ids shipped before in this sequence: Rex's second walk is not RexWalk-v0's default
+            for segment_index, (segment, shipped) in enumerate(zip(chains[winner], SHIPPED_AS[name])):
+                r = scored[winner][2][segment_index]
+                history = optimizers.load_history(segment["folder"])
+                config = optimizers.RunFolder(segment["folder"]).config
+                provenance = {"optimizer": winner, "seed": config["seed"], "budget": config["budget"],
+                              "evaluations": len(history), "seconds": round(float(history["elapsed"][-1]), 1),
+                              "found_at_evaluation": int(np.argmax(history["fitness"])) + 1,
+                              "search": f"python examples/reproduce.py --only {name} --optimizers {winner}",
+                              "segment": segment_index}
+                print("shipped", pretrained.save(shipped, segment["env_id"], segment["env_kwargs"], np.array(segment["x"]),
+                                                 r.fitness, provenance, r, default=segment["env_id"] not in earlier))
+                earlier.append(segment["env_id"])
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
 
 
 def main() -> None:
@@ -111,6 +198,7 @@ def main() -> None:
         for name in args.only:
             for optimizer in args.optimizers:
                 run_search(name, optimizer, out, args.workers, args.seed)
+    report(out, args.only, args.optimizers, args.seed, args.ship)
 
 
 if __name__ == "__main__":

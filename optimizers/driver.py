@@ -124,7 +124,9 @@ def optimize(
 
     try:
         while more():
-            batch = opt.ask(opt.batch_size if steps is not None else min(opt.batch_size, budget - done))
+            # an evaluation costs at most episode_steps, so this never overshoots a steps budget by more than one
+            room = -(-(steps - used) // episode_steps) if steps is not None else budget - done
+            batch = opt.ask(min(opt.batch_size, room))
             fitness, infos = evaluator(batch)
             opt.tell(batch, fitness, infos)
             elapsed = time.perf_counter() - start

@@ -1,0 +1,93 @@
+"""Controllers found by examples/reproduce.py, shipped with the package, with their provenance.
+
+    from bsr_gym import pretrained
+    pretrained.names()                         # ['bob-biped', 'cujo-bound', ...]
+    best = pretrained.for_env("BSR/RexWalk-v0")
+    fitness, info = best.replay()              # bit for bit the recorded fitness (tested)
+
+Each controller is one JSON file here: the env id and keywords it was found on (a Rex turn
+carries the walk before it as ``prelude``), the vector, the fitness it scored, how it was found
+(optimizer, seed, budget, evaluations and wall time), and the motion metrics and bars of
+:mod:`bsr_gym.metrics` it met when it was shipped. ``SEQUENCES`` name controllers meant to be
+played one after another as one motion.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+FOLDER = Path(__file__).parent
+SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again")}
+
+
+@dataclass(frozen=True)
+class Pretrained:
+    """A shipped controller; :meth:`replay` plays it on its env."""
+
+    name: str
+    env_id: str
+    env_kwargs: dict
+    x: np.ndarray
+    fitness: float
+    provenance: dict
+    metrics: dict
+    checks: list  # [says, passed, value, bar] per bar of bsr_gym.metrics.BARS, as shipped
+
+    def make(self, **kwargs: Any) -> gym.Env:
+        """Its env, made with the keywords it was found with (and ``kwargs``, e.g. render_mode)."""
+        return gym.make(self.env_id, **{**self.env_kwargs, **kwargs})
+
+    def replay(self, **kwargs: Any) -> tuple[float, dict]:
+        """(fitness, info) of one evaluation on a fresh env."""
+        env = self.make(**kwargs)
+        env.reset(seed=0)
+        _, fitness, _, _, info = env.step(self.x)
+        env.close()
+        return float(fitness), info
+
+
+def names() -> list[str]:
+    return sorted(path.stem for path in FOLDER.glob("*.json"))
+
+
+def load(name: str) -> Pretrained:
+    """The shipped controller ``name`` (see :func:`names`), or a ValueError listing them."""
+    path = FOLDER / f"{name}.json"
+    if not path.is_file():
+        raise ValueError(f"no pretrained controller {name!r}; shipped: {', '.join(names()) or 'none'}")
+    data = json.loads(path.read_text())
+    kwargs = dict(data["env_kwargs"])
+    if "prelude" in kwargs:
+        kwargs["prelude"] = [np.array(v, float) for v in kwargs["prelude"]]
+    return Pretrained(name, data["env_id"], kwargs, np.array(data["x"], float), float(data["fitness"]),
+                      data["provenance"], data["metrics"], data["checks"])
+
+
+def for_env(env_id: str) -> Pretrained:
+    """The shipped controller of ``env_id`` with its default keywords (the first of a sequence)."""
+    for name in names():
+        data = json.loads((FOLDER / f"{name}.json").read_text())
+        if data["env_id"] == env_id and data.get("default", True):
+            return load(name)
+    shipped = sorted({json.loads(p.read_text())["env_id"] for p in FOLDER.glob("*.json")})
+    raise ValueError(f"no pretrained controller for {env_id!r}; shipped for: {', '.join(shipped) or 'none'}")
+
+
+def save(name: str, env_id: str, env_kwargs: dict, x: np.ndarray, fitness: float, provenance: dict, report,
+         default: bool = True) -> Path:
+    """Write a controller file (examples/reproduce.py --ship). ``report``: its :class:`MotionReport`."""
+    kwargs = dict(env_kwargs)
+    if "prelude" in kwargs:
+        kwargs["prelude"] = [np.asarray(v, float).tolist() for v in kwargs["prelude"]]
+    data = {"env_id": env_id, "env_kwargs": kwargs, "default": default, "fitness": float(fitness),
+            "provenance": provenance, "metrics": report.metrics,
+            "checks": [[says, ok, value, bar] for says, ok, value, bar in report.checks],
+            "x": np.asarray(x, float).tolist()}
+    path = FOLDER / f"{name}.json"
+    path.write_text(json.dumps(data, indent=1) + "\n")
+    return path
