@@ -78,7 +78,8 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, se
     """Search (or resume, or just read with ``search=False``) every segment of one task; one summary per segment."""
     search, prelude, summaries = SEARCHES[name], [], []
     for segment, env_id in enumerate(search.segments):
-        folder = out / name / optimizer / f"{segment}-{env_id.split('/')[1]}"
+        runs = optimizer if seed == 0 else f"{optimizer}-seed{seed}"  # further seeds beside the first
+        folder = out / name / runs / f"{segment}-{env_id.split('/')[1]}"
         kwargs = {**search.env_kwargs, **({"prelude": [x.tolist() for x in prelude]} if prelude else {})}
         status = folder / "status.json"
         finished = status.exists() and json.loads(status.read_text()).get("finished")

@@ -1,0 +1,45 @@
+"""The controllers shipped in bsr_gym/pretrained still do what they did when they were found."""
+import numpy as np
+import pytest
+
+from bsr_gym import cli, pretrained
+from bsr_gym.metrics import motion_report
+
+NAMES = pretrained.names()
+
+
+def test_the_paper_s_tasks_are_all_shipped():
+    assert set(NAMES) >= {"jello-jump", "jello-tumble", "jello-shuffle", "cujo-bound", "rex-walk", "rex-turn",
+                          "rex-walk-again", "bob-biped"}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_shipped_controller_reaches_its_recorded_fitness_and_bars(name):
+    shipped = pretrained.load(name)
+    report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs)
+    assert report.fitness == shipped.fitness  # bit for bit: a physics change that moves a gait fails here
+    assert [ok for _, ok, _, _ in report.checks] == [ok for _, ok, _, _ in shipped.checks]
+    for (says, ok, value, bar), recorded in zip(report.checks, shipped.checks):
+        assert value == pytest.approx(recorded[2], abs=1e-9), says
+    assert {"optimizer", "seed", "budget", "evaluations", "seconds"} <= set(shipped.provenance)
+
+
+def test_rex_s_sequence_starts_each_controller_where_the_last_one_ended():
+    walk, turn, again = (pretrained.load(n) for n in pretrained.SEQUENCES["rex-walk-turn-walk"])
+    np.testing.assert_array_equal(turn.env_kwargs["prelude"][0], walk.x)
+    np.testing.assert_array_equal(again.env_kwargs["prelude"][1], turn.x)
+    assert pretrained.for_env("BSR/RexWalk-v0").name == "rex-walk"
+
+
+def test_unknown_names_are_refused_with_the_shipped_ones():
+    with pytest.raises(ValueError, match="jello-jump"):
+        pretrained.load("nobody")
+    with pytest.raises(ValueError, match="shipped for"):
+        pretrained.for_env("BSR/MrJelloJumpControl-v0")
+    assert cli.main(["replay", "nobody", "--pretrained"]) == 2
+
+
+def test_replay_pretrained_from_the_command_line(capsys, tmp_path):
+    assert cli.main(["replay", "BSR/MrJelloJump-v0", "--pretrained", "--no-video"]) == 0
+    out = capsys.readouterr().out
+    assert f"fitness {pretrained.load('jello-jump').fitness:.4f}" in out and "[x]" in out
