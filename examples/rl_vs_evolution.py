@@ -1,7 +1,7 @@
 """RL against evolution on the same characters, fitness and budget of simulation steps.
 
     python examples/rl_vs_evolution.py            # small budget: 40,000 steps per run, 2 seeds (~5 min)
-    python examples/rl_vs_evolution.py --full     # 500,000 steps per run, 3 seeds (about an hour on 2 cores)
+    python examples/rl_vs_evolution.py --full     # 200,000 steps per run, 3 seeds (about half an hour on 2 cores)
 
 Methods, on ``BSR/MrJelloJump-v0`` and ``BSR/RexWalk-v0``:
 - searches on the one-step env (a whole controller per evaluation): ``sphc``, ``sa``, ``shc``,
@@ -62,13 +62,13 @@ def run(job: tuple) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--full", action="store_true", help="500,000 steps per run and 3 seeds")
-    parser.add_argument("--steps", type=int, help="simulation steps per run (default 40,000; 500,000 with --full)")
+    parser.add_argument("--full", action="store_true", help="200,000 steps per run and 3 seeds")
+    parser.add_argument("--steps", type=int, help="simulation steps per run (default 40,000; 200,000 with --full)")
     parser.add_argument("--seeds", type=int, help="seeds per method (default 2; 3 with --full)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel, one core each")
     parser.add_argument("--out", default="runs/rl-vs-evolution")
     args = parser.parse_args()
-    steps = args.steps or (500_000 if args.full else 40_000)
+    steps = args.steps or (200_000 if args.full else 40_000)
     seeds = args.seeds or (3 if args.full else 2)
     out = Path(args.out)
     jobs = [(env_id, label, seed, steps, str(out)) for env_id in ENVS for label in METHODS for seed in range(seeds)]
