@@ -19,9 +19,10 @@ STEP_AHEAD = 0.05  # m a footfall must land ahead of that foot's last footfall t
 _POSE_EVERY = 2  # physics steps between recorded poses for footfall analysis
 
 
-def body_length(spec) -> float:
-    """Nose to tail along the heading (x) in the rest pose, every rod included (m)."""
-    xs = [x for rod in spec.rods for x in (rod.start[0], rod.end[0])]
+def body_length(spec, with_tail: bool = False) -> float:
+    """Head-and-body length (m): nose to rump along the heading (x) in the rest pose, the tail
+    left out as zoologists measure it (Rex 0.75 m; with his tail, ``with_tail=True``, 1.05 m)."""
+    xs = [x for rod in spec.rods if with_tail or rod.name != "tail" for x in (rod.start[0], rod.end[0])]
     return float(max(xs) - min(xs))
 
 
@@ -160,6 +161,7 @@ def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None) ->
         metrics["turn_error_deg"] = abs(metrics["turn_deg"] - 90.0)
         metrics["abs_turn_deg"] = abs(metrics["turn_deg"])
         metrics["body_length"] = body_length(env.unwrapped.character)
+        metrics["body_length_with_tail"] = body_length(env.unwrapped.character, with_tail=True)
     if "rolling_factor" in metrics:
         metrics["rolled_distance"] = metrics["distance"] * metrics["rolling_factor"]
     report = MotionReport(env_id, float(fitness), metrics)

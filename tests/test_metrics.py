@@ -6,9 +6,10 @@ from bsr_gym.characters.quadrupeds import CUJO, REX
 from bsr_gym.metrics import BARS, FOOT_UP, Footfall, alternating_forward_steps, body_length, footfalls, motion_report
 
 
-def test_body_length_is_nose_to_tail():
-    assert body_length(REX) == pytest.approx(1.05)  # head tip at 0.45, tail tip at -0.6
-    assert body_length(CUJO) == pytest.approx(0.75)
+def test_body_length_is_head_and_body():
+    assert body_length(REX) == pytest.approx(0.75)  # head tip at 0.45, rump at -0.3
+    assert body_length(REX, with_tail=True) == pytest.approx(1.05)  # tail tip at -0.6
+    assert body_length(CUJO) == pytest.approx(0.75) == body_length(CUJO, with_tail=True)
 
 
 def test_a_footfall_needs_a_lift_and_a_landing():
@@ -41,4 +42,4 @@ def test_every_env_has_bars_and_a_report_checks_them():
     report = motion_report("BSR/RexWalk-v0", np.zeros(87), {"n_steps": 200})
     assert [says for says, *_ in report.checks] == [bar.says for bar in BARS["BSR/RexWalk-v0"]]
     assert not report.passed  # the rest pose does not walk
-    assert report.metrics["body_length"] == pytest.approx(1.05) and report.metrics["footfalls"] >= 0
+    assert report.metrics["body_length"] == pytest.approx(0.75) and report.metrics["footfalls"] >= 0
