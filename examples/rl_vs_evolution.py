@@ -12,8 +12,9 @@ Methods, on ``BSR/MrJelloJump-v0`` and ``BSR/RexWalk-v0``:
 Every run gets the same budget of simulation steps (an evaluation that ends early, by a fall,
 costs only the steps it simulated) and writes a run folder under ``--out``. The twin's episode
 return is the one-step env's fitness of the same motion, so one number compares them all.
-Writes ``table.md`` (final best fitness, mean and range over seeds; wall time; steps;
-evaluations or episodes) and ``learning_curves.png`` (best so far against
+Writes ``table.md`` (best fitness of any evaluation or episode, and what the run leaves to
+replay: a search's best controller, a per-step agent's final deterministic policy; mean and
+range over seeds; wall time; steps; evaluations or episodes) and ``learning_curves.png`` (best so far against
 evaluation-equivalents: simulation steps / steps of one full evaluation).
 """
 from __future__ import annotations
@@ -79,28 +80,62 @@ def main() -> None:
     report(runs, out, steps, seeds)
 
 
+def policy_return(folder: Path, twin_id: str, algorithm: str) -> float:
+    """Return of one episode of a per-step run's final policy, acting deterministically."""
+    import gymnasium as gym
+    import stable_baselines3
+
+    model = getattr(stable_baselines3, algorithm.upper()).load(folder / "policy.zip", device="cpu")
+    env = gym.make(twin_id)
+    observation, _ = env.reset(seed=0)
+    total, done = 0.0, False
+    while not done:
+        action, _ = model.predict(observation, deterministic=True)
+        observation, reward, terminated, truncated, _ = env.step(action)
+        total, done = total + reward, terminated or truncated
+    env.close()
+    return total
+
+
+def replayable(folder: Path, env_id: str, label: str) -> float:
+    """What the run leaves you to replay: a search's best controller (its best fitness, exactly),
+    or a per-step agent's final policy acting deterministically (its best episode was a sample)."""
+    import bsr_gym
+    from optimizers import load_history
+
+    optimizer, per_step = METHODS[label]
+    if not per_step:
+        return float(load_history(folder)["best"][-1])
+    return policy_return(folder, bsr_gym.control_twin(env_id), optimizer)
+
+
 def report(runs: list[dict], out: Path, steps: int, seeds: int) -> None:
     import gymnasium as gym
 
     import bsr_gym  # noqa: F401
     from optimizers import load_history, plots
 
-    lines = [f"Budget: {steps:,} simulation steps per run, {seeds} seeds (best fitness: mean, [min, max]).", ""]
+    lines = [f"Budget: {steps:,} simulation steps per run, {seeds} seeds (fitness: mean, [min, max]). "
+             "*Best episode*: the best fitness of any evaluation or episode of the run. *Replayable*: a "
+             "search's best controller (the same number, exactly), or a per-step agent's final policy "
+             "acting deterministically for one episode.", ""]
     for env_id in ENVS:
         env = gym.make(env_id)
         per_evaluation = env.unwrapped.n_steps
         env.close()
         lines += [f"### {env_id} (a full evaluation is {per_evaluation} steps)", "",
-                  "| method | best fitness | wall time (s) | simulation steps | evaluations / episodes |",
-                  "|---|---|---|---|---|"]
+                  "| method | best episode | replayable | wall time (s) | simulation steps | evaluations / episodes |",
+                  "|---|---|---|---|---|---|"]
         groups = {}
         for label in METHODS:
             folders = [Path(r["folder"]) for r in runs if r["env_id"] == env_id and r["label"] == label]
             histories = [load_history(f) for f in folders]
             groups[label] = histories
             best = np.array([h["best"][-1] for h in histories])
+            kept = np.array([replayable(f, env_id, label) for f in folders])
             wall = np.mean([json.loads((f / "wall.json").read_text())["seconds"] for f in folders])
-            lines.append(f"| {label} | {best.mean():.3f} [{best.min():.3f}, {best.max():.3f}] | {wall:.0f} | "
+            lines.append(f"| {label} | {best.mean():.3f} [{best.min():.3f}, {best.max():.3f}] | "
+                         f"{kept.mean():.3f} [{kept.min():.3f}, {kept.max():.3f}] | {wall:.0f} | "
                          f"{np.mean([h['steps'][-1] for h in histories]):,.0f} | {np.mean([len(h) for h in histories]):,.0f} |")
         lines.append("")
         plots.spread(groups, out / f"learning_curves_{env_id.split('/')[1]}.png",
