@@ -70,7 +70,8 @@ def alternating_forward_steps(events: list[Footfall], start: np.ndarray, heading
 
 
 def foot_metrics(env) -> dict[str, float]:
-    """Footfall counts of the last motion of an :class:`ArticulatedEnv` made with ``record_poses``."""
+    """Footfall counts of the last motion of an :class:`ArticulatedEnv` that recorded poses
+    (``record_poses``); its feet are the contact points at the far end of its shin rods."""
     body, spec = env.body, env.character
     feet = [k for k, (rod, fraction) in enumerate(spec.contact_points) if rod.endswith("shin") and fraction == 1.0]
     trajectory = env.last_trajectory
@@ -146,12 +147,10 @@ class MotionReport:
 
 def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None) -> MotionReport:
     """Replay controller ``x`` on ``env_id`` and measure the motion (footfalls too, for bipeds)."""
-    kwargs = dict(env_kwargs or {})
-    env = gym.make(env_id, **kwargs)
+    env = gym.make(env_id, **(env_kwargs or {}))
     articulated = hasattr(env.unwrapped, "character")
     if articulated:
-        env.close()
-        env = gym.make(env_id, record_poses=_POSE_EVERY, **kwargs)
+        env.unwrapped.record_poses = _POSE_EVERY  # read at every evaluation; recording changes no result
     env.reset(seed=0)
     _, fitness, _, _, info = env.step(np.asarray(x, float))
     metrics = {k: float(v) for k, v in info.items() if np.ndim(v) == 0 and isinstance(v, (int, float, np.number, bool))}

@@ -74,8 +74,8 @@ def read_improvements(folder: Path) -> list[dict]:
     return [rows[i] for i in sorted(rows)]
 
 
-def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, search: bool = True) -> list[dict]:
-    """Search (or resume, or just read with ``search=False``) every segment of one task; one summary per segment."""
+def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, start: bool = True) -> list[dict]:
+    """Search (or resume; with ``start=False`` only read) every segment of one task; one summary per segment."""
     search, prelude, summaries = SEARCHES[name], [], []
     for segment, env_id in enumerate(search.segments):
         runs = optimizer if seed == 0 else f"{optimizer}-seed{seed}"  # further seeds beside the first
@@ -83,7 +83,7 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, se
         kwargs = {**search.env_kwargs, **({"prelude": [x.tolist() for x in prelude]} if prelude else {})}
         status = folder / "status.json"
         finished = status.exists() and json.loads(status.read_text()).get("finished")
-        if not finished and not search:
+        if not finished and not start:
             raise FileNotFoundError(f"{folder} holds no finished search")
         if not finished:
             resume = (folder / "checkpoint.pkl").exists()
@@ -132,7 +132,7 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
         chains = {}
         for optimizer in optimizer_names:
             try:
-                chains[optimizer] = run_search(name, optimizer, out, 1, seed, search=False)
+                chains[optimizer] = run_search(name, optimizer, out, 1, seed, start=False)
             except FileNotFoundError:
                 continue  # not run (yet)
         if not chains:
