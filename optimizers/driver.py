@@ -11,7 +11,7 @@ import numpy as np
 
 from optimizers.base import Optimizer, make
 from optimizers.evaluation import make_evaluator
-from optimizers.run_folder import HISTORY_DTYPE, RunFolder
+from optimizers.run_folder import HISTORY_DTYPE, RunFolder, current_history
 
 
 @dataclass
@@ -106,9 +106,9 @@ def optimize(
         state = folder.checkpoint()
         opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
         history = _room(history, done)
-        history[:done], elapsed_before = state["history"], state["elapsed"]
-        used = int(history["steps"][done - 1]) if done else 0
-        folder.rewrite_history(state["history"])  # drop rows evaluated after the checkpoint
+        history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
+        used = max(int(history["steps"][done - 1]), 0) if done else 0
+        folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
     else:
         opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
         if out is not None:

@@ -31,6 +31,17 @@ HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", floa
 _FIELDS_BEFORE_STEPS = HISTORY_FIELDS[:4]  # folders written before the steps column; read with steps = -1
 
 
+def current_history(rows: np.ndarray) -> np.ndarray:
+    """``rows`` in :data:`HISTORY_DTYPE` (from a checkpoint written before the steps column: steps -1)."""
+    if rows.dtype == HISTORY_DTYPE:
+        return rows
+    current = np.zeros(len(rows), dtype=HISTORY_DTYPE)
+    current["steps"] = -1
+    for name in rows.dtype.names:
+        current[name] = rows[name]
+    return current
+
+
 def jsonable(value: Any) -> Any:
     """JSON for dataclasses, numpy arrays and scalars (and str() for anything else)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):

@@ -90,6 +90,25 @@ def test_cmaes_resumes_bit_for_bit(tmp_path):
     np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
 
 
+def test_a_run_from_before_the_steps_column_resumes(tmp_path):
+    """Checkpoints and history files written before ``steps`` was recorded still resume."""
+    import pickle
+
+    reference = optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP)
+    out = tmp_path / "run"
+    optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP, out=out,
+                        checkpoint_every=10, callback=lambda opt, h: len(h) < 20)
+    state = pickle.loads((out / "checkpoint.pkl").read_bytes())
+    fields = ["index", "fitness", "best", "elapsed"]
+    state["history"] = state["history"][fields].astype(np.dtype([(f, state["history"].dtype[f]) for f in fields]))
+    (out / "checkpoint.pkl").write_bytes(pickle.dumps(state))
+    lines = (out / "history.csv").read_text().splitlines()
+    (out / "history.csv").write_text("".join(",".join(line.split(",")[:4]) + "\n" for line in lines))
+    assert optimizers.load_history(out)["steps"][0] == -1  # the old file reads, steps unknown
+    resumed = optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP, out=out, resume=True)
+    np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
+
+
 def test_broken_and_foreign_folders_get_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="not a bsr-gym run folder"):
         optimizers.optimize(JUMP, "random", budget=2, workers=1, out=tmp_path, resume=True)
