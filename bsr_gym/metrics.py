@@ -14,6 +14,8 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from bsr_gym.tasks.articulated import headings
+
 FOOT_DOWN, FOOT_UP = 0.005, 0.02  # m above resting height: a foot lands below the first after rising above the second
 STEP_AHEAD = 0.05  # m a footfall must land ahead of that foot's last footfall to count as a step forward
 _POSE_EVERY = 2  # physics steps between recorded poses for footfall analysis
@@ -79,16 +81,10 @@ def foot_metrics(env) -> dict[str, float]:
     times = np.arange(len(positions)) * env.record_poses * env.world.config.time_step
     heights = positions[:, :, 2] - spec.contact_radius
     events = footfalls(heights, positions, times)
-    yaw = float(np.arctan2(*_forward_axis(trajectory.poses[0][1])[::-1]))
+    yaw = float(headings(np.array([trajectory.poses[0][1]]))[0])  # heading at the start
     heading = np.array([np.cos(yaw), np.sin(yaw)])
     return {"footfalls": float(len(events)),
             "alternating_forward_footfalls": float(alternating_forward_steps(events, positions[0], heading))}
-
-
-def _forward_axis(quaternion) -> np.ndarray:
-    """The root's x axis projected on the ground, (x, y)."""
-    x, y, z, w = quaternion
-    return np.array([1 - 2 * (y * y + z * z), 2 * (x * y + z * w)])
 
 
 @dataclass(frozen=True)

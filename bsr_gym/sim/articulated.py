@@ -147,6 +147,10 @@ class ArticulatedBody:
             inertial_orn += [(0.0, 0.0, 0.0, 1.0), tuple(along)]
             rod_link[i] = len(masses) - 1
         self.rod_links = [rod_link[i] for i in range(1, len(rods))]
+        # per spec contact point: the link carrying it (-1: the root) and its offset in that link's frame
+        self.contacts = [(-1 if index[name] == 0 else self.rod_links[index[name] - 1],
+                          np.array(rods[index[name]].start) + f * rods[index[name]].vector - frame_origin(index[name]))
+                         for name, f in spec.contact_points]
         n = len(masses)
         self.start_position = tuple(root_origin)
         self.id = p.createMultiBody(
@@ -217,23 +221,21 @@ class ArticulatedBody:
                 break
         return motion.trajectory()
 
+    def link_frame(self, link: int) -> tuple[tuple, tuple]:
+        """World position and orientation of a link's frame now (-1: the root)."""
+        c = self.world.client
+        if link == -1:
+            return p.getBasePositionAndOrientation(self.id, physicsClientId=c)
+        state = p.getLinkState(self.id, link, computeForwardKinematics=True, physicsClientId=c)
+        return state[4], state[5]
+
     def contact_positions(self, base_position, base_orientation, angles) -> np.ndarray:
         """World positions (k, 3) of the spec's contact points in a pose (analysis; poses the figure)."""
         self.show_pose(base_position, base_orientation, angles)
-        c, rods = self.world.client, self.spec.rods
-        names = [r.name for r in rods]
         points = []
-        for rod_name, fraction in self.spec.contact_points:
-            i = names.index(rod_name)
-            rod = rods[i]
-            offset = np.array(rod.start) + fraction * rod.vector - self.frame_origin(i)
-            if i == 0:
-                origin, orientation = p.getBasePositionAndOrientation(self.id, physicsClientId=c)
-            else:
-                state = p.getLinkState(self.id, self.rod_links[i - 1], computeForwardKinematics=True, physicsClientId=c)
-                origin, orientation = state[4], state[5]
-            rotation = np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3))
-            points.append(np.asarray(origin) + rotation @ offset)
+        for link, offset in self.contacts:
+            origin, orientation = self.link_frame(link)
+            points.append(np.asarray(origin) + np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3)) @ offset)
         return np.array(points)
 
     def show_pose(self, base_position, base_orientation, angles) -> None:

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
+from bsr_gym.sim.mass_spring import body_rotations
+
 FILTER_TAU = 0.05  # s
 
 
@@ -33,7 +35,6 @@ class Senses:
         spec, world = body.spec, body.world
         self.body, self.client, self.ground = body, world.client, world.ground
         self.set_period(world.config.time_step)  # the controller sets its own reading period
-        rods = spec.rods
         self.rest_height = float(body.rest_com_height)
         weight = spec.total_mass * world.config.gravity
         contacts = spec.contact_points
@@ -50,11 +51,7 @@ class Senses:
         self.size = sense_count(spec)
         # link index -> (contact indices, their offsets in the link frame) to tell spheres apart
         self._contact_of: dict[int, list[tuple[int, np.ndarray]]] = {}
-        for k, (rod_name, fraction) in enumerate(contacts):
-            i = [r.name for r in rods].index(rod_name)
-            link = -1 if i == 0 else body.rod_links[i - 1]
-            rod = rods[i]
-            offset = np.array(rod.start) + fraction * rod.vector - body.frame_origin(i)
+        for k, (link, offset) in enumerate(body.contacts):
             self._contact_of.setdefault(link, []).append((k, offset))
         self._raw = np.empty(self.size)
         self._rod_links = body.rod_links
@@ -110,10 +107,7 @@ class Senses:
         return np.clip(self.filtered, -1.0, 1.0)
 
     def _link_origin(self, link: int, position) -> np.ndarray:
-        if link == -1:
-            return np.asarray(position)
-        state = p.getLinkState(self.body.id, link, computeForwardKinematics=True, physicsClientId=self.client)
-        return np.asarray(state[4])
+        return np.asarray(position if link == -1 else self.body.link_frame(link)[0])
 
 
 class MassSpringSenses:
@@ -142,8 +136,6 @@ class MassSpringSenses:
 
     def read(self, positions: np.ndarray, previous: np.ndarray) -> np.ndarray:
         """The senses at ``positions`` (n, 3), one physics step after ``previous``."""
-        from bsr_gym.sim.mass_spring import body_rotations
-
         com = self.weights @ positions
         velocity = (positions - previous) * self.inv_dt
         up = body_rotations(positions[None], self.reference)[0][:, 2]
