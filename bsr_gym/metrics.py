@@ -15,9 +15,8 @@ import gymnasium as gym
 import numpy as np
 
 from bsr_gym.tasks.articulated import headings
+from bsr_gym.tasks.footfalls import FOOT_DOWN, FOOT_UP, STEP_AHEAD, Footfall, alternating_forward_steps, footfalls  # noqa: F401 (re-exported)
 
-FOOT_DOWN, FOOT_UP = 0.005, 0.02  # m above resting height: a foot lands below the first after rising above the second
-STEP_AHEAD = 0.05  # m a footfall must land ahead of that foot's last footfall to count as a step forward
 _POSE_EVERY = 2  # physics steps between recorded poses for footfall analysis
 
 
@@ -28,54 +27,11 @@ def body_length(spec, with_tail: bool = False) -> float:
     return float(max(xs) - min(xs))
 
 
-@dataclass(frozen=True)
-class Footfall:
-    time: float  # s
-    foot: int  # index among the feet
-    position: np.ndarray  # world (3,)
-
-
-def footfalls(heights: np.ndarray, positions: np.ndarray, times: np.ndarray) -> list[Footfall]:
-    """Landings of each foot: ``heights`` (n, feet) above resting height, ``positions`` (n, feet, 3).
-
-    Hysteresis: a foot is up once it rises above ``FOOT_UP`` and lands when it comes back below
-    ``FOOT_DOWN``, so contact chatter is not counted as steps.
-    """
-    down = heights[0] < FOOT_UP
-    events = []
-    for k in range(1, len(times)):
-        for foot in range(heights.shape[1]):
-            if down[foot] and heights[k, foot] > FOOT_UP:
-                down[foot] = False
-            elif not down[foot] and heights[k, foot] < FOOT_DOWN:
-                down[foot] = True
-                events.append(Footfall(float(times[k]), foot, positions[k, foot].copy()))
-    return events
-
-
-def alternating_forward_steps(events: list[Footfall], start: np.ndarray, heading: np.ndarray) -> int:
-    """The longest run of footfalls that alternate feet, each landing ``STEP_AHEAD`` or more
-    ahead (along ``heading``) of where that foot last stood (``start``: (feet, 3) at the start)."""
-    last = {foot: np.asarray(p) for foot, p in enumerate(start)}
-    run = best = 0
-    previous_foot = None
-    for event in events:
-        ahead = float((event.position - last[event.foot])[:2] @ heading) >= STEP_AHEAD
-        last[event.foot] = event.position
-        if ahead and event.foot != previous_foot:
-            run += 1
-        else:
-            run = 1 if ahead else 0
-        previous_foot = event.foot if ahead else None
-        best = max(best, run)
-    return best
-
-
 def foot_metrics(env) -> dict[str, float]:
     """Footfall counts of the last motion of an :class:`ArticulatedEnv` that recorded poses
     (``record_poses``); its feet are the contact points at the far end of its shin rods."""
     body, spec = env.body, env.character
-    feet = [k for k, (rod, fraction) in enumerate(spec.contact_points) if rod.endswith("shin") and fraction == 1.0]
+    feet = spec.feet
     trajectory = env.last_trajectory
     positions = np.array([body.contact_positions(*pose)[feet] for pose in trajectory.poses])
     times = np.arange(len(positions)) * env.record_poses * env.world.config.time_step

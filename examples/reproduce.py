@@ -45,8 +45,8 @@ SEARCHES = {
     "jello-shuffle": Search(("BSR/MrJelloShuffle-v0",), 6000),
     "cujo-bound": Search(("BSR/CujoBound-v0",), 8000),
     "rex-walk-turn-walk": Search(("BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/RexWalk-v0"), 3000),
-    "bob-sensor": Search(("BSR/BobBiped-v0",), 20000),
-    "bob-time": Search(("BSR/BobBiped-v0",), 20000, {"controller": "time"}),
+    "bob-sensor": Search(("BSR/BobBiped-v0",), 30000),
+    "bob-time": Search(("BSR/BobBiped-v0",), 30000, {"controller": "time"}),
 }
 OPTIMIZERS = ("sphc", "cmaes")
 
@@ -104,7 +104,7 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, st
 # task -> shipped controller name per segment
 SHIPPED_AS = {"jello-jump": ("jello-jump",), "jello-tumble": ("jello-tumble",), "jello-shuffle": ("jello-shuffle",),
               "cujo-bound": ("cujo-bound",), "rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
-              "bob-sensor": ("bob-biped",)}
+              "bob-sensor": ("bob-biped",), "bob-time": ("bob-biped-time",)}
 
 
 def first_acceptable(segment: dict) -> tuple[int, float] | None:
@@ -116,6 +116,16 @@ def first_acceptable(segment: dict) -> tuple[int, float] | None:
     for row in read_improvements(folder):
         if motion_report(segment["env_id"], np.array(row["x"]), segment["env_kwargs"]).passed:
             return row["index"] + 1, float(elapsed[row["index"]])
+    return None
+
+
+def fittest_passing(segment: dict) -> dict | None:
+    """The last (fittest) logged improvement that passes every bar, or None."""
+    from bsr_gym.metrics import motion_report
+
+    for row in reversed(read_improvements(Path(segment["folder"]))):
+        if motion_report(segment["env_id"], np.array(row["x"]), segment["env_kwargs"]).passed:
+            return row
     return None
 
 
@@ -144,13 +154,24 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
             print(f"{name} {optimizer}:")
             for segment, r in zip(segments, reports):
                 history = optimizers.load_history(segment["folder"])
-                acceptable = first_acceptable(segment) if r.passed else None
+                acceptable = first_acceptable(segment)
                 print(f"  {segment['env_id']} fitness {r.fitness:.4f}, {len(history)} evaluations, "
                       f"{history['elapsed'][-1]:.0f} s, passes: {r.passed}")
                 print("\n".join(r.lines()))
                 to_ok = f"{acceptable[0]:,} | {acceptable[1]:.0f} s" if acceptable else "- | -"
                 lines.append(f"| {name} | {optimizer} | {segment['env_id']} | {r.fitness:.3f} | "
                              f"{'yes' if r.passed else 'no'} | {to_ok} | {len(history):,} | {history['elapsed'][-1]:.0f} s |")
+        if len(search_segments := SEARCHES[name].segments) == 1:
+            # a single controller whose fittest fails a bar (Bob turning 29 degrees for more steps)
+            # is replaced by its fittest logged improvement that passes them all, when there is one
+            for optimizer, segments in chains.items():
+                passing = None if scored[optimizer][0] else fittest_passing(segments[0])
+                if passing is not None:
+                    segments[0] = {**segments[0], "x": passing["x"], "found_at": passing["index"]}
+                    r = motion_report(search_segments[0], np.array(passing["x"]), segments[0]["env_kwargs"])
+                    scored[optimizer] = (True, r.fitness, [r])
+                    print(f"  {optimizer}: its fittest passing controller, found at evaluation {passing['index'] + 1}:"
+                          f" fitness {r.fitness:.4f}")
         winner = max(scored, key=lambda o: scored[o][:2])
         print(f"{name}: winner {winner}")
         media = out / "media"
@@ -174,11 +195,15 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
                 config = optimizers.RunFolder(segment["folder"]).config
                 provenance = {"optimizer": winner, "seed": config["seed"], "budget": config["budget"],
                               "evaluations": len(history), "seconds": round(float(history["elapsed"][-1]), 1),
-                              "found_at_evaluation": int(np.argmax(history["fitness"])) + 1,
-                              "search": f"python examples/reproduce.py --only {name} --optimizers {winner}",
+                              "found_at_evaluation": segment.get("found_at", int(np.argmax(history["fitness"]))) + 1,
+                              "search": f"python examples/reproduce.py --only {name} --optimizers {winner}"
+                                        + (f" --seed {seed}" if seed else ""),
                               "segment": segment_index}
                 print("shipped", pretrained.save(shipped, segment["env_id"], segment["env_kwargs"], np.array(segment["x"]),
-                                                 r.fitness, provenance, r, default=segment["env_id"] not in earlier))
+                                                 r.fitness, provenance, r,
+                                                 # an env's default is its own controller kind, first in a sequence
+                                                 default=segment["env_id"] not in earlier
+                                                 and "controller" not in segment["env_kwargs"]))
                 earlier.append(segment["env_id"])
     (out / "report.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

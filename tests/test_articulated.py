@@ -1,4 +1,6 @@
 """Cujo, Rex and Bob: bodies, the time-based BSR controller, tasks, preludes."""
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pybullet as p
@@ -8,7 +10,7 @@ from bsr_gym.characters.bob import BOB
 from bsr_gym.characters.quadrupeds import CUJO, REX
 from bsr_gym.controllers.time_bsr import AngleRule, TimeBSR, TimeBSRGenome
 from bsr_gym.envs.articulated import ArticulatedEnv
-from bsr_gym.sim.articulated import ArticulatedBody
+from bsr_gym.sim.articulated import ArticulatedBody, ArticulatedMotion
 from bsr_gym.sim.world import PhysicsConfig, World
 
 ARTICULATED = ["BSR/CujoBound-v0", "BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/BobBiped-v0"]
@@ -57,9 +59,70 @@ def test_bob_is_unstable_and_a_fall_ends_the_motion_early():
     env.reset(seed=0)
     _, fitness, _, _, info = env.step(rest_pose_vector(env))  # point feet: he cannot stand
     assert info["fell"] == 1.0 and info["steps"] < 1000
-    # the fall costs 1, the time before it earns the alive bonus of 0.5 per second
-    expected = info["forward"] - 0.5 * abs(np.radians(info["turn_deg"])) - 1.0 + 0.5 * info["seconds"]
-    assert fitness == pytest.approx(expected) and info["seconds"] < 4.0
+    # the fall costs 1 and forfeits the distance; the time before it earns 1 per second, steps 0.5 each
+    expected = -0.5 * abs(np.radians(info["turn_deg"])) - 1.0 + 1.0 * info["seconds"] + 0.5 * info["forward_steps"]
+    assert fitness == pytest.approx(expected) and info["seconds"] < 4.0 and info["forward"] > 0.3
+
+
+def test_bob_fitness_pays_for_alternating_forward_steps():
+    """The biped's step count comes from feet sampled in the simulation loop; the metrics, from poses
+    recorded every 2 steps, count the same steps on a walking motion."""
+    from bsr_gym.sim.articulated import ArticulatedTrajectory
+    from bsr_gym.tasks.articulated import make_task
+
+    task = make_task("biped_walk")
+    times = np.arange(9) * 0.25
+    com = np.column_stack([times * 0.4, np.zeros(9), np.full(9, 0.85)])
+    left = [(0.0, 0.1, 0.0), (0.15, 0.1, 0.05), (0.3, 0.1, 0.0), (0.3, 0.1, 0.0), (0.3, 0.1, 0.0),
+            (0.45, 0.1, 0.05), (0.6, 0.1, 0.0), (0.6, 0.1, 0.0), (0.6, 0.1, 0.0)]
+    right = [(0.0, -0.1, 0.0), (0.0, -0.1, 0.0), (0.0, -0.1, 0.0), (0.2, -0.1, 0.05), (0.45, -0.1, 0.0),
+             (0.45, -0.1, 0.0), (0.45, -0.1, 0.0), (0.6, -0.1, 0.05), (0.75, -0.1, 0.0)]
+    trajectory = ArticulatedTrajectory(times=times, com=com, root_position=com, root_orientation=np.tile([0, 0, 0, 1.0], (9, 1)),
+                                       steps=int(times[-1] * 240), fell=False, diverged=False, final=None,
+                                       feet=np.stack([np.array(left), np.array(right)], axis=1))
+    fitness, info = task.score(trajectory)
+    assert info["forward_steps"] == 4  # left, right, left, right
+    assert fitness == pytest.approx(info["forward"] + info["seconds"] + 0.5 * 4)
+    limp = dataclasses.replace(trajectory, feet=np.stack([np.array(left), np.tile(right[0], (9, 1))], axis=1))
+    assert task.score(limp)[1]["forward_steps"] == 1  # one foot stepping twice is one step, not two
+
+
+def test_bob_swings_a_leg_without_chatter():
+    """Lifting and swinging the left leg: the hip follows its target and settles (before the damping
+    cap of light parents, his 8 kg pelvis made the hip torque flip +-150 N m every step)."""
+    world = World(PhysicsConfig())
+    body = ArticulatedBody(world, BOB)
+    motion = ArticulatedMotion(body, dataclasses.replace(body.rest, base_linear=(0.0, 0.0, 0.0)), 48)
+    hip, knee = BOB.angle_names.index("left_thigh.theta"), BOB.angle_names.index("left_shin.theta")
+    target = np.zeros(BOB.n_angles)
+    target[hip], target[knee] = -0.5, 0.8
+    speeds = []
+    for _ in range(48):
+        q, qd = motion.read()
+        motion.advance(target, q, qd)
+        speeds.append(abs(qd[hip]))
+    assert abs(q[hip] - target[hip]) < 0.1 and abs(q[knee] - target[knee]) < 0.1, q[[hip, knee]]
+    assert max(speeds[-12:]) < 2.0, max(speeds[-12:])  # settled, not chattering at +-20 rad/s
+    world.close()
+
+
+def test_bob_starts_with_a_push_and_topples_without_a_step():
+    env = gym.make("BSR/BobBiped-v0", controller="time")
+    env.reset(seed=0)
+    start = env.unwrapped.start_state
+    assert start.base_linear == BOB.start_velocity and BOB.start_velocity[0] > 0
+    _, _, _, _, info = env.step(rest_pose_vector(env))
+    assert info["fell"] == 1.0 and info["forward"] > 0.3
+
+
+def test_task_options_override_the_weights_and_unknown_ones_are_refused():
+    env = gym.make("BSR/BobBiped-v0", controller="time", task_options={"step_bonus": 0.0, "alive_bonus": 0.5})
+    env.reset(seed=0)
+    _, fitness, _, _, info = env.step(rest_pose_vector(env))
+    assert "forward_steps" not in info  # no step bonus: the feet are not even tracked
+    assert fitness == pytest.approx(-0.5 * abs(np.radians(info["turn_deg"])) - 1.0 + 0.5 * info["seconds"])
+    with pytest.raises(ValueError, match="valid names: .*step_bonus"):
+        gym.make("BSR/BobBiped-v0", task_options={"step_bonnus": 0.0})
 
 
 def test_time_bsr_rules_partition_the_period():

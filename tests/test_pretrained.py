@@ -10,7 +10,8 @@ NAMES = pretrained.names()
 
 def test_the_paper_s_tasks_are_all_shipped():
     assert set(NAMES) >= {"jello-jump", "jello-tumble", "jello-shuffle", "cujo-bound", "rex-walk", "rex-turn",
-                          "rex-walk-again", "bob-biped"}
+                          "rex-walk-again", "bob-biped", "bob-biped-time"}
+    assert pretrained.for_env("BSR/BobBiped-v0").name == "bob-biped"  # the env's own kind, sensor BSR
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -52,6 +52,10 @@ class ArticulatedSpec:
     were too weak to carry the body.
     A fall is the root's up axis tilting more than 60 degrees from vertical or the root dropping
     below ``fall_height`` times its rest height.
+
+    Every motion from the rest pose starts with the whole figure moving at ``start_velocity``
+    (m/s, world frame): zero for the quadrupeds; a push for a figure that could otherwise stand
+    forever in perfect, unphysical balance on point feet.
     """
 
     name: str
@@ -62,6 +66,7 @@ class ArticulatedSpec:
     damping_time: float = 0.05  # s
     fall_height: float = 0.5
     fall_tilt_cos: float = 0.5
+    start_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s
 
     def __post_init__(self) -> None:
         names = [r.name for r in self.rods]
@@ -91,6 +96,11 @@ class ArticulatedSpec:
     @property
     def contact_points(self) -> list[tuple[str, float]]:
         return [(r.name, f) for r in self.rods for f in r.contacts]
+
+    @property
+    def feet(self) -> list[int]:
+        """Indices (in :attr:`contact_points`) of the feet: the contact points at the far end of a shin."""
+        return [k for k, (rod, fraction) in enumerate(self.contact_points) if rod.endswith("shin") and fraction == 1.0]
 
     @property
     def total_mass(self) -> float:

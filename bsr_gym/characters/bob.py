@@ -5,6 +5,10 @@ no feet, only two contact points (the point feet) touch the ground, so standing 
 walk is more like stilt-walking (the paper's footnote 3): deliberately unstable. Torques are
 those of a strong adult: 150 N m at hips and waist, 120 N m at knees, 40 and 20 N m at shoulders
 and elbows.
+
+He starts with a gentle push forward, 0.2 m/s: with his joints holding the rest pose he would
+otherwise balance on his two point feet for ever, a perfect symmetry no real stilt-walker has.
+Pushed and left alone he topples in 1.1 s, so every controller is judged on catching himself.
 """
 from bsr_gym.characters.articulated import ArticulatedSpec, Rod
 
@@ -44,4 +48,5 @@ BOB = ArticulatedSpec(
         *_arm("left", 0.2), *_arm("right", -0.2),
     ),
     fall_height=0.6,
+    start_velocity=(0.2, 0.0, 0.0),
 )

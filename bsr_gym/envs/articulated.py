@@ -15,7 +15,7 @@ from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
 from bsr_gym.sim.senses import Senses, sense_count
 from bsr_gym.sim.world import PhysicsConfig, World
-from bsr_gym.tasks.articulated import TASKS
+from bsr_gym.tasks.articulated import TASKS, make_task
 
 CHARACTERS: dict[str, ArticulatedSpec] = {"cujo": CUJO, "rex": REX, "bob": BOB}
 
@@ -94,7 +94,9 @@ class ArticulatedEnv(BSREnv):
     ``controller`` ("time", "sensor"), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
     only, default T/5), ``n_steps`` (1000), ``record_senses`` (False), ``record_poses`` (0: physics steps
     between poses kept in ``env.last_trajectory.poses`` for analysis, :mod:`bsr_gym.metrics`),
-    ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors).
+    ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors),
+    ``task_options`` (keyword overrides of the task's weights, e.g. ``{"step_bonus": 0.0}`` for
+    Bob; the names are those of :class:`bsr_gym.tasks.articulated.Locomotion` or ``Turn``).
 
     ## Version History
     - v0: initial release.
@@ -116,6 +118,7 @@ class ArticulatedEnv(BSREnv):
         gui: bool = False,
         record_senses: bool = False,
         record_poses: int = 0,
+        task_options: dict[str, Any] | None = None,
     ) -> None:
         for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
                                     ("controller", controller, CONTROLLERS)):
@@ -128,7 +131,7 @@ class ArticulatedEnv(BSREnv):
         super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, self.n_steps * physics.time_step),
                          render_mode)
         self.env_name = f"{self.character.name}[{task}, {controller}]"
-        self.task = TASKS[task]()
+        self.task = make_task(task, task_options)
         self.world = World(physics, gui=gui)
         self.body = ArticulatedBody(self.world, self.character)
         self.controller_kind, self.record_senses, self.record_poses = controller, bool(record_senses), int(record_poses)
@@ -148,10 +151,11 @@ class ArticulatedEnv(BSREnv):
         if self.senses is None:
             commands = controller.angle_commands(self.n_steps, dt, self.start_state.command)
             self.policy = None
-            return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record)
+            return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record,
+                                      track_feet=self.task.needs_feet)
         self.policy = controller.policy(self.senses, self.start_state.command, dt, record=self.record_senses)
         return self.body.simulate(None, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record,
-                                  policy=self.policy, n_steps=self.n_steps)
+                                  policy=self.policy, n_steps=self.n_steps, track_feet=self.task.needs_feet)
 
     def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
         trajectory = self._simulate(vector, timed=timed)

@@ -156,7 +156,8 @@ class ArticulatedControlEnv(PerStepEnv):
 
     def _start(self) -> ArticulatedMotion:
         self.senses.reset()
-        return ArticulatedMotion(self.motion_env.body, self.motion_env.start_state, self.n_steps, timed=self.timed)
+        return ArticulatedMotion(self.motion_env.body, self.motion_env.start_state, self.n_steps, timed=self.timed,
+                                 track_feet=self.motion_env.task.needs_feet)
 
     def _advance(self, target: np.ndarray) -> bool:
         q, qd = self.motion.read()

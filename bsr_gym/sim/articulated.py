@@ -52,6 +52,7 @@ class ArticulatedTrajectory:
     diverged: bool
     final: FigureState | None
     poses: list = field(default_factory=list)  # (base position, base orientation, angles) for rendering
+    feet: np.ndarray | None = None  # (m, feet, 3) soles (lowest points) of the feet at the samples, when tracked
 
 
 def _rod_inertia(rod) -> tuple[float, float, float]:
@@ -59,6 +60,15 @@ def _rod_inertia(rod) -> tuple[float, float, float]:
     m, r, length = rod.mass, rod.radius, rod.length
     across = m * (3 * r * r + length * length) / 12
     return (across, across, m * r * r / 2)
+
+
+def _inertia_about(rod, pivot: np.ndarray, axis: np.ndarray) -> float:
+    """Inertia of one rod about the line through ``pivot`` along the unit ``axis``."""
+    u = rod.vector / rod.length
+    across, _, along = _rod_inertia(rod)
+    cos2 = float(u @ axis) ** 2
+    arm = (np.array(rod.start) + rod.vector / 2) - pivot
+    return along * cos2 + across * (1 - cos2) + rod.mass * float(arm @ arm - (arm @ axis) ** 2)
 
 
 def _subtree_inertia(rods, joint_rod: int, axis) -> float:
@@ -71,13 +81,23 @@ def _subtree_inertia(rods, joint_rod: int, axis) -> float:
     total = 0.0
     for rod in rods:
         if rod.name in names:
-            u = rod.vector / rod.length
-            across, _, along = _rod_inertia(rod)
-            cos2 = float(u @ a) ** 2
-            arm = (np.array(rod.start) + rod.vector / 2) - pivot
-            distance2 = float(arm @ arm - (arm @ a) ** 2)
-            total += along * cos2 + across * (1 - cos2) + rod.mass * distance2
+            total += _inertia_about(rod, pivot, a)
     return total
+
+
+def _parent_damping_cap(rods, joint_rod: int, axis, dt: float) -> float:
+    """Largest explicit damping gain of one joint axis that its parent rod alone can take.
+
+    An explicit damper pulls on both rods it joins. A light parent that holds several joints (Bob's
+    pelvis: the waist and both hips, 0.04 kg m^2 about the pitch axis) is kicked by all of them at
+    once, and their dampers diverge into step-to-step chatter when their sum exceeds 2 I / dt for
+    that rod's own inertia I (measured: the hip torque alternated +-150 N m every step). Each joint
+    gets an equal share of I / dt, half the bound.
+    """
+    rod = rods[joint_rod]
+    parent = next(r for r in rods if r.name == rod.parent)
+    attached = sum(r.parent == parent.name for r in rods) + (parent.parent is not None)
+    return _inertia_about(parent, np.array(rod.start, float), np.array(axis, float)) / dt / attached
 
 
 def _depth_first(rods, index) -> list[int]:
@@ -151,6 +171,8 @@ class ArticulatedBody:
         self.contacts = [(-1 if index[name] == 0 else self.rod_links[index[name] - 1],
                           np.array(rods[index[name]].start) + f * rods[index[name]].vector - frame_origin(index[name]))
                          for name, f in spec.contact_points]
+        self._foot_links = [self.contacts[k][0] for k in spec.feet]
+        self._foot_offsets = [self.contacts[k][1] for k in spec.feet]
         n = len(masses)
         self.start_position = tuple(root_origin)
         self.id = p.createMultiBody(
@@ -176,11 +198,13 @@ class ArticulatedBody:
         inertia = np.array([_subtree_inertia(rods, i, _AXES[axis]) for i, rod in enumerate(rods[1:], 1) for axis in rod.axes])
         dt = world.config.time_step
         self.kp = np.minimum(torque / spec.saturation, 0.1 * inertia / dt**2)
-        self.kd = np.minimum(self.kp * spec.damping_time, 0.08 * inertia / dt)
+        parent_cap = np.array([_parent_damping_cap(rods, i, _AXES[axis], dt) for i, rod in enumerate(rods[1:], 1)
+                               for axis in rod.axes])
+        self.kd = np.minimum(np.minimum(self.kp * spec.damping_time, 0.08 * inertia / dt), parent_cap)
         self.masses = np.array([r.mass for r in rods])
         centers = np.array([np.array(r.start) + r.vector / 2 for r in rods])
         self.rest_com_height = float(self.masses @ centers[:, 2] / self.masses.sum())
-        self.rest = FigureState(self.start_position, (0, 0, 0, 1), (0, 0, 0), (0, 0, 0),
+        self.rest = FigureState(self.start_position, (0, 0, 0, 1), tuple(spec.start_velocity), (0, 0, 0),
                                 np.zeros(n), np.zeros(n), np.zeros(n))
 
     def set_state(self, state: FigureState) -> None:
@@ -205,21 +229,31 @@ class ArticulatedBody:
         return self.masses @ np.array(points) / self.masses.sum()
 
     def simulate(self, commands: np.ndarray | None, start: FigureState, stop_on_fall: bool = True,
-                 timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None) -> ArticulatedTrajectory:
+                 timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None,
+                 track_feet: bool = False) -> ArticulatedTrajectory:
         """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
 
         A closed-loop controller instead passes ``commands=None``, ``n_steps`` and ``policy``, a
         callable ``policy(k, joint_angles) -> target angles`` called every step.
-        ``record_every`` > 0 also keeps the pose every that many steps (for rendering).
+        ``record_every`` > 0 also keeps the pose every that many steps (for rendering);
+        ``track_feet`` the feet's positions at every sample (for a task that counts steps).
         """
         n_steps = len(commands) if commands is not None else int(n_steps)
-        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every)
+        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet)
         read, advance = motion.read, motion.advance
         for i in range(n_steps):
             q, qd = read()
             if advance(commands[i] if policy is None else policy(i, q), q, qd):
                 break
         return motion.trajectory()
+
+    def foot_positions(self) -> np.ndarray:
+        """World positions (feet, 3) of the soles, the lowest points of the feet's contact spheres
+        (z: height above the ground), as the last step left them."""
+        states = p.getLinkStates(self.id, self._foot_links, physicsClientId=self.world.client)
+        centres = [np.asarray(s[4]) + np.reshape(p.getMatrixFromQuaternion(s[5]), (3, 3)) @ offset
+                   for s, offset in zip(states, self._foot_offsets)]
+        return np.array(centres) - (0.0, 0.0, self.spec.contact_radius)
 
     def link_frame(self, link: int) -> tuple[tuple, tuple]:
         """World position and orientation of a link's frame now (-1: the root)."""
@@ -256,9 +290,11 @@ class ArticulatedMotion:
     """
 
     def __init__(self, body: ArticulatedBody, start: FigureState, n_steps: int, stop_on_fall: bool = True,
-                 timed: bool = False, record_every: int = 0) -> None:
+                 timed: bool = False, record_every: int = 0, track_feet: bool = False) -> None:
         body.set_state(start)
         self.body, self.n_steps, self.stop_on_fall, self.record_every = body, n_steps, stop_on_fall, record_every
+        self.track_feet = track_feet
+        self.feet = [body.foot_positions()] if track_feet else []
         c = self.client = body.world.client
         self._step = body.world.stepper(timed)
         self.dt = body.world.config.time_step
@@ -290,6 +326,8 @@ class ArticulatedMotion:
         if i % _CHECK_EVERY == 0 or i == self.n_steps:
             position, orientation = p.getBasePositionAndOrientation(body.id, physicsClientId=c)
             self.samples.append((i, body.center_of_mass(), position, orientation))
+            if self.track_feet:
+                self.feet.append(body.foot_positions())
             if not np.abs(qd).max() < DIVERGENCE_JOINT_SPEED or not np.isfinite(position).all():
                 self.diverged = self.ended = True
                 return True
@@ -308,4 +346,5 @@ class ArticulatedMotion:
         return ArticulatedTrajectory(
             times=np.array([s[0] for s in samples]) * self.dt, com=np.array([s[1] for s in samples]),
             root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),
-            steps=samples[-1][0], fell=self.fell, diverged=self.diverged, final=final, poses=self.poses)
+            steps=samples[-1][0], fell=self.fell, diverged=self.diverged, final=final, poses=self.poses,
+            feet=np.array(self.feet) if self.track_feet else None)

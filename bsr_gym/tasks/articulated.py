@@ -8,11 +8,16 @@ penalized by ``fall_penalty``.
 """
 from __future__ import annotations
 
+import inspect
+from functools import partial
+from typing import Any
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from bsr_gym.sim.articulated import ArticulatedTrajectory
 from bsr_gym.tasks.base import Task
+from bsr_gym.tasks.footfalls import alternating_forward_steps, footfalls
 
 
 def headings(orientations: np.ndarray) -> np.ndarray:
@@ -39,26 +44,44 @@ def motion_terms(trajectory: ArticulatedTrajectory) -> dict[str, float]:
 
 class Locomotion(Task):
     """fitness = forward - side_weight x sideways - turn_weight x |net turn (rad)| - fall_penalty x fell
-    + alive_bonus x seconds simulated.
+    + alive_bonus x seconds simulated + step_bonus x forward steps (forward counted as 0 after a
+    fall with ``forfeit_on_fall``).
 
     Distances in metres, of the centre of mass, along and across the heading at the start. The
-    alive bonus (per second before a fall ends the motion, as Gymnasium's Humanoid pays per step)
-    is for the unstable biped: without it, lunging forward and falling beats every first step.
+    last three terms are for the unstable biped. The alive bonus is paid per second before a fall
+    ends the motion (as Gymnasium's Humanoid pays per step). ``forfeit_on_fall``: a fall also
+    forfeits the forward distance, so no lunge or stumbling run outscores staying up. The step
+    bonus pays for the longest run of footfalls that alternate feet and each land 5 cm or more
+    ahead of that foot's last one (``forward_steps``; feet sampled every 10 physics steps), so that
+    walking beats taking two steps and then balancing on them.
     """
 
     def __init__(self, name: str, side_weight: float = 0.0, turn_weight: float = 0.0, fall_penalty: float = 1.0,
-                 alive_bonus: float = 0.0) -> None:
+                 alive_bonus: float = 0.0, forfeit_on_fall: bool = False, step_bonus: float = 0.0) -> None:
         self.name, self.side_weight, self.turn_weight, self.fall_penalty = name, side_weight, turn_weight, fall_penalty
-        self.alive_bonus = alive_bonus
+        self.alive_bonus, self.forfeit_on_fall, self.step_bonus = alive_bonus, forfeit_on_fall, step_bonus
+        self.needs_feet = step_bonus > 0
         self.diverged_fitness = -10.0
 
     def score(self, trajectory: ArticulatedTrajectory) -> tuple[float, dict[str, float]]:
         t = motion_terms(trajectory)
-        fitness = (t["forward"] - self.side_weight * t["sideways"]
+        gained = 0.0 if self.forfeit_on_fall and t["fell"] else t["forward"]
+        fitness = (gained - self.side_weight * t["sideways"]
                    - self.turn_weight * abs(np.radians(t["turn_deg"])) - self.fall_penalty * t["fell"])
         if self.alive_bonus:
             fitness += self.alive_bonus * t["seconds"]
+        if self.needs_feet:
+            t["forward_steps"] = float(forward_steps(trajectory))
+            fitness += self.step_bonus * t["forward_steps"]
         return float(fitness), t
+
+
+def forward_steps(trajectory: ArticulatedTrajectory) -> int:
+    """Longest run of alternating forward footfalls in a trajectory that tracked the feet."""
+    feet = trajectory.feet
+    yaw = headings(trajectory.root_orientation[:1])[0]
+    events = footfalls(feet[:, :, 2], feet, trajectory.times)
+    return alternating_forward_steps(events, feet[0], np.array([np.cos(yaw), np.sin(yaw)]))
 
 
 class Turn(Task):
@@ -80,9 +103,21 @@ class Turn(Task):
         return float(fitness), t
 
 
+# name -> the task's constructor with its defaults; an env's ``task_options`` override them
 TASKS = {
-    "bound": lambda: Locomotion("bound", fall_penalty=0.0),
-    "walk": lambda: Locomotion("walk", side_weight=0.5, fall_penalty=1.0),
-    "turn": lambda: Turn(),
-    "biped_walk": lambda: Locomotion("biped_walk", turn_weight=0.5, fall_penalty=1.0, alive_bonus=0.5),
+    "bound": partial(Locomotion, "bound", fall_penalty=0.0),
+    "walk": partial(Locomotion, "walk", side_weight=0.5, fall_penalty=1.0),
+    "turn": partial(Turn),
+    "biped_walk": partial(Locomotion, "biped_walk", turn_weight=0.5, fall_penalty=1.0, alive_bonus=1.0,
+                          forfeit_on_fall=True, step_bonus=0.5),
 }
+
+
+def make_task(name: str, options: dict[str, Any] | None = None) -> Task:
+    """The task ``name`` with its defaults overridden by ``options`` (e.g. ``{"alive_bonus": 0.5}``)."""
+    make = TASKS[name]
+    try:
+        return make(**(options or {}))
+    except TypeError as error:
+        valid = sorted(p for p in inspect.signature(make.func).parameters if p not in ("self", "name"))
+        raise ValueError(f"task {name!r}: bad task_options {options!r} ({error}); valid names: {valid}") from None

@@ -15,6 +15,7 @@ class Task(ABC):
 
     name: str
     diverged_fitness: float = -1.0
+    needs_feet: bool = False  # articulated figures: sample the feet's positions into the trajectory
 
     @abstractmethod
     def score(self, trajectory: Any) -> tuple[float, dict[str, float]]:
