@@ -107,26 +107,24 @@ SHIPPED_AS = {"jello-jump": ("jello-jump",), "jello-tumble": ("jello-tumble",), 
               "bob-sensor": ("bob-biped",), "bob-time": ("bob-biped-time",)}
 
 
-def first_acceptable(segment: dict) -> tuple[int, float] | None:
-    """(evaluations, seconds) until the first logged controller that passes its bars, or None."""
+def first_passing(segment: dict, rows) -> dict | None:
+    """The first of these logged improvements of a segment that passes every bar, or None."""
     from bsr_gym.metrics import motion_report
 
+    return next((row for row in rows
+                 if motion_report(segment["env_id"], np.array(row["x"]), segment["env_kwargs"]).passed), None)
+
+
+def first_acceptable(segment: dict) -> tuple[int, float] | None:
+    """(evaluations, seconds) until the first logged controller that passes its bars, or None."""
     folder = Path(segment["folder"])
-    elapsed = optimizers.load_history(folder)["elapsed"]
-    for row in read_improvements(folder):
-        if motion_report(segment["env_id"], np.array(row["x"]), segment["env_kwargs"]).passed:
-            return row["index"] + 1, float(elapsed[row["index"]])
-    return None
+    row = first_passing(segment, read_improvements(folder))
+    return None if row is None else (row["index"] + 1, float(optimizers.load_history(folder)["elapsed"][row["index"]]))
 
 
 def fittest_passing(segment: dict) -> dict | None:
     """The last (fittest) logged improvement that passes every bar, or None."""
-    from bsr_gym.metrics import motion_report
-
-    for row in reversed(read_improvements(Path(segment["folder"]))):
-        if motion_report(segment["env_id"], np.array(row["x"]), segment["env_kwargs"]).passed:
-            return row
-    return None
+    return first_passing(segment, reversed(read_improvements(Path(segment["folder"]))))
 
 
 def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, ship: bool) -> None:

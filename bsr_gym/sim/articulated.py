@@ -100,6 +100,11 @@ def _parent_damping_cap(rods, joint_rod: int, axis, dt: float) -> float:
     return _inertia_about(parent, np.array(rod.start, float), np.array(axis, float)) / dt / attached
 
 
+def _in_world(origin, orientation, offset: np.ndarray) -> np.ndarray:
+    """World position of a point at ``offset`` in a frame at ``origin`` with ``orientation`` (quaternion)."""
+    return np.asarray(origin) + np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3)) @ offset
+
+
 def _depth_first(rods, index) -> list[int]:
     """Non-root rod indices in depth-first order, children in spec order."""
     children: dict[int, list[int]] = {i: [] for i in range(len(rods))}
@@ -251,8 +256,7 @@ class ArticulatedBody:
         """World positions (feet, 3) of the soles, the lowest points of the feet's contact spheres
         (z: height above the ground), as the last step left them."""
         states = p.getLinkStates(self.id, self._foot_links, physicsClientId=self.world.client)
-        centres = [np.asarray(s[4]) + np.reshape(p.getMatrixFromQuaternion(s[5]), (3, 3)) @ offset
-                   for s, offset in zip(states, self._foot_offsets)]
+        centres = [_in_world(s[4], s[5], offset) for s, offset in zip(states, self._foot_offsets)]
         return np.array(centres) - (0.0, 0.0, self.spec.contact_radius)
 
     def link_frame(self, link: int) -> tuple[tuple, tuple]:
@@ -269,7 +273,7 @@ class ArticulatedBody:
         points = []
         for link, offset in self.contacts:
             origin, orientation = self.link_frame(link)
-            points.append(np.asarray(origin) + np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3)) @ offset)
+            points.append(_in_world(origin, orientation, offset))
         return np.array(points)
 
     def show_pose(self, base_position, base_orientation, angles) -> None:
