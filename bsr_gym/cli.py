@@ -8,6 +8,7 @@ import argparse
 import ast
 import json
 import os
+import reprlib
 import sys
 import time
 from pathlib import Path
@@ -75,6 +76,11 @@ def _train(args: argparse.Namespace) -> int:
         args.steps = config.get("steps")
         hp, env_kwargs = config["hyperparameters"], config["env_kwargs"]
         done = optimizers.RunFolder(out).checkpoint()["done"]
+    elif args.x0 is not None:
+        try:
+            hp["x0"] = _start_vector(args.x0, args.env, env_kwargs).tolist()
+        except ValueError as error:
+            return _usage_error(f"--x0: {error}")
     in_steps = args.steps is not None or args.env in bsr_gym.CONTROL_SPECS
     bar = tqdm(total=args.steps if in_steps else args.budget, initial=done, unit="step" if in_steps else "eval",
                dynamic_ncols=True, disable=args.quiet, desc=f"{args.env} {args.optimizer}")
@@ -153,6 +159,33 @@ def _controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray
         data = json.loads(path.read_text())
         vector = np.array(data["x"] if isinstance(data, dict) else data, float)
     return env_id, vector, {}
+
+
+def _start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:
+    """The controller a search starts from: a shipped controller's name, a run folder or a vector file.
+
+    A shipped controller or a run must come from the same env and env keywords: the same vector
+    means another controller on another env (or another prelude).
+    """
+    from bsr_gym import pretrained
+    from optimizers.run_folder import jsonable
+
+    if source in pretrained.names():
+        shipped = pretrained.load(source)
+        found_on, vector, found_with = shipped.env_id, shipped.x, shipped.env_kwargs
+    elif Path(source).exists():
+        found_on, vector, found_with = _controller_source(source, env_id)
+        found_with = found_with if Path(source).is_dir() else env_kwargs
+    else:
+        raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}), "
+                         "a run folder nor a .json/.npy vector file")
+    asked = json.loads(json.dumps(env_kwargs, default=jsonable))
+    if found_on != env_id:
+        raise ValueError(f"{source} was found on {found_on}, not {env_id}")
+    if found_with != asked:
+        raise ValueError(f"{source} was found with env keywords {reprlib.repr(found_with)}, this run has "
+                         f"{reprlib.repr(asked)} (pass the same with --env-kwarg)")
+    return vector
 
 
 def _pretrained_segments(source: str) -> list:
@@ -286,6 +319,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", default=None, help="run folder (history, best, checkpoints)")
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     train.add_argument("--checkpoint-every", type=int, default=500, help="evaluations between checkpoints")
+    train.add_argument("--x0", default=None, metavar="CONTROLLER", help="start from this controller (warm start): "
+                       "a shipped controller's name, a run folder (its best) or a .json/.npy vector")
     train.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help="optimizer hyperparameter")
     train.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gym.make keyword")
     train.add_argument("--no-media", action="store_true", help="skip the learning-curve PNG and GIF")

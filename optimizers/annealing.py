@@ -18,14 +18,14 @@ class SimulatedAnnealing(StochasticHillClimbing):
     accepted with probability 1/e at the start and almost never at the end.
 
     Batches behave as for ``shc``. Hyperparameters: ``t_init``, ``t_final``,
-    ``anneal_evaluations`` (50,000), ``creep``, ``batch_size``.
+    ``anneal_evaluations`` (50,000), ``creep``, ``batch_size``, ``x0``.
     """
 
     name = "sa"
 
     def __init__(self, problem, seed=0, budget=None, t_init: float = 0.02, t_final: float = 2e-4,
-                 anneal_evaluations: int = 50_000, creep: float = 0.1, batch_size: int = 1) -> None:
-        super().__init__(problem, seed, budget, creep=creep, batch_size=batch_size)
+                 anneal_evaluations: int = 50_000, creep: float = 0.1, batch_size: int = 1, x0=None) -> None:
+        super().__init__(problem, seed, budget, creep=creep, batch_size=batch_size, x0=x0)
         if not (t_init > 0 and 0 < t_final <= t_init):
             raise ValueError(f"sa needs t_init >= t_final > 0, got t_init={t_init}, t_final={t_final}")
         length = budget or anneal_evaluations

@@ -30,6 +30,8 @@ class Optimizer(ABC):
     evaluations the driver will spend, for optimizers whose schedule depends on it.
     ``batch_size`` is how many candidates the driver asks for at once; it is a property of the
     optimizer, never of the number of workers, so a seed gives the same run on any machine.
+    ``x0``, for searches that take it, is a controller to start from (a warm start): see
+    :meth:`starting`; pycma's CMA-ES centres its first distribution on it.
     """
 
     name: ClassVar[str] = ""
@@ -37,7 +39,8 @@ class Optimizer(ABC):
     supports_checkpoint = True  # the driver pickles the optimizer to checkpoint a run
     needs_infos = False  # True: tell() needs the envs' motion records (the driver asks envs for them)
 
-    def __init__(self, problem: Genome | gym.spaces.Box, seed: int = 0, budget: int | None = None) -> None:
+    def __init__(self, problem: Genome | gym.spaces.Box, seed: int = 0, budget: int | None = None,
+                 x0: Sequence[float] | np.ndarray | None = None) -> None:
         if isinstance(problem, Genome):
             self.genome: Genome | None = problem
             self.dim = problem.size
@@ -50,10 +53,19 @@ class Optimizer(ABC):
         self.best_x: np.ndarray | None = None
         self.best_fitness = -np.inf
         self.evaluations = 0
+        self.x0 = None if x0 is None else validate_x0(x0, self.dim, self.name)
+        self._x0_pending = self.x0 is not None
 
     def random(self, n: int) -> np.ndarray:
         """n uniform random controllers (the paper's random initialization)."""
         return self.genome.sample(self.rng, n) if self.genome is not None else self.rng.uniform(-1, 1, (n, self.dim))
+
+    def starting(self, n: int) -> np.ndarray:
+        """n controllers to start the search from: ``x0`` first (once, if given), then random ones."""
+        x = self.random(n)
+        if self._x0_pending and n > 0:
+            x[0], self._x0_pending = self.x0, False
+        return x
 
     @abstractmethod
     def ask(self, n: int) -> np.ndarray:
@@ -80,6 +92,20 @@ class Optimizer(ABC):
 
     def close(self) -> None:
         """Release resources (threads, files). Optimizers that hold none need not override."""
+
+
+def validate_x0(x0: Any, dim: int, name: str) -> np.ndarray:
+    """``x0`` as a float vector of length ``dim`` in [-1, 1], or a ValueError saying what is wrong."""
+    try:
+        x = np.asarray(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: x0 must be a vector of {dim} numbers in [-1, 1], got {type(x0).__name__}") from None
+    if x.shape != (dim,):
+        raise ValueError(f"{name}: x0 must be a vector of {dim} numbers in [-1, 1], got shape {x.shape}")
+    if not np.isfinite(x).all() or np.abs(x).max() > 1.0:
+        raise ValueError(f"{name}: x0 must be finite and within [-1, 1]; "
+                         f"{int((~np.isfinite(x)).sum())} non-finite, {int((np.abs(x) > 1.0).sum())} outside")
+    return x.copy()
 
 
 _REGISTRY: dict[str, type[Optimizer]] = {}

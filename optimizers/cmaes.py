@@ -9,7 +9,7 @@ from optimizers.base import Optimizer, register
 
 @register
 class CMAES(Optimizer):
-    """pycma's CMA-ES on the box [-1, 1]^D, started at the centre.
+    """pycma's CMA-ES on the box [-1, 1]^D, started at the centre or at ``x0``.
 
     Pitfalls handled: pycma minimizes (it is told -fitness); its seed 0 or None means "seed from
     the clock", so our seed s becomes pycma seed s + 1 (always fixed, never the clock); by default
@@ -22,14 +22,14 @@ class CMAES(Optimizer):
     generation is told to pycma once lambda results are in.
 
     Hyperparameters: ``sigma0`` (0.3), ``popsize`` (pycma's default 4 + 3 ln D), ``options``
-    (a dict passed to pycma as is).
+    (a dict passed to pycma as is), ``x0`` (the first mean, a warm start; default the centre).
     """
 
     name = "cmaes"
 
     def __init__(self, problem, seed=0, budget=None, sigma0: float = 0.3, popsize: int | None = None,
-                 options: dict | None = None) -> None:
-        super().__init__(problem, seed, budget)
+                 options: dict | None = None, x0=None) -> None:
+        super().__init__(problem, seed, budget, x0)
         self._random = np.random.RandomState(self.seed + 1)  # travels with the optimizer when pickled
         opts = {"seed": self.seed + 1, "bounds": [-1.0, 1.0], "verbose": -9, "verb_log": 0, "verb_disp": 0,
                 "randn": self._random.randn}
@@ -37,7 +37,7 @@ class CMAES(Optimizer):
             opts["popsize"] = int(popsize)
         opts.update(options or {})
         saved = np.random.get_state()
-        self.es = cma.CMAEvolutionStrategy(np.zeros(self.dim), float(sigma0), opts)
+        self.es = cma.CMAEvolutionStrategy(np.zeros(self.dim) if self.x0 is None else self.x0, float(sigma0), opts)
         np.random.set_state(saved)  # pycma seeds numpy's global RNG; leave the caller's alone
         self.batch_size = int(self.es.popsize)
         self._queue: list[np.ndarray] = []

@@ -19,13 +19,14 @@ class StochasticHillClimbing(Optimizer):
     default ``batch_size=1`` this is exactly Figure 7; larger batches keep workers busy at the
     price of mutants that do not build on each other within a batch.
 
-    Hyperparameters: ``creep`` (0.1, std of creep in vector units), ``batch_size`` (1).
+    Hyperparameters: ``creep`` (0.1, std of creep in vector units), ``batch_size`` (1), ``x0``
+    (a controller to start from instead of the first random one).
     """
 
     name = "shc"
 
-    def __init__(self, problem, seed=0, budget=None, creep: float = 0.1, batch_size: int = 1) -> None:
-        super().__init__(problem, seed, budget)
+    def __init__(self, problem, seed=0, budget=None, creep: float = 0.1, batch_size: int = 1, x0=None) -> None:
+        super().__init__(problem, seed, budget, x0)
         self.mutate = Mutator(self.genome, self.rng, creep)
         self.batch_size = int(batch_size)
         self.current: np.ndarray | None = None
@@ -35,7 +36,7 @@ class StochasticHillClimbing(Optimizer):
 
     def ask(self, n: int) -> np.ndarray:
         if self.current is None:
-            return self.random(n)  # initialization: the best of these becomes the controller
+            return self.starting(n)  # initialization: the best of these becomes the controller
         return np.array([self.mutate(self.current, self.current_info) for _ in range(n)])
 
     def accept(self, new: float, old: float) -> bool:

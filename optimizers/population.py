@@ -26,15 +26,16 @@ class PopulationHillClimbing(Optimizer):
     that straddles the end of initialization is topped up with more random ones).
 
     Hyperparameters: ``initial`` (1000), ``population`` (100), ``creep`` (0.1), ``batch_size`` (1),
-    ``enrich_rounds`` (4 for sensor genomes, else 0).
+    ``enrich_rounds`` (4 for sensor genomes, else 0), ``x0`` (a controller that joins the initial
+    random ones, as the first).
     """
 
     name = "sphc"
     selection = "rank"
 
     def __init__(self, problem, seed=0, budget=None, initial: int = 1000, population: int = 100,
-                 creep: float = 0.1, batch_size: int = 1, enrich_rounds: int | None = None) -> None:
-        super().__init__(problem, seed, budget)
+                 creep: float = 0.1, batch_size: int = 1, enrich_rounds: int | None = None, x0=None) -> None:
+        super().__init__(problem, seed, budget, x0)
         if not 1 <= population <= initial:
             raise ValueError(f"{self.name} needs 1 <= population <= initial, got {population}, {initial}")
         self.initial, self.size = int(initial), int(population)
@@ -61,7 +62,7 @@ class PopulationHillClimbing(Optimizer):
         self.asked += n
         if initializing:
             self.pending.extend([None] * n)
-            return self.random(n)
+            return self.starting(n)
         batch = []
         for k in range(n):
             if self.enrich_left > 0:  # replace members in turn by their relevance mutants
@@ -92,13 +93,13 @@ class RandomSelectionHillClimbing(PopulationHillClimbing):
     """Figure 9: ``population`` (100) random controllers, selection uniform at random.
 
     Otherwise as ``sphc``: mutant inserted by rank, the lowest deleted (and the same enrichment
-    of sensor-BSR populations).
+    of sensor-BSR populations; ``x0`` is one of the initial ones).
     """
 
     name = "sphc-random"
     selection = "uniform"
 
     def __init__(self, problem, seed=0, budget=None, population: int = 100, creep: float = 0.1,
-                 batch_size: int = 1, enrich_rounds: int | None = None) -> None:
+                 batch_size: int = 1, enrich_rounds: int | None = None, x0=None) -> None:
         super().__init__(problem, seed, budget, initial=population, population=population,
-                         creep=creep, batch_size=batch_size, enrich_rounds=enrich_rounds)
+                         creep=creep, batch_size=batch_size, enrich_rounds=enrich_rounds, x0=x0)

@@ -4,6 +4,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from scipy.stats import mannwhitneyu
@@ -105,10 +106,37 @@ def test_external_plugin_is_found_through_its_entry_point(tmp_path):
     assert "one-plus-one 6" in out.stdout
 
 
+WARM_STARTS = ["shc", "sa", "sphc", "sphc-random", "cmaes"]
+
+
+@pytest.mark.parametrize("name", WARM_STARTS)
+def test_a_warm_start_begins_at_x0(name):
+    """A hill climber's first evaluation is x0 itself (so the run never does worse); CMA-ES's first mean is x0."""
+    from bsr_gym import pretrained
+
+    jump = pretrained.load("jello-jump")
+    result = optimizers.optimize(jump.env_id, name, budget=4, seed=0, workers=1, x0=jump.x, **SMALL.get(name, {}))
+    if name == "cmaes":
+        opt = optimizers.make("cmaes", gym.make(jump.env_id).unwrapped.genome, x0=jump.x)
+        # pycma keeps its mean in the coordinates of its bound transform
+        np.testing.assert_array_equal(opt.es.boundary_handler.transform(opt.es.mean), jump.x)
+    else:
+        assert result.history["fitness"][0] == jump.fitness
+        assert result.best_fitness >= jump.fitness
+
+
+def test_bad_x0_is_refused_with_the_expected_form():
+    space = gym.spaces.Box(-1.0, 1.0, (3,))
+    for x0, says in (([0.1, 0.2], "vector of 3 numbers in \\[-1, 1\\], got shape \\(2,\\)"),
+                     ([0.1, np.nan, 0.0], "1 non-finite"), ([0.1, 2.0, 0.0], "1 outside"), ("abc", "vector of 3")):
+        with pytest.raises(ValueError, match=says):
+            optimizers.make("sphc", space, x0=x0)
+    with pytest.raises(ValueError, match="x0"):  # a search with no start point says so
+        optimizers.make("random", space, x0=[0.0, 0.0, 0.0])
+
+
 @pytest.fixture(scope="module")
 def genome():
-    import gymnasium as gym
-
     return gym.make("BSR/MrJelloJump-v0").unwrapped.genome
 
 

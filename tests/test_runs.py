@@ -154,3 +154,19 @@ def test_cli_list_train_replay_plot_compose(tmp_path):
     composed = _cli("compose", str(walk), str(turn), "--out", str(tmp_path / "both.gif")).stdout
     assert "BSR/RexTurn-v0" in composed and (tmp_path / "both.gif").is_file()
     assert "--gui needs a display" in _cli("replay", str(walk), "--gui", check=False).stderr or os.environ.get("DISPLAY")
+
+
+def test_cli_warm_start_from_a_shipped_controller(tmp_path):
+    from bsr_gym import pretrained
+
+    jump = pretrained.load("jello-jump")
+    _cli("train", JUMP, "--optimizer", "shc", "--x0", "jello-jump", "--budget", "2", "--workers", "1",
+         "--out", str(tmp_path / "warm"), "--quiet", "--no-media")
+    assert json.loads((tmp_path / "warm" / "best.json").read_text())["fitness"] >= jump.fitness
+    assert optimizers.load_history(tmp_path / "warm")["fitness"][0] == jump.fitness  # its first evaluation is x0
+    for source, says in (("rex-walk", "was found on BSR/RexWalk-v0, not"), ("nope", "neither a shipped controller"),
+                         ("bob-biped-time", "was found on BSR/BobBiped-v0, not")):
+        out = _cli("train", JUMP, "--x0", source, "--budget", "2", check=False)
+        assert out.returncode == 2 and says in out.stderr, (source, out.stderr)
+    out = _cli("train", "BSR/BobBiped-v0", "--x0", "bob-biped-time", "--budget", "2", check=False)
+    assert out.returncode == 2 and "env keywords {'controller': 'time'}" in out.stderr, out.stderr
