@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import inspect
 import json
 import os
 import reprlib
@@ -167,6 +168,8 @@ def _start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:
     A shipped controller or a run must come from the same env and env keywords: the same vector
     means another controller on another env (or another prelude).
     """
+    from gymnasium.envs.registration import load_env_creator
+
     from bsr_gym import pretrained
     from optimizers.run_folder import jsonable
 
@@ -179,12 +182,23 @@ def _start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:
     else:
         raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}), "
                          "a run folder nor a .json/.npy vector file")
-    asked = json.loads(json.dumps(env_kwargs, default=jsonable))
     if found_on != env_id:
         raise ValueError(f"{source} was found on {found_on}, not {env_id}")
-    if found_with != asked:
-        raise ValueError(f"{source} was found with env keywords {reprlib.repr(found_with)}, this run has "
-                         f"{reprlib.repr(asked)} (pass the same with --env-kwarg)")
+    # {} and {"controller": <its default>} make the same env: compare what each keyword comes to
+    spec = gym.spec(env_id)
+    parameters = inspect.signature(load_env_creator(spec.entry_point)).parameters
+    defaults = {**{k: v.default for k, v in parameters.items()}, **spec.kwargs}
+    named = {*found_with, *env_kwargs}
+
+    def effective(kwargs: dict) -> dict:
+        return json.loads(json.dumps({k: kwargs.get(k, defaults.get(k)) for k in named}, default=jsonable))
+
+    found, asked = effective(found_with), effective(env_kwargs)
+    if different := [k for k in sorted(named) if found.get(k) != asked.get(k)]:
+        def keys(kw: dict) -> str:
+            return ", ".join(f"{k}={reprlib.repr(kw.get(k))}" for k in different)
+        raise ValueError(f"{source} was found with {keys(found)}; this run has {keys(asked)} "
+                         "(pass the same with --env-kwarg)")
     return vector
 
 
@@ -283,6 +297,34 @@ def _compose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seed(args: argparse.Namespace) -> int:
+    """A sensor-BSR seed imitating a time-based controller (optimizers.seeding), for train --x0."""
+    from optimizers.seeding import seed_from_time
+
+    env_kwargs = _key_values(args.env_kwarg, "--env-kwarg")
+    if env_kwargs.get("controller", "sensor") != "sensor":
+        return _usage_error("seed makes a sensor controller; leave out --env-kwarg controller=...")
+    try:
+        teacher = _start_vector(args.teacher, args.env, {**env_kwargs, "controller": "time"})
+        seed = seed_from_time(args.env, teacher, env_kwargs, args.max_evaluations,
+                              progress=None if args.quiet else print)
+    except ValueError as error:
+        return _usage_error(str(error))
+    env = gym.make(args.env, **{**env_kwargs, "controller": "sensor"}).unwrapped
+    names = env.senses.names
+    # an env whose default controller is time-based (Rex) is searched with controller=sensor
+    flag = "" if gym.make(args.env).unwrapped.controller_kind == "sensor" else " --env-kwarg controller=sensor"
+    out = Path(args.out)
+    out.write_text(json.dumps({"env_id": args.env, "env_kwargs": env_kwargs, "from": args.teacher,
+                               "fitness": seed.fitness, "evaluations": seed.evaluations,
+                               "seconds": round(seed.seconds, 1), "rules": seed.describe(list(names)),
+                               "x": seed.x.tolist()}, indent=1))
+    print("\n".join(seed.describe(list(names))))
+    print(f"seed fitness {seed.fitness:.4f} after {seed.evaluations} evaluations in {seed.seconds:.1f} s: {out}\n"
+          f"search on from it: bsr-gym train {args.env}{flag} --optimizer sphc --x0 {out} --hp initial=100")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     import bsr_gym
     from bsr_gym.benchmark import bench_envs
@@ -348,6 +390,16 @@ def build_parser() -> argparse.ArgumentParser:
     compose.add_argument("runs", nargs="+", metavar="RUN", help="run folders, in order (e.g. walk, turn, walk)")
     compose.add_argument("--out", default="composed.gif")
     compose.set_defaults(run=_compose)
+
+    seed = commands.add_parser("seed", help="a sensor controller imitating a time-based one, to start a search from")
+    seed.add_argument("env", choices=envs, metavar="ENV", help="an env with a sensor controller (BSR/BobBiped-v0)")
+    seed.add_argument("--from", dest="teacher", required=True, metavar="CONTROLLER", help="the time-based controller: a "
+                      "shipped controller's name (bob-biped-time), a run folder or a .json/.npy vector")
+    seed.add_argument("--max-evaluations", type=int, default=3000, help="budget of the greedy search for stimuli")
+    seed.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gym.make keyword")
+    seed.add_argument("--out", default="seed.json", help="the seed, for train --x0")
+    seed.add_argument("--quiet", action="store_true")
+    seed.set_defaults(run=_seed)
 
     bench = commands.add_parser("bench", help="ms per evaluation and share of time outside stepSimulation")
     bench.add_argument("--env", action="append", choices=envs, metavar="ENV")

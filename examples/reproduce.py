@@ -12,6 +12,8 @@ say after how many evaluations the first *acceptable* controller, one passing th
 thresholds (:mod:`bsr_gym.metrics`), was found.
 
 Rex's task is three searches in a row, each starting where the previous controllers left him.
+Bob's sensor walk (``bob-sensor-seeded``) starts from a seed made of his walking time-based
+controller (:mod:`optimizers.seeding`); ``bob-sensor`` is the same search from scratch.
 """
 from __future__ import annotations
 
@@ -37,6 +39,8 @@ class Search:
     segments: tuple[str, ...]
     budget: int  # evaluations per segment
     env_kwargs: dict = field(default_factory=dict)
+    seeded_from: str | None = None  # a shipped time-based controller imitated by the sensor search's x0
+    hyperparameters: dict = field(default_factory=dict)  # optimizer name -> its hyperparameters
 
 
 SEARCHES = {
@@ -47,6 +51,9 @@ SEARCHES = {
     "rex-walk-turn-walk": Search(("BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/RexWalk-v0"), 3000),
     "bob-sensor": Search(("BSR/BobBiped-v0",), 30000),
     "bob-time": Search(("BSR/BobBiped-v0",), 30000, {"controller": "time"}),
+    # x0 is one of sphc's initial controllers: 99 random ones beside it, not 999
+    "bob-sensor-seeded": Search(("BSR/BobBiped-v0",), 30000, seeded_from="bob-biped-time",
+                                hyperparameters={"sphc": {"initial": 100}}),
 }
 OPTIMIZERS = ("sphc", "cmaes")
 
@@ -74,9 +81,27 @@ def read_improvements(folder: Path) -> list[dict]:
     return [rows[i] for i in sorted(rows)]
 
 
+def sensor_seed(name: str, out: Path) -> dict:
+    """The seed of a seeded task, made once and kept in ``out/name/seed.json`` (it is deterministic)."""
+    from bsr_gym import pretrained
+    from optimizers.seeding import seed_from_time
+
+    path = out / name / "seed.json"
+    if not path.exists():
+        search, teacher = SEARCHES[name], pretrained.load(SEARCHES[name].seeded_from)
+        seed = seed_from_time(search.segments[0], teacher.x, {**search.env_kwargs, **teacher.env_kwargs})
+        names = gym.make(search.segments[0], **{**search.env_kwargs, "controller": "sensor"}).unwrapped.senses.names
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"from": teacher.name, "fitness": seed.fitness, "evaluations": seed.evaluations,
+                                    "seconds": round(seed.seconds, 1), "rules": seed.describe(list(names)),
+                                    "x": seed.x.tolist()}, indent=1))
+    return json.loads(path.read_text())
+
+
 def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, start: bool = True) -> list[dict]:
     """Search (or resume; with ``start=False`` only read) every segment of one task; one summary per segment."""
     search, prelude, summaries = SEARCHES[name], [], []
+    hyperparameters = dict(search.hyperparameters.get(optimizer, {}))
     for segment, env_id in enumerate(search.segments):
         runs = optimizer if seed == 0 else f"{optimizer}-seed{seed}"  # further seeds beside the first
         folder = out / name / runs / f"{segment}-{env_id.split('/')[1]}"
@@ -89,10 +114,15 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, st
             resume = (folder / "checkpoint.pkl").exists()
             if not resume and folder.exists():
                 shutil.rmtree(folder)  # killed before its first checkpoint: start it again
+            if search.seeded_from:
+                x0 = sensor_seed(name, out)
+                print(f"{name}: seeded from {x0['from']}: fitness {x0['fitness']:.4f} after "
+                      f"{x0['evaluations']} evaluations, {x0['seconds']:.0f} s", flush=True)
+                hyperparameters["x0"] = x0["x"]
             started = time.perf_counter()
             result = optimizers.optimize(env_id, optimizer, budget=search.budget, seed=seed + segment,
                                          workers=workers, env_kwargs=kwargs, out=folder, resume=resume,
-                                         callback=ImprovementLog(folder))
+                                         callback=ImprovementLog(folder), **hyperparameters)
             print(f"{name} {optimizer} segment {segment}: best {result.best_fitness:.4f} "
                   f"in {time.perf_counter() - started:.0f} s", flush=True)
         best = json.loads((folder / "best.json").read_text())
@@ -104,7 +134,7 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, st
 # task -> shipped controller name per segment
 SHIPPED_AS = {"jello-jump": ("jello-jump",), "jello-tumble": ("jello-tumble",), "jello-shuffle": ("jello-shuffle",),
               "cujo-bound": ("cujo-bound",), "rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
-              "bob-sensor": ("bob-biped",), "bob-time": ("bob-biped-time",)}
+              "bob-sensor-seeded": ("bob-biped",), "bob-time": ("bob-biped-time",)}
 
 
 def first_passing(segment: dict, rows) -> dict | None:
@@ -197,6 +227,10 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
                               "search": f"python examples/reproduce.py --only {name} --optimizers {winner}"
                                         + (f" --seed {seed}" if seed else ""),
                               "segment": segment_index}
+                if SEARCHES[name].seeded_from:  # the search started from a seed: say which and what it cost
+                    x0 = sensor_seed(name, out)
+                    provenance.update(seeded_from=x0["from"], seed_evaluations=x0["evaluations"],
+                                      seed_seconds=x0["seconds"], seed_fitness=x0["fitness"])
                 print("shipped", pretrained.save(shipped, segment["env_id"], segment["env_kwargs"], np.array(segment["x"]),
                                                  r.fitness, provenance, r,
                                                  # an env's default is its own controller kind, first in a sequence

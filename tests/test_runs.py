@@ -169,4 +169,4 @@ def test_cli_warm_start_from_a_shipped_controller(tmp_path):
         out = _cli("train", JUMP, "--x0", source, "--budget", "2", check=False)
         assert out.returncode == 2 and says in out.stderr, (source, out.stderr)
     out = _cli("train", "BSR/BobBiped-v0", "--x0", "bob-biped-time", "--budget", "2", check=False)
-    assert out.returncode == 2 and "env keywords {'controller': 'time'}" in out.stderr, out.stderr
+    assert out.returncode == 2 and "found with controller='time'; this run has controller='sensor'" in out.stderr, out.stderr
