@@ -22,6 +22,7 @@ def test_a_shipped_controller_reaches_its_recorded_fitness_and_bars(name):
     assert [ok for _, ok, _, _ in report.checks] == [ok for _, ok, _, _ in shipped.checks]
     for (says, ok, value, bar), recorded in zip(report.checks, shipped.checks):
         assert value == pytest.approx(recorded[2], abs=1e-9), says
+    assert all(ok for _, ok, _, _ in report.checks), report.lines()  # every shipped controller passes its bars
     assert {"optimizer", "seed", "budget", "evaluations", "seconds"} <= set(shipped.provenance)
 
 
