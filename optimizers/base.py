@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from bsr_gym.controllers.genome import Genome
+from bsr_gym.envs.base import validate_vector
 
 ENTRY_POINT_GROUP = "bsr_gym.optimizers"
 
@@ -53,7 +54,8 @@ class Optimizer(ABC):
         self.best_x: np.ndarray | None = None
         self.best_fitness = -np.inf
         self.evaluations = 0
-        self.x0 = None if x0 is None else validate_x0(x0, self.dim, self.name)
+        # checked as an env checks an action: the right shape, finite, clipped to the box
+        self.x0 = None if x0 is None else validate_vector(x0, self.dim, self.name, what="x0")
         self._x0_pending = self.x0 is not None
 
     def random(self, n: int) -> np.ndarray:
@@ -92,20 +94,6 @@ class Optimizer(ABC):
 
     def close(self) -> None:
         """Release resources (threads, files). Optimizers that hold none need not override."""
-
-
-def validate_x0(x0: Any, dim: int, name: str) -> np.ndarray:
-    """``x0`` as a float vector of length ``dim`` in [-1, 1], or a ValueError saying what is wrong."""
-    try:
-        x = np.asarray(x0, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: x0 must be a vector of {dim} numbers in [-1, 1], got {type(x0).__name__}") from None
-    if x.shape != (dim,):
-        raise ValueError(f"{name}: x0 must be a vector of {dim} numbers in [-1, 1], got shape {x.shape}")
-    if not np.isfinite(x).all() or np.abs(x).max() > 1.0:
-        raise ValueError(f"{name}: x0 must be finite and within [-1, 1]; "
-                         f"{int((~np.isfinite(x)).sum())} non-finite, {int((np.abs(x) > 1.0).sum())} outside")
-    return x.copy()
 
 
 _REGISTRY: dict[str, type[Optimizer]] = {}

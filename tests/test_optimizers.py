@@ -127,10 +127,11 @@ def test_a_warm_start_begins_at_x0(name):
 
 def test_bad_x0_is_refused_with_the_expected_form():
     space = gym.spaces.Box(-1.0, 1.0, (3,))
-    for x0, says in (([0.1, 0.2], "vector of 3 numbers in \\[-1, 1\\], got shape \\(2,\\)"),
-                     ([0.1, np.nan, 0.0], "1 non-finite"), ([0.1, 2.0, 0.0], "1 outside"), ("abc", "vector of 3")):
+    for x0, says in (([0.1, 0.2], "x0 must be a finite array of shape \\(3,\\) in \\[-1, 1\\]; got shape \\(2,\\)"),
+                     ([0.1, np.nan, 0.0], "1 non-finite entries"), ("abc", "cannot convert it to floats")):
         with pytest.raises(ValueError, match=says):
             optimizers.make("sphc", space, x0=x0)
+    np.testing.assert_array_equal(optimizers.make("shc", space, x0=[0.1, 2.0, -3.0]).x0, [0.1, 1.0, -1.0])  # clipped, as actions are
     with pytest.raises(ValueError, match="x0"):  # a search with no start point says so
         optimizers.make("random", space, x0=[0.0, 0.0, 0.0])
 
