@@ -310,16 +310,12 @@ def _seed(args: argparse.Namespace) -> int:
                               progress=None if args.quiet else print)
     except ValueError as error:
         return _usage_error(str(error))
-    env = gym.make(args.env, **{**env_kwargs, "controller": "sensor"}).unwrapped
-    names = env.senses.names
     # an env whose default controller is time-based (Rex) is searched with controller=sensor
     flag = "" if gym.make(args.env).unwrapped.controller_kind == "sensor" else " --env-kwarg controller=sensor"
     out = Path(args.out)
-    out.write_text(json.dumps({"env_id": args.env, "env_kwargs": env_kwargs, "from": args.teacher,
-                               "fitness": seed.fitness, "evaluations": seed.evaluations,
-                               "seconds": round(seed.seconds, 1), "rules": seed.describe(list(names)),
-                               "x": seed.x.tolist()}, indent=1))
-    print("\n".join(seed.describe(list(names))))
+    out.write_text(json.dumps({"env_id": args.env, "env_kwargs": env_kwargs, "from": args.teacher, **seed.as_dict()},
+                              indent=1))
+    print("\n".join(seed.describe()))
     print(f"seed fitness {seed.fitness:.4f} after {seed.evaluations} evaluations in {seed.seconds:.1f} s: {out}\n"
           f"search on from it: bsr-gym train {args.env}{flag} --optimizer sphc --x0 {out} --hp initial=100")
     return 0

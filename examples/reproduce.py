@@ -90,11 +90,8 @@ def sensor_seed(name: str, out: Path) -> dict:
     if not path.exists():
         search, teacher = SEARCHES[name], pretrained.load(SEARCHES[name].seeded_from)
         seed = seed_from_time(search.segments[0], teacher.x, {**search.env_kwargs, **teacher.env_kwargs})
-        names = gym.make(search.segments[0], **{**search.env_kwargs, "controller": "sensor"}).unwrapped.senses.names
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"from": teacher.name, "fitness": seed.fitness, "evaluations": seed.evaluations,
-                                    "seconds": round(seed.seconds, 1), "rules": seed.describe(list(names)),
-                                    "x": seed.x.tolist()}, indent=1))
+        path.write_text(json.dumps({"from": teacher.name, **seed.as_dict()}, indent=1))
     return json.loads(path.read_text())
 
 

@@ -67,12 +67,19 @@ class Seed:
     seconds: float
     time_rules: list[int]  # the time rule behind each sensor rule after the start rule
     stimuli: list[list[Bound]] = field(default_factory=list)
+    sense_names: tuple[str, ...] = ()
 
-    def describe(self, names: list[str]) -> list[str]:
-        """One line per rule: the time rule it imitates and its bounded senses."""
+    def describe(self) -> list[str]:
+        """One line per rule: the time rule it imitates and its bounded senses (normalized units)."""
+        names = self.sense_names
         return [f"rule {i + 1} (time rule {k}): " + (", ".join(f"{b.low:.2f} <= {names[b.sense]} <= {b.high:.2f}"
                                                               for b in bounds) or "always")
                 for i, (k, bounds) in enumerate(zip(self.time_rules, self.stimuli))]
+
+    def as_dict(self) -> dict:
+        """What a seed file holds (``bsr-gym train --x0`` reads its ``x``)."""
+        return {"fitness": self.fitness, "evaluations": self.evaluations, "seconds": round(self.seconds, 1),
+                "rules": self.describe(), "x": self.x.tolist()}
 
 
 def record_time_motion(sensor_env, time_controller) -> TimeRecording:
@@ -185,4 +192,5 @@ def _greedy_stimuli(env, recording: TimeRecording, max_evaluations: int, progres
                     best, best_info, stimuli, improved = fitness, info, trial, True
             if progress is not None:
                 progress(f"seed: {evaluations} evaluations, fitness {best:.4f}")
-    return Seed(encode(stimuli), float(best), best_info, evaluations, time.perf_counter() - started, order, stimuli)
+    return Seed(encode(stimuli), float(best), best_info, evaluations, time.perf_counter() - started, order, stimuli,
+                tuple(env.senses.names))

@@ -35,7 +35,7 @@ def test_a_seed_is_deterministic_and_scores_what_it_says(teacher):
     assert fitness == seed.fitness
     assert 0 in info["rules_fired"]  # the start rule takes the first posture at once
     assert seed.time_rules == [0, 2, 3, 1]  # Bob's walker's rules in the order they take over
-    assert len(seed.describe(gym.make(BOB).unwrapped.senses.names)) == 4
+    assert len(seed.describe()) == 4 and seed.as_dict()["x"] == seed.x.tolist()
 
 
 def test_a_seed_improves_on_imitating_the_postures_alone(teacher):
