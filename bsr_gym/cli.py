@@ -250,7 +250,8 @@ def _replay_pretrained(args: argparse.Namespace) -> int:
         report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs)
         how = shipped.provenance
         print(f"{shipped.name} on {shipped.env_id}: fitness {report.fitness:.4f} (recorded {shipped.fitness:.4f}); "
-              f"found by {how['optimizer']} seed {how['seed']} in {how['evaluations']:,} evaluations")
+              f"found by {how['optimizer']} seed {how['seed']} in {how['evaluations']:,} evaluations"
+              + (f", starting from a seed imitating {how['seeded_from']}" if "seeded_from" in how else ""))
         print("\n".join(report.lines()))
         if not args.no_video:
             frames += _frames(shipped.env_id, shipped.x, **shipped.env_kwargs)
