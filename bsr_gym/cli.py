@@ -6,16 +6,16 @@ from __future__ import annotations
 
 import argparse
 import ast
-import inspect
 import json
 import os
-import reprlib
 import sys
 import time
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+
+from bsr_gym.sources import controller_source, pretrained_segments, start_vector
 
 
 def _key_values(pairs: list[str], flag: str) -> dict:
@@ -79,7 +79,7 @@ def _train(args: argparse.Namespace) -> int:
         done = optimizers.RunFolder(out).checkpoint()["done"]
     elif args.x0 is not None:
         try:
-            hp["x0"] = _start_vector(args.x0, args.env, env_kwargs).tolist()
+            hp["x0"] = start_vector(args.x0, args.env, env_kwargs).tolist()
         except ValueError as error:
             return _usage_error(f"--x0: {error}")
     in_steps = args.steps is not None or args.env in bsr_gym.CONTROL_SPECS
@@ -141,86 +141,11 @@ def _frames(env_id: str, x, **env_kwargs) -> list[np.ndarray]:
     return frames
 
 
-def _controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
-    """(env id, vector, env kwargs) from a run folder, or from a .json/.npy vector and --env."""
-    import optimizers
-
-    path = Path(source)
-    if path.is_dir():
-        folder = optimizers.RunFolder(path)
-        config = folder.config
-        return config["env_id"], np.array(folder.best()["x"]), config.get("env_kwargs", {})
-    if not path.is_file():
-        raise ValueError(f"{source} is neither a run folder nor a controller file (.json or .npy)")
-    if env_id is None:
-        raise ValueError("a controller file needs --env ENV")
-    if path.suffix == ".npy":
-        vector = np.load(path)
-    else:
-        data = json.loads(path.read_text())
-        vector = np.array(data["x"] if isinstance(data, dict) else data, float)
-    return env_id, vector, {}
-
-
-def _start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:
-    """The controller a search starts from: a shipped controller's name, a run folder or a vector file.
-
-    A shipped controller or a run must come from the same env and env keywords: the same vector
-    means another controller on another env (or another prelude).
-    """
-    from gymnasium.envs.registration import load_env_creator
-
-    from bsr_gym import pretrained
-    from optimizers.run_folder import jsonable
-
-    if source in pretrained.names():
-        shipped = pretrained.load(source)
-        found_on, vector, found_with = shipped.env_id, shipped.x, shipped.env_kwargs
-    elif Path(source).exists():
-        found_on, vector, found_with = _controller_source(source, env_id)
-        found_with = found_with if Path(source).is_dir() else env_kwargs
-    else:
-        raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}), "
-                         "a run folder nor a .json/.npy vector file")
-    if found_on != env_id:
-        raise ValueError(f"{source} was found on {found_on}, not {env_id}")
-    # {} and {"controller": <its default>} make the same env: compare what each keyword comes to
-    spec = gym.spec(env_id)
-    parameters = inspect.signature(load_env_creator(spec.entry_point)).parameters
-    defaults = {**{k: v.default for k, v in parameters.items()}, **spec.kwargs}
-    named = {*found_with, *env_kwargs}
-
-    def effective(kwargs: dict) -> dict:
-        return json.loads(json.dumps({k: kwargs.get(k, defaults.get(k)) for k in named}, default=jsonable))
-
-    found, asked = effective(found_with), effective(env_kwargs)
-    if different := [k for k in sorted(named) if found.get(k) != asked.get(k)]:
-        def keys(kw: dict) -> str:
-            return ", ".join(f"{k}={reprlib.repr(kw.get(k))}" for k in different)
-        raise ValueError(f"{source} was found with {keys(found)}; this run has {keys(asked)} "
-                         "(pass the same with --env-kwarg)")
-    return vector
-
-
-def _pretrained_segments(source: str) -> list:
-    """The shipped controllers that ``source`` names: an env id, a controller name or a sequence."""
-    from bsr_gym import pretrained
-
-    if source in pretrained.SEQUENCES:
-        return [pretrained.load(name) for name in pretrained.SEQUENCES[source]]
-    if source in pretrained.names():
-        return [pretrained.load(source)]
-    if source in gym.registry:
-        return [pretrained.for_env(source)]
-    raise ValueError(f"{source!r} is neither an env id nor a shipped controller; shipped: "
-                     f"{', '.join(pretrained.names() + list(pretrained.SEQUENCES))}")
-
-
 def _replay(args: argparse.Namespace) -> int:
     if args.pretrained:
         return _replay_pretrained(args)
     try:
-        env_id, x, env_kwargs = _controller_source(args.source, args.env)
+        env_id, x, env_kwargs = controller_source(args.source, args.env)
     except ValueError as error:
         return _usage_error(str(error))
     if args.gui:
@@ -240,7 +165,7 @@ def _replay(args: argparse.Namespace) -> int:
 def _replay_pretrained(args: argparse.Namespace) -> int:
     """Play shipped controllers: their fitness, motion checks and (unless --no-video) a video."""
     try:
-        segments = _pretrained_segments(args.source)
+        segments = pretrained_segments(args.source)
     except ValueError as error:
         return _usage_error(str(error))
     from bsr_gym.metrics import motion_report
@@ -283,7 +208,7 @@ def _compose(args: argparse.Namespace) -> int:
 
     frames, prelude = [], []
     try:
-        segments = [_controller_source(run, None) for run in args.runs]
+        segments = [controller_source(run, None) for run in args.runs]
     except ValueError as error:
         return _usage_error(str(error))
     for env_id, x, _ in segments:
@@ -306,7 +231,7 @@ def _seed(args: argparse.Namespace) -> int:
     if env_kwargs.get("controller", "sensor") != "sensor":
         return _usage_error("seed makes a sensor controller; leave out --env-kwarg controller=...")
     try:
-        teacher = _start_vector(args.teacher, args.env, {**env_kwargs, "controller": "time"})
+        teacher = start_vector(args.teacher, args.env, {**env_kwargs, "controller": "time"})
         seed = seed_from_time(args.env, teacher, env_kwargs, args.max_evaluations,
                               progress=None if args.quiet else print)
     except ValueError as error:

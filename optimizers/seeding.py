@@ -31,7 +31,7 @@ from typing import Callable
 import gymnasium as gym
 import numpy as np
 
-from bsr_gym.controllers.sensor_bsr import CONTROL_RATE, SensorBSR, SensorRule
+from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_control
 
 START_BOX = 0.05  # half-width of the start rule's box, in normalized sense units
 SHIFTS = (-0.2, -0.08, -0.03, 0.03, 0.08, 0.2)  # moves of one bound, normalized sense units
@@ -86,7 +86,7 @@ def record_time_motion(sensor_env, time_controller) -> TimeRecording:
     """Play ``time_controller`` (a decoded :class:`TimeBSR`) on ``sensor_env``'s figure and read its senses."""
     env = sensor_env.unwrapped
     dt = env.world.config.time_step
-    every = max(1, round(1.0 / (CONTROL_RATE * dt)))
+    every = steps_per_control(dt)
     commands = time_controller.angle_commands(env.n_steps, dt, env.start_state.command)
     active = time_controller.active_rule(np.arange(env.n_steps) * dt)
     senses, rows = env.senses, []

@@ -35,6 +35,11 @@ MIN_WIDTH = 1e-6  # widths below this count as this, so volumes stay finite
 _RECORD_EVERY = 2  # control periods between recorded sense points
 
 
+def steps_per_control(dt: float) -> int:
+    """Physics steps of ``dt`` seconds per control period at ``CONTROL_RATE``."""
+    return max(1, round(1.0 / (CONTROL_RATE * dt)))
+
+
 @dataclass(frozen=True)
 class SensorRule:
     """A stimulus (``low``/``high`` per normalized sense) and its response (joint targets, rad)."""
@@ -69,7 +74,7 @@ class SensorPolicy:
         self.target = self.command.copy()
         self.alpha = 1.0 - np.exp(-dt / COMMAND_TAU)
         self.fired = np.zeros(len(rules), bool)  # which rules were ever chosen
-        self.every = max(1, round(1.0 / (CONTROL_RATE * dt)))  # physics steps per control period
+        self.every = steps_per_control(dt)
         senses.set_period(self.every * dt)
         self.record_every = self.every * _RECORD_EVERY if record else 0
         self.recorded: list[np.ndarray] = []
