@@ -84,15 +84,15 @@ def relevance_rule(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Genera
     the most specific stimulus containing s, so arbitration picks it there: it is certain to fire.
     Without a recorded path (``info["senses"]``) the stimulus is drawn uniformly at random.
     """
-    fired = set(np.asarray((info or {}).get("rules_fired", ()), int).tolist())
+    fired = set(np.flatnonzero(fired_rules(info, genome.n_rules)).tolist())
     candidates = [r for r in range(genome.n_rules) if r not in fired] or list(range(genome.n_rules))
     rule = int(candidates[rng.integers(len(candidates))])
     block = genome.rule_slice(rule)
     low_slice, high_slice = genome.stimulus_slices(rule)
     angles = slice(high_slice.stop, block.stop)
     x[angles] = rng.uniform(-1.0, 1.0, angles.stop - angles.start)
-    path = np.asarray((info or {}).get("senses", ()), float)
-    if path.ndim != 2 or len(path) == 0:
+    path = sense_path(info, genome.n_senses)
+    if len(path) == 0:
         x[low_slice], x[high_slice] = rng.uniform(-1, 1, genome.n_senses), rng.uniform(-1, 1, genome.n_senses)
         return rule
     t = int(rng.integers(len(path)))
@@ -110,6 +110,30 @@ def relevance_rule(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Genera
         reach, margin = reach / 2, margin / 2
     x[low_slice], x[high_slice] = low, high
     return rule
+
+
+def _motion_records(info: dict | None) -> dict:
+    """The records of a motion in an env's info: its own, or (an env with scenarios) every scenario's."""
+    return (info or {}).get("scenarios", info or {})
+
+
+def fired_rules(info: dict | None, n_rules: int) -> np.ndarray:
+    """(n_rules,) bool: the rules chosen at least once in the motion (in any of its scenarios)."""
+    fired = _motion_records(info).get("rules_fired")
+    if fired is None:
+        return np.zeros(n_rules, bool)
+    return np.asarray(fired, bool).reshape(-1, n_rules).any(axis=0)
+
+
+def sense_path(info: dict | None, n_senses: int) -> np.ndarray:
+    """(n, S) the recorded sense points of the motion (every scenario's, one after another), without
+    the rows that only pad the info to a fixed shape."""
+    records = _motion_records(info)
+    if "senses" not in records:
+        return np.empty((0, n_senses))
+    senses = np.asarray(records["senses"], float).reshape(-1, *np.shape(records["senses"])[-2:])
+    counts = np.atleast_1d(records.get("senses_recorded", senses.shape[1]))
+    return np.concatenate([rows[:int(n)] for rows, n in zip(senses, counts)])
 
 
 def _contains(x: np.ndarray, genome: SensorBSRGenome, rule: int, point: np.ndarray) -> bool:

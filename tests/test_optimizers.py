@@ -54,7 +54,7 @@ def cheap_runs():
     controllers is as good as any search (measured; see the issue notes), so the comparison
     uses a smaller problem where a budget a test can afford separates them.
     """
-    env_kwargs = {"n_steps": 150, "n_rules": 3}
+    env_kwargs = {"n_steps": 150, "n_rules": 3, "t_per": 150 / 240}  # aperiodic over the short episode
     names = {"random": {}, **BEAT_RANDOM}
     return {
         name: [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=400, seed=s, env_kwargs=env_kwargs,

@@ -33,7 +33,7 @@ def test_a_seed_is_deterministic_and_scores_what_it_says(teacher):
     assert seed.evaluations == 45 and seed.x.shape == (880,) and np.abs(seed.x).max() <= 1.0
     fitness, info = gym.make(BOB).unwrapped.evaluate(seed.x)
     assert fitness == seed.fitness
-    assert 0 in info["rules_fired"]  # the start rule takes the first posture at once
+    assert info["rules_fired"][0]  # the start rule takes the first posture at once
     assert seed.time_rules == [0, 2, 3, 1]  # Bob's walker's rules in the order they take over
     assert len(seed.describe()) == 4 and seed.as_dict()["x"] == seed.x.tolist()
 

@@ -63,7 +63,7 @@ def test_no_rule_firing_holds_the_start_pose():
     env = ArticulatedEnv("rex", "walk", controller="sensor")
     empty = env.genome.encode(SensorBSR(tuple(SensorRule((1.0,) * 54, (1.0,) * 54, (0.5,) * 20) for _ in range(10))))
     fitness, info = env.evaluate(empty)
-    assert len(info["rules_fired"]) == 0 and not info["fell"] and abs(info["forward"]) < 0.02
+    assert not info["rules_fired"].any() and not info["fell"] and abs(info["forward"]) < 0.02
 
 
 @pytest.mark.parametrize("character, task", [("bob", "biped_walk"), ("rex", "walk")])
@@ -77,7 +77,7 @@ def test_a_relevance_heuristic_rule_always_fires(character, task):
             child = x.copy()
             rule = relevance_rule(child, env.genome, rng, info)
             _, child_info = env.evaluate(child)
-            assert rule in child_info["rules_fired"], (trial, rule, child_info["rules_fired"])
+            assert child_info["rules_fired"][rule], (trial, rule, child_info["rules_fired"])
             x, info = child, child_info
 
 
@@ -103,4 +103,4 @@ def test_population_enrichment_makes_rules_fire_and_the_driver_records_senses():
     assert len(opt.ranked) == 6
     for _, _, _, info in opt.ranked:
         assert "senses" in info  # the driver asked the env to record them
-        assert len(info["rules_fired"]) >= 1  # random sensor controllers fire nothing; enriched ones do
+        assert info["rules_fired"].any()  # random sensor controllers fire nothing; enriched ones do

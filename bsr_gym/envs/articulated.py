@@ -1,6 +1,8 @@
 """Cujo, Rex and Bob the Biped with BSR controllers."""
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -10,21 +12,26 @@ from bsr_gym.characters.bob import BOB
 from bsr_gym.characters.quadrupeds import CUJO, REX
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import TimeBSRGenome
-from bsr_gym.envs.base import BSREnv
+from bsr_gym.envs.base import BSREnv, padded
+from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
 from bsr_gym.sim.senses import Senses, sense_count
 from bsr_gym.sim.world import PhysicsConfig, World
-from bsr_gym.tasks.articulated import TASKS, make_task
+from bsr_gym.tasks.articulated import TASKS, headings, make_task
 
 CHARACTERS: dict[str, ArticulatedSpec] = {"cujo": CUJO, "rex": REX, "bob": BOB}
 
 
-def _time_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, duration: float) -> TimeBSRGenome:
-    return TimeBSRGenome(n_rules or 4, spec.angle_limits, t_per or duration / 5)
+PAPER_STEPS = 1000  # physics steps of the paper's episode (4.17 s at 1/240 s); the period is a fifth of it
 
 
-def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, duration: float) -> SensorBSRGenome:
+def _time_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, dt: float) -> TimeBSRGenome:
+    # the period belongs to the controller, not to the episode: a gait plays on as the same script
+    return TimeBSRGenome(n_rules or 4, spec.angle_limits, t_per or PAPER_STEPS * dt / 5)
+
+
+def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, dt: float) -> SensorBSRGenome:
     if t_per is not None:
         raise ValueError("t_per is a setting of the time-based controller; the sensor controller has no period")
     return SensorBSRGenome(n_rules or 10, sense_count(spec), spec.angle_limits)
@@ -33,6 +40,17 @@ def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | No
 # controller kind -> genome factory
 CONTROLLERS = {"time": _time_genome, "sensor": _sensor_genome}
 _SUMMARY_EVERY = 2  # recorded samples (every 10 steps) between centre-of-mass path entries in info
+_CHECK_EVERY = 10  # physics steps between the motion's samples (bsr_gym.sim.articulated)
+
+
+@dataclass
+class _Stage:
+    """A world with one ground, the figure built in it, and its senses (for the sensor controller)."""
+
+    world: World
+    body: ArticulatedBody
+    senses: Senses | None
+    camera: Camera | None = None
 
 
 class ArticulatedEnv(BSREnv):
@@ -111,7 +129,7 @@ class ArticulatedEnv(BSREnv):
         controller: str = "time",
         n_rules: int | None = None,
         t_per: float | None = None,
-        n_steps: int = 1000,
+        n_steps: int | None = None,
         physics: PhysicsConfig = PhysicsConfig(),
         prelude: Sequence[Any] = (),
         render_mode: str | None = None,
@@ -119,70 +137,120 @@ class ArticulatedEnv(BSREnv):
         record_senses: bool = False,
         record_poses: int = 0,
         task_options: dict[str, Any] | None = None,
+        horizon: float | None = None,
+        scenarios: Sequence[Scenario | dict] | None = None,
+        aggregate: str | float = "mean",
     ) -> None:
         for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
                                     ("controller", controller, CONTROLLERS)):
             if value not in valid:
                 raise ValueError(f"unknown {label} {value!r}; valid: {sorted(valid)}")
-        if int(n_steps) < 1:
-            raise ValueError(f"n_steps must be a positive integer, got {n_steps}")
         self.character = CHARACTERS[character]
-        self.n_steps = int(n_steps)
-        super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, self.n_steps * physics.time_step),
-                         render_mode)
+        self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
+        super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, physics.time_step), render_mode,
+                         scenarios, aggregate)
         self.env_name = f"{self.character.name}[{task}, {controller}]"
         self.task = make_task(task, task_options)
-        self.world = World(physics, gui=gui)
-        self.body = ArticulatedBody(self.world, self.character)
         self.controller_kind, self.record_senses, self.record_poses = controller, bool(record_senses), int(record_poses)
-        self.senses = Senses(self.body) if controller == "sensor" else None
+        self._physics, self._gui = physics, gui
+        self._stages: dict[Ground, _Stage] = {}
+        self._plays: list[tuple[_Stage, Any]] = []  # (stage, trajectory) of each play of the last evaluation
+        flat = self._stage(Ground())
+        self.world, self.body, self.senses = flat.world, flat.body, flat.senses
         self.start_state: FigureState = self.body.rest
-        self._camera = None
         for index, vector in enumerate(prelude):
-            trajectory = self._simulate(self.validate(vector), stop_on_fall=False)
+            trajectory = self.play(self.validate(vector), None, stop_on_fall=False)
             if trajectory.diverged:
                 raise ValueError(f"{self.env_name}: prelude controller {index} diverged")
             self.start_state = trajectory.final
 
-    def _simulate(self, vector: np.ndarray, stop_on_fall: bool = True, timed: bool = False):
+    def _stage(self, ground: Ground) -> _Stage:
+        """The world of this ground (made once; each ground has its own PyBullet client)."""
+        if ground not in self._stages:
+            world = World(self._physics, gui=self._gui and ground.flat, ground=ground)
+            body = ArticulatedBody(world, self.character)
+            self._stages[ground] = _Stage(world, body, Senses(body) if self.controller_kind == "sensor" else None)
+        return self._stages[ground]
+
+    def _start(self, scenario: Scenario | None) -> FigureState:
+        """The start state of a play: the env's own, with a scenario's start push instead of the
+        character's (from the rest pose) or added to the velocity a prelude left (after one)."""
+        state = self.start_state
+        push = None if scenario is None else scenario.start_velocity(float(headings(np.array([state.base_orientation]))[0]))
+        if push is None:
+            return state
+        linear = push if state is self.body.rest else np.add(state.base_linear, push)
+        return dataclasses.replace(state, base_linear=tuple(float(v) for v in linear))
+
+    def play(self, vector: np.ndarray, scenario: Scenario | None, timed: bool = False, stop_on_fall: bool = True):
+        stage = self._stage(Ground() if scenario is None else scenario.ground)
         dt = self.world.config.time_step
+        n_steps = self.n_steps if scenario is None else scenario.n_steps(self.n_steps, dt)
         record = steps_per_frame(dt, self.metadata["render_fps"]) if self.render_mode else self.record_poses
+        kicks = stage.body.kicks(scenario.pushes, dt) if scenario is not None and scenario.pushes else None
+        start = self._start(scenario)
         controller = self.genome.decode(vector)
-        if self.senses is None:
-            commands = controller.angle_commands(self.n_steps, dt, self.start_state.command)
+        common = dict(stop_on_fall=stop_on_fall, timed=timed, record_every=record, track_feet=self.task.needs_feet,
+                      kicks=kicks)
+        self._play_steps = n_steps
+        if stage.senses is None:
             self.policy = None
-            return self.body.simulate(commands, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record,
-                                      track_feet=self.task.needs_feet)
-        self.policy = controller.policy(self.senses, self.start_state.command, dt, record=self.record_senses)
-        return self.body.simulate(None, self.start_state, stop_on_fall=stop_on_fall, timed=timed, record_every=record,
-                                  policy=self.policy, n_steps=self.n_steps, track_feet=self.task.needs_feet)
+            trajectory = stage.body.simulate(controller.angle_commands(n_steps, dt, start.command), start, **common)
+        else:
+            self.policy = controller.policy(stage.senses, start.command, dt, record=self.record_senses)
+            trajectory = stage.body.simulate(None, start, policy=self.policy, n_steps=n_steps, **common)
+        self._plays.append((stage, trajectory))
+        return trajectory
+
+    def summary(self) -> dict[str, Any]:
+        trajectory, n_steps = self.last_trajectory, self._play_steps
+        info = {"steps": trajectory.steps,
+                "com_path": padded(trajectory.com[::_SUMMARY_EVERY], n_steps // (_CHECK_EVERY * _SUMMARY_EVERY) + 1
+                                   ).astype(np.float32)}
+        if self.policy is not None:
+            info["rules_fired"] = self.policy.fired.copy()
+            if self.record_senses:  # float64: exact points for the relevance heuristic
+                recorded = np.array(self.policy.recorded).reshape(-1, self.genome.n_senses)
+                info["senses"] = padded(recorded, -(-n_steps // self.policy.record_every))
+                info["senses_recorded"] = len(recorded)
+        return info
 
     def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
-        trajectory = self._simulate(vector, timed=timed)
-        fitness, info = self.score(trajectory, steps=trajectory.steps,
-                                   com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
-        if self.policy is not None:
-            info["rules_fired"] = np.flatnonzero(self.policy.fired)
-            if self.record_senses:
-                info["senses"] = np.array(self.policy.recorded)  # float64: exact points for the relevance heuristic
-        return fitness, info
+        self._plays = []
+        return super().evaluate(vector, timed)
 
     def motion_frames(self) -> list[np.ndarray]:
-        return [self._frame(*pose) for pose in self.last_trajectory.poses]
+        return [self._frame(*pose, stage=stage) for stage, trajectory in self._plays for pose in trajectory.poses]
 
     def start_frame(self) -> np.ndarray:
         s = self.start_state
         return self._frame(s.base_position, s.base_orientation, s.angles)
 
-    def _frame(self, position, orientation, angles, live: bool = False) -> np.ndarray:
+    def _frame(self, position, orientation, angles, live: bool = False, stage: _Stage | None = None) -> np.ndarray:
         """A frame of the figure in this pose; ``live=True``: it is in that pose now, mid-motion
         (a per-step env), so nothing is moved."""
-        if self._camera is None:
-            self._camera = Camera(self.world.client, distance=4.0 * self.body.start_position[2] + 1.0)
+        stage = stage or self._stages[Ground()]
+        if stage.camera is None:
+            stage.camera = Camera(stage.world.client, distance=4.0 * stage.body.start_position[2] + 1.0)
         if not live:
-            self.body.show_pose(position, orientation, angles)
-        return self._camera.frame((position[0], position[1], self.body.start_position[2] * 0.6))
+            stage.body.show_pose(position, orientation, angles)
+        return stage.camera.frame((position[0], position[1], stage.body.start_position[2] * 0.6))
 
     def close(self) -> None:
-        self.world.close()
+        for stage in self._stages.values():
+            stage.world.close()
         super().close()
+
+
+def episode_steps(n_steps: int | None, horizon: float | None, dt: float, default: int) -> int:
+    """The episode's physics steps from ``n_steps`` or ``horizon`` (s), not both; ``default`` if neither."""
+    if n_steps is not None and horizon is not None:
+        raise ValueError(f"give n_steps or horizon (s), not both; got n_steps={n_steps}, horizon={horizon}")
+    if horizon is not None:
+        if not (isinstance(horizon, (int, float)) and np.isfinite(horizon) and horizon > 0):
+            raise ValueError(f"horizon must be a duration > 0 (s), got {horizon!r}")
+        return max(1, int(round(horizon / dt)))
+    steps = default if n_steps is None else n_steps
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
+    return int(steps)

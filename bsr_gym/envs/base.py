@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 from abc import abstractmethod
-from typing import Any
+from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
 
 from bsr_gym.controllers.genome import Genome
 from bsr_gym.render import RENDER_FPS
+from bsr_gym.scenarios import Scenario, as_scenarios, check_aggregate, combine
 
 
 class BSREnv(gym.Env):
@@ -21,9 +22,12 @@ class BSREnv(gym.Env):
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": RENDER_FPS}
     env_name = "BSR env"
 
-    def __init__(self, genome: Genome, render_mode: str | None = None) -> None:
+    def __init__(self, genome: Genome, render_mode: str | None = None, scenarios: Sequence | None = None,
+                 aggregate: str | float = "mean") -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.scenarios = None if scenarios is None else as_scenarios(scenarios)
+        self.aggregate = check_aggregate(aggregate)
         self.render_mode = render_mode
         self._frames: list[np.ndarray] = []
         self.genome = genome
@@ -77,9 +81,35 @@ class BSREnv(gym.Env):
             fitness, terms = self.task.score(trajectory)
         return float(fitness), {**terms, "diverged": trajectory.diverged, **summary}
 
+    def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
+        """Simulate the controller ``vector`` (already valid) and return (fitness, info): one play,
+        or one per scenario with their fitnesses combined by ``aggregate``."""
+        if self.scenarios is None:
+            return self._scored(vector, None, timed)
+        plays = []
+        for scenario in self.scenarios:
+            fitness, info = self._scored(vector, scenario, timed)
+            # a diverged motion has no terms: NaN, so every scenario has every key
+            plays.append({"fitness": fitness, **{name: np.nan for name in self.task.terms}, **info})
+        per_scenario = {key: _stacked([play[key] for play in plays]) for key in plays[0]}
+        info = {"diverged": bool(per_scenario["diverged"].any()), "steps": int(per_scenario["steps"].sum()),
+                "scenarios": per_scenario}
+        return combine(per_scenario["fitness"], self.aggregate), info
+
+    def _scored(self, vector: np.ndarray, scenario: Scenario | None, timed: bool) -> tuple[float, dict[str, Any]]:
+        self.last_trajectory = self.play(vector, scenario, timed)
+        return self.score(self.last_trajectory, **self.summary())
+
     @abstractmethod
-    def evaluate(self, vector: np.ndarray) -> tuple[float, dict[str, Any]]:
-        """Simulate the controller ``vector`` (already valid) and return (fitness, info)."""
+    def play(self, vector: np.ndarray, scenario: Scenario | None, timed: bool = False) -> Any:
+        """Simulate the controller ``vector`` once (under ``scenario``, or the env's own start) and
+        return its trajectory."""
+
+    def summary(self) -> dict[str, Any]:
+        """What the info of the last play holds beside the task's terms (fixed shapes, so that
+        infos stack in vector envs): at least ``steps``."""
+        return {"steps": self.last_trajectory.steps}
+
 
 
 def validate_vector(action: Any, size: int, name: str, low: Any = -1.0, high: Any = 1.0,
@@ -99,3 +129,21 @@ def validate_vector(action: Any, size: int, name: str, low: Any = -1.0, high: An
         shown = ", ".join(f"[{i}]={vector[i]}" for i in bad[:8]) + (" ..." if bad.size > 8 else "")
         raise ValueError(f"{name}: {what} must be {expected}; {bad.size} non-finite entries: {shown}")
     return np.clip(vector, low, high)
+
+
+def _stacked(values: list) -> np.ndarray:
+    """Per-scenario values as one array along a first axis; arrays of different lengths (other
+    horizons) are padded to the longest by repeating their last row."""
+    arrays = [np.asarray(v) for v in values]
+    longest = max((len(a) for a in arrays if a.ndim), default=0)
+    return np.stack([padded(a, longest) if a.ndim else a for a in arrays])
+
+
+def padded(rows: np.ndarray, length: int) -> np.ndarray:
+    """``rows`` cut to ``length`` rows or padded by repeating the last one: info arrays keep one
+    shape whatever the motion did (a fall ends it early), so vector envs can stack them. The
+    rows after the motion ended hold where it ended; ``steps`` in the info says when that was."""
+    rows = np.asarray(rows)
+    if len(rows) >= length:
+        return rows[:length]
+    return np.concatenate([rows, np.repeat(rows[-1:], length - len(rows), axis=0)])

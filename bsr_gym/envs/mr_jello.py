@@ -9,7 +9,8 @@ import numpy as np
 from bsr_gym.characters.mass_spring import MassSpringSpec
 from bsr_gym.characters.mr_jello import MR_JELLO
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
-from bsr_gym.envs.base import BSREnv
+from bsr_gym.envs.articulated import episode_steps
+from bsr_gym.envs.base import BSREnv, padded
 from bsr_gym.render import steps_per_frame
 from bsr_gym.sim.mass_spring import MassSpringBody, MassSpringPainter
 from bsr_gym.sim.world import PhysicsConfig, World
@@ -22,6 +23,7 @@ TASKS = {
     "shuffle": lambda spec: Shuffle(spec.nodes),
 }
 _SUMMARY_EVERY = 10  # steps between samples of the centre-of-mass path in info
+PAPER_STEPS = 670  # physics steps of the paper's episode (2.79 s at 1/240 s), and the script's default period
 
 
 class MrJelloEnv(BSREnv):
@@ -84,10 +86,11 @@ class MrJelloEnv(BSREnv):
         task: str = "jump",
         n_rules: int = 10,
         t_per: float | None = None,
-        n_steps: int = 670,
+        n_steps: int | None = None,
         physics: PhysicsConfig = PhysicsConfig(),
         render_mode: str | None = None,
         gui: bool = False,
+        horizon: float | None = None,
         **character: Any,
     ) -> None:
         if task not in TASKS:
@@ -96,14 +99,12 @@ class MrJelloEnv(BSREnv):
         unknown = set(character) - fields
         if unknown:
             raise ValueError(f"unknown Mr. Jello parameters {sorted(unknown)}; valid: {sorted(fields)}")
-        if int(n_steps) < 1:
-            raise ValueError(f"n_steps must be a positive integer, got {n_steps}")
         self.spec_data: MassSpringSpec = dataclasses.replace(MR_JELLO, **character)
-        self.n_steps = int(n_steps)
-        duration = self.n_steps * physics.time_step
+        self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
+        # the paper's script spans its 670-step episode (aperiodic); a longer episode repeats it
+        period = t_per or PAPER_STEPS * physics.time_step
         super().__init__(
-            MassSpringGenome(n_rules, self.spec_data.natural_lengths, self.spec_data.rest_range, t_per or duration),
-            render_mode,
+            MassSpringGenome(n_rules, self.spec_data.natural_lengths, self.spec_data.rest_range, period), render_mode,
         )
         self.task: Task = TASKS[task](self.spec_data)
         self.env_name = f"MrJello[{task}]"
@@ -111,14 +112,18 @@ class MrJelloEnv(BSREnv):
         self.body = MassSpringBody(self.world, self.spec_data)
         self._painter = None
 
-    def evaluate(self, vector: np.ndarray, timed: bool = False) -> tuple[float, dict[str, Any]]:
+    def play(self, vector: np.ndarray, scenario=None, timed: bool = False):
         controller = self.genome.decode(vector)
         commands = controller.rest_length_commands(
             self.n_steps, self.world.config.time_step, self.spec_data.natural_lengths, self.spec_data.actuation_tau
         )
-        trajectory = self.body.simulate(commands, timed=timed)
-        return self.score(trajectory, steps=len(trajectory.positions) - 1,
-                          com_path=trajectory.com[::_SUMMARY_EVERY].astype(np.float32))
+        return self.body.simulate(commands, timed=timed)
+
+    def summary(self) -> dict[str, Any]:
+        positions = self.last_trajectory.positions
+        return {"steps": len(positions) - 1,
+                "com_path": padded(self.last_trajectory.com[::_SUMMARY_EVERY], self.n_steps // _SUMMARY_EVERY + 1
+                                   ).astype(np.float32)}
 
     def motion_frames(self) -> list[np.ndarray]:
         trajectory = self.last_trajectory

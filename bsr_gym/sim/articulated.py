@@ -13,6 +13,7 @@ stepSimulation, measured 2-4 times slower (benchmarks/bench_articulated.py).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 import pybullet as p
@@ -180,24 +181,20 @@ class ArticulatedBody:
         self._foot_offsets = [self.contacts[k][1] for k in spec.feet]
         n = len(masses)
         self.start_position = tuple(root_origin)
-        self.id = p.createMultiBody(
-            root.mass, contact_shape(0), visual_shape(0), self.start_position, (0, 0, 0, 1),
+        self._multibody = dict(
+            baseMass=root.mass, baseCollisionShapeIndex=contact_shape(0), baseVisualShapeIndex=visual_shape(0),
+            basePosition=self.start_position, baseOrientation=(0, 0, 0, 1),
             linkMasses=masses, linkCollisionShapeIndices=shapes, linkVisualShapeIndices=visuals,
             linkPositions=positions, linkOrientations=[(0, 0, 0, 1)] * n,
             linkInertialFramePositions=inertial_pos, linkInertialFrameOrientations=inertial_orn,
             linkParentIndices=parents, linkJointTypes=[p.JOINT_REVOLUTE] * n, linkJointAxis=axes,
             physicsClientId=c)
-        p.changeDynamics(self.id, -1, localInertiaDiagonal=_rod_inertia(root), lateralFriction=spec.friction,
-                         linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
-        for rod, link in zip(rods[1:], self.rod_links):
-            p.changeDynamics(self.id, link, localInertiaDiagonal=_rod_inertia(rod), lateralFriction=spec.friction,
-                             linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+        # joint indices in the spec's angle order: theta then psi of rods[1], rods[2], ...
+        self.joints = [j for link in self.rod_links for j in (link - 1, link)]
+        self.id = self._create()
         built = [p.getJointInfo(self.id, j, physicsClientId=c)[16] + 1 for j in range(n)]
         if built != parents:
             raise RuntimeError(f"{spec.name}: PyBullet reordered the links ({built} != {parents})")
-        # joint indices in the spec's angle order: theta then psi of rods[1], rods[2], ...
-        self.joints = [j for link in self.rod_links for j in (link - 1, link)]
-        p.setJointMotorControlArray(self.id, self.joints, p.VELOCITY_CONTROL, forces=[0.0] * n, physicsClientId=c)
         torque = np.repeat([r.max_torque for r in rods[1:]], 2).astype(float)
         self.max_torque = torque
         inertia = np.array([_subtree_inertia(rods, i, _AXES[axis]) for i, rod in enumerate(rods[1:], 1) for axis in rod.axes])
@@ -212,8 +209,27 @@ class ArticulatedBody:
         self.rest = FigureState(self.start_position, (0, 0, 0, 1), tuple(spec.start_velocity), (0, 0, 0),
                                 np.zeros(n), np.zeros(n), np.zeros(n))
 
+
+    def _create(self) -> int:
+        """The PyBullet multibody of the figure, in the rest pose, its velocity motors off."""
+        c, spec = self.world.client, self.spec
+        body = p.createMultiBody(**self._multibody)
+        p.changeDynamics(body, -1, localInertiaDiagonal=_rod_inertia(spec.rods[0]), lateralFriction=spec.friction,
+                         linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        for rod, link in zip(spec.rods[1:], self.rod_links):
+            p.changeDynamics(body, link, localInertiaDiagonal=_rod_inertia(rod), lateralFriction=spec.friction,
+                             linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+        p.setJointMotorControlArray(body, self.joints, p.VELOCITY_CONTROL, forces=[0.0] * len(self.joints),
+                                    physicsClientId=c)
+        return body
+
     def set_state(self, state: FigureState) -> None:
         c = self.world.client
+        if not self.world.terrain.flat:
+            # On a heightfield a reset figure does not replay its motion: the next motion depends on
+            # the last (measured; a plane has no such memory). A figure built afresh does, bit for bit.
+            p.removeBody(self.id, physicsClientId=c)
+            self.id = self._create()
         p.resetBasePositionAndOrientation(self.id, state.base_position, state.base_orientation, physicsClientId=c)
         p.resetBaseVelocity(self.id, state.base_linear, state.base_angular, physicsClientId=c)
         for j, q, qd in zip(self.joints, state.angles.tolist(), state.rates.tolist()):
@@ -235,16 +251,17 @@ class ArticulatedBody:
 
     def simulate(self, commands: np.ndarray | None, start: FigureState, stop_on_fall: bool = True,
                  timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None,
-                 track_feet: bool = False) -> ArticulatedTrajectory:
+                 track_feet: bool = False, kicks: dict | None = None) -> ArticulatedTrajectory:
         """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
 
         A closed-loop controller instead passes ``commands=None``, ``n_steps`` and ``policy``, a
         callable ``policy(k, joint_angles) -> target angles`` called every step.
         ``record_every`` > 0 also keeps the pose every that many steps (for rendering);
-        ``track_feet`` the feet's positions at every sample (for a task that counts steps).
+        ``track_feet`` the feet's positions at every sample (for a task that counts steps);
+        ``kicks`` the pushes of a scenario (:meth:`kicks`).
         """
         n_steps = len(commands) if commands is not None else int(n_steps)
-        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet)
+        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet, kicks)
         read, advance = motion.read, motion.advance
         for i in range(n_steps):
             q, qd = read()
@@ -257,7 +274,49 @@ class ArticulatedBody:
         (z: height above the ground), as the last step left them."""
         states = p.getLinkStates(self.id, self._foot_links, physicsClientId=self.world.client)
         centres = [_in_world(s[4], s[5], offset) for s, offset in zip(states, self._foot_offsets)]
-        return np.array(centres) - (0.0, 0.0, self.spec.contact_radius)
+        soles = np.array(centres) - (0.0, 0.0, self.spec.contact_radius)
+        if not self.world.terrain.flat:
+            soles[:, 2] -= self.world.terrain.height_at(soles[:, :2])
+        return soles
+
+    def kicks(self, pushes, dt: float) -> dict[int, Callable[[], None]]:
+        """Physics step -> what to do to the figure just before that step, for a scenario's pushes:
+        a velocity change of the whole figure (the root's velocity; the links follow through the
+        joint tree), or a force on the root's centre of mass at every step of its duration."""
+        c = self.world.client
+        actions: dict[int, list[Callable[[], None]]] = {}
+
+        def change_velocity(dv: tuple) -> Callable[[], None]:
+            def kick() -> None:
+                linear, angular = p.getBaseVelocity(self.id, physicsClientId=c)
+                p.resetBaseVelocity(self.id, np.add(linear, dv).tolist(), angular, physicsClientId=c)
+            return kick
+
+        def apply_force(force: tuple) -> Callable[[], None]:
+            def kick() -> None:
+                at = p.getBasePositionAndOrientation(self.id, physicsClientId=c)[0]
+                p.applyExternalForce(self.id, -1, force, at, p.WORLD_FRAME, physicsClientId=c)
+            return kick
+
+        for push in pushes:
+            first = int(round(push.time / dt))
+            if any(push.velocity):
+                actions.setdefault(first, []).append(change_velocity(push.velocity))
+            if any(push.force):
+                kick = apply_force(push.force)
+                for k in range(first, first + max(1, int(round(push.duration / dt)))):
+                    actions.setdefault(k, []).append(kick)
+
+        def run_all(kicks: list) -> Callable[[], None]:
+            if len(kicks) == 1:
+                return kicks[0]
+
+            def kick_all() -> None:
+                for kick in kicks:
+                    kick()
+            return kick_all
+
+        return {k: run_all(v) for k, v in actions.items()}
 
     def link_frame(self, link: int) -> tuple[tuple, tuple]:
         """World position and orientation of a link's frame now (-1: the root)."""
@@ -294,8 +353,9 @@ class ArticulatedMotion:
     """
 
     def __init__(self, body: ArticulatedBody, start: FigureState, n_steps: int, stop_on_fall: bool = True,
-                 timed: bool = False, record_every: int = 0, track_feet: bool = False) -> None:
+                 timed: bool = False, record_every: int = 0, track_feet: bool = False, kicks: dict | None = None) -> None:
         body.set_state(start)
+        self.kicks = kicks or {}
         self.body, self.n_steps, self.stop_on_fall, self.record_every = body, n_steps, stop_on_fall, record_every
         self.track_feet = track_feet
         self.feet = [body.foot_positions()] if track_feet else []
@@ -320,6 +380,8 @@ class ArticulatedMotion:
         fall (when stopping on falls) or a divergence."""
         body, c = self.body, self.client
         self.target = target
+        if self.steps in self.kicks:
+            self.kicks[self.steps]()
         torque = np.clip(body.kp * (target - q) - body.kd * qd, -body.max_torque, body.max_torque)
         p.setJointMotorControlArray(body.id, body.joints, p.TORQUE_CONTROL, forces=torque.tolist(), physicsClientId=c)
         self._step()

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import pybullet as p
 
+from bsr_gym.scenarios import Ground
+
 
 @dataclass(frozen=True)
 class PhysicsConfig:
@@ -30,13 +32,16 @@ class PhysicsConfig:
 
 
 class World:
-    """A PyBullet client holding the ground plane: DIRECT (headless), or a GUI window.
+    """A PyBullet client holding the ground: DIRECT (headless), or a GUI window.
 
+    The ground is a plane, or a heightfield of bumps (:class:`bsr_gym.scenarios.Ground`); one
+    world has one ground for its whole life, so its evaluations never depend on another ground's.
     Every call passes ``physicsClientId`` so several worlds can live in one process.
     """
 
-    def __init__(self, config: PhysicsConfig = PhysicsConfig(), gui: bool = False) -> None:
+    def __init__(self, config: PhysicsConfig = PhysicsConfig(), gui: bool = False, ground: Ground | None = None) -> None:
         self.config, self.gui = config, gui
+        self.terrain = ground if ground is not None else Ground()
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         p.setGravity(0.0, 0.0, -config.gravity, physicsClientId=self.client)
         p.setPhysicsEngineParameter(
@@ -44,8 +49,15 @@ class World:
             numSolverIterations=config.solver_iterations,
             physicsClientId=self.client,
         )
-        plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client)
-        self.ground = p.createMultiBody(0.0, plane, physicsClientId=self.client)
+        if self.terrain.flat:
+            shape, base_z = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client), 0.0
+        else:
+            heights = self.terrain.heights()
+            n, r = heights.shape[0], self.terrain.resolution
+            shape = p.createCollisionShape(p.GEOM_HEIGHTFIELD, meshScale=[r, r, 1.0], heightfieldData=heights.ravel().tolist(),
+                                           numHeightfieldRows=n, numHeightfieldColumns=n, physicsClientId=self.client)
+            base_z = (heights.max() + heights.min()) / 2  # PyBullet centres a heightfield on its height range
+        self.ground = p.createMultiBody(0.0, shape, basePosition=(0.0, 0.0, base_z), physicsClientId=self.client)
         p.changeDynamics(
             self.ground, -1, lateralFriction=config.ground_friction, physicsClientId=self.client
         )

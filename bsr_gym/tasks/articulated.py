@@ -26,6 +26,9 @@ def headings(orientations: np.ndarray) -> np.ndarray:
     return np.unwrap(np.arctan2(forward[:, 1], forward[:, 0]))
 
 
+MOTION_TERMS = ("forward", "sideways", "turn_deg", "min_up", "fell", "seconds")
+
+
 def motion_terms(trajectory: ArticulatedTrajectory) -> dict[str, float]:
     """Forward and sideways travel of the centre of mass, net turn and uprightness."""
     yaw = headings(trajectory.root_orientation)
@@ -61,6 +64,7 @@ class Locomotion(Task):
         self.name, self.side_weight, self.turn_weight, self.fall_penalty = name, side_weight, turn_weight, fall_penalty
         self.alive_bonus, self.forfeit_on_fall, self.step_bonus = alive_bonus, forfeit_on_fall, step_bonus
         self.needs_feet = step_bonus > 0
+        self.terms = MOTION_TERMS + (("forward_steps",) if self.needs_feet else ())
         self.diverged_fitness = -10.0
 
     def score(self, trajectory: ArticulatedTrajectory) -> tuple[float, dict[str, float]]:
@@ -92,6 +96,7 @@ class Turn(Task):
     """
 
     name = "turn"
+    terms = MOTION_TERMS
     diverged_fitness = -10.0
 
     def __init__(self, target_deg: float = 90.0, fall_penalty: float = 1.0) -> None:

@@ -14,6 +14,7 @@ class Task(ABC):
     """
 
     name: str
+    terms: tuple[str, ...] = ()  # the names ``score`` returns (NaN in the info of a diverged motion)
     diverged_fitness: float = -1.0
     needs_feet: bool = False  # articulated figures: sample the feet's positions into the trajectory
 

@@ -28,6 +28,7 @@ class Jump(Task):
     """
 
     name = "jump"
+    terms = ("clearance", "com_rise")
 
     def __init__(self, radius: float) -> None:
         self.radius = radius
@@ -51,6 +52,7 @@ class Tumble(Task):
     """
 
     name = "tumble"
+    terms = ("distance", "roll", "rolling_factor")
 
     def __init__(self, reference: np.ndarray, side: float) -> None:
         self.reference, self.side = reference, side
@@ -78,6 +80,7 @@ class Shuffle(Task):
     """
 
     name = "shuffle"
+    terms = ("distance", "max_tilt_deg", "upright_seconds")
 
     def __init__(self, reference: np.ndarray, max_tilt_deg: float = 30.0) -> None:
         self.reference, self.max_tilt = reference, np.radians(max_tilt_deg)
