@@ -27,20 +27,22 @@ def body_length(spec, with_tail: bool = False) -> float:
     return float(max(xs) - min(xs))
 
 
+def foot_events(body, trajectory, pose_dt: float) -> tuple[list[Footfall], int]:
+    """Footfalls and the longest run of alternating forward footfalls of a motion whose poses were
+    recorded every ``pose_dt`` s; foot heights are measured from the ground under each foot."""
+    spec = body.spec
+    positions = np.array([body.contact_positions(*pose)[spec.feet] for pose in trajectory.poses])
+    heights = positions[:, :, 2] - spec.contact_radius - body.world.terrain.height_at(positions[:, :, :2])
+    events = footfalls(heights, positions, np.arange(len(positions)) * pose_dt)
+    yaw = float(headings(np.array([trajectory.poses[0][1]]))[0])  # heading at the start
+    return events, alternating_forward_steps(events, positions[0], np.array([np.cos(yaw), np.sin(yaw)]))
+
+
 def foot_metrics(env) -> dict[str, float]:
     """Footfall counts of the last motion of an :class:`ArticulatedEnv` that recorded poses
     (``record_poses``); its feet are the contact points at the far end of its shin rods."""
-    body, spec = env.body, env.character
-    feet = spec.feet
-    trajectory = env.last_trajectory
-    positions = np.array([body.contact_positions(*pose)[feet] for pose in trajectory.poses])
-    times = np.arange(len(positions)) * env.record_poses * env.world.config.time_step
-    heights = positions[:, :, 2] - spec.contact_radius
-    events = footfalls(heights, positions, times)
-    yaw = float(headings(np.array([trajectory.poses[0][1]]))[0])  # heading at the start
-    heading = np.array([np.cos(yaw), np.sin(yaw)])
-    return {"footfalls": float(len(events)),
-            "alternating_forward_footfalls": float(alternating_forward_steps(events, positions[0], heading))}
+    events, steps = foot_events(env.body, env.last_trajectory, env.record_poses * env.world.config.time_step)
+    return {"footfalls": float(len(events)), "alternating_forward_footfalls": float(steps)}
 
 
 @dataclass(frozen=True)

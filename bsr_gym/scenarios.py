@@ -43,54 +43,65 @@ class Push:
 
 @dataclass(frozen=True)
 class Ground:
-    """Flat (``bumps=0``) or a heightfield of random bumps up to ``bumps`` m high.
+    """Flat (``bumps=0``), or the plane strewn with bumps up to ``bumps`` m high.
 
-    The bumps are square cells ``bump_width`` m wide, each of a height uniform in [0, bumps]
-    (drawn from ``seed``), over a square ``size`` m wide centred on the start; within
-    ``flat_radius`` m of the start the ground is flat, so every figure starts as it does on the
-    plane. PyBullet's heightfield joins the cell corners by triangles, so a bump is a slope, not a step.
+    A bump is a flat-topped block ``bump_width`` m square, of a height uniform in
+    [bumps / 2, bumps]; a ``coverage`` share of the cells of a grid ``size`` m wide, centred on
+    the start, hold one (drawn from ``seed``). Within ``flat_radius`` m of the start there is
+    none, so every figure starts as it does on the plane. Blocks, not a heightfield: PyBullet's
+    heightfield is a triangle mesh whose edges kick point feet (measured: Rex's walk falls at 6.5 s
+    on a heightfield 1e-9 m high that should be the plane), while a block's top is a plane.
     """
 
     bumps: float = 0.0
     seed: int = 0
     bump_width: float = 0.25
+    coverage: float = 0.35
     flat_radius: float = 0.6
     size: float = 64.0
-    resolution: float = 0.125  # m between heightfield points
 
     def __post_init__(self) -> None:
-        if not (0 <= self.bumps < 1 and self.bump_width > 0 and self.flat_radius >= 0 and self.size > 2 * self.flat_radius
-                and 0 < self.resolution <= self.bump_width):
-            raise ValueError(f"a ground needs 0 <= bumps < 1 m, bump_width >= resolution > 0, size > 2 x flat_radius; got {self}")
+        if not (0 <= self.bumps < 1 and self.bump_width > 0 and 0 < self.coverage <= 1 and self.flat_radius >= 0
+                and self.size > 2 * self.flat_radius):
+            raise ValueError(f"a ground needs 0 <= bumps < 1 m, bump_width > 0, 0 < coverage <= 1, "
+                             f"size > 2 x flat_radius; got {self}")
 
     @property
     def flat(self) -> bool:
         return self.bumps == 0.0
 
     def heights(self) -> np.ndarray:
-        """(n, n) heights (m) of the heightfield points, row = y, column = x, centred on the origin."""
-        n = int(round(self.size / self.resolution)) + 1
-        xs = (np.arange(n) - (n - 1) / 2) * self.resolution
-        cells = int(np.ceil(self.size / self.bump_width)) + 1
-        table = np.random.default_rng(self.seed).uniform(0.0, self.bumps, (cells, cells))
-        index = np.clip(((xs + self.size / 2) // self.bump_width).astype(int), 0, cells - 1)
-        heights = table[np.ix_(index, index)]
-        heights[np.hypot(*np.meshgrid(xs, xs)) < self.flat_radius] = 0.0
+        """(n, n) height (m) of the block in each grid cell (0: none), row = y, column = x."""
+        n = int(np.ceil(self.size / self.bump_width))
+        rng = np.random.default_rng(self.seed)
+        heights = rng.uniform(self.bumps / 2, self.bumps, (n, n)) * (rng.random((n, n)) < self.coverage)
+        centres = self.cell_centres(n)
+        heights[np.hypot(*np.meshgrid(centres, centres)) < self.flat_radius + self.bump_width] = 0.0
         return heights
 
+    def cell_centres(self, n: int) -> np.ndarray:
+        return (np.arange(n) - (n - 1) / 2) * self.bump_width
+
+    def blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """(centres (k, 3), half extents (k, 3)) of the bumps' blocks, standing on z = 0."""
+        heights = self.heights()
+        rows, cols = np.nonzero(heights)
+        centres = self.cell_centres(len(heights))
+        h = heights[rows, cols]
+        half = np.column_stack([np.full_like(h, self.bump_width / 2), np.full_like(h, self.bump_width / 2), h / 2])
+        return np.column_stack([centres[cols], centres[rows], h / 2]), half
+
     def height_at(self, xy: np.ndarray) -> np.ndarray:
-        """Ground height (m) under points ``xy`` (..., 2), bilinear between heightfield points as
-        PyBullet's triangles are to within the triangle's diagonal."""
+        """Ground height (m) under points ``xy`` (..., 2): the top of the block there, or 0."""
         xy = np.asarray(xy, float)
         if self.flat:
             return np.zeros(xy.shape[:-1])
         heights = self._table()
-        n = heights.shape[0]
-        u = np.clip(xy / self.resolution + (n - 1) / 2, 0, n - 1 - 1e-9)
-        i, j = np.floor(u[..., 0]).astype(int), np.floor(u[..., 1]).astype(int)
-        fx, fy = u[..., 0] - i, u[..., 1] - j
-        h00, h10, h01, h11 = heights[j, i], heights[j, i + 1], heights[j + 1, i], heights[j + 1, i + 1]
-        return (h00 * (1 - fx) + h10 * fx) * (1 - fy) + (h01 * (1 - fx) + h11 * fx) * fy
+        n = len(heights)
+        index = np.floor(xy / self.bump_width + n / 2).astype(int)
+        inside = ((index >= 0) & (index < n)).all(axis=-1)
+        index = np.clip(index, 0, n - 1)
+        return np.where(inside, heights[index[..., 1], index[..., 0]], 0.0)
 
     def _table(self) -> np.ndarray:
         cached = _HEIGHTS.get(self)

@@ -12,6 +12,12 @@ import gymnasium as gym
 import numpy as np
 
 
+# env keywords that change how a controller is evaluated, not what its vector encodes: a
+# controller found on a 4 s episode plays on a 20 s one, or under scenarios, as the same controller
+EVALUATION_ONLY = ("n_steps", "horizon", "scenarios", "aggregate", "task_options", "record_senses", "record_poses",
+                   "render_mode", "gui")
+
+
 def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
     """(env id, vector, env kwargs) from a run folder, or from a .json/.npy vector and --env."""
     import optimizers
@@ -65,6 +71,8 @@ def start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:
         return json.loads(json.dumps({k: kwargs.get(k, defaults.get(k)) for k in named}, default=jsonable))
 
     found, asked = effective(found_with), effective(env_kwargs)
+    for key in EVALUATION_ONLY:  # how a controller is judged, not what its vector means
+        found.pop(key, None), asked.pop(key, None)
     if different := [k for k in sorted(named) if found.get(k) != asked.get(k)]:
         def keys(kw: dict) -> str:
             return ", ".join(f"{k}={reprlib.repr(kw.get(k))}" for k in different)

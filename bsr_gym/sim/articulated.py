@@ -225,11 +225,6 @@ class ArticulatedBody:
 
     def set_state(self, state: FigureState) -> None:
         c = self.world.client
-        if not self.world.terrain.flat:
-            # On a heightfield a reset figure does not replay its motion: the next motion depends on
-            # the last (measured; a plane has no such memory). A figure built afresh does, bit for bit.
-            p.removeBody(self.id, physicsClientId=c)
-            self.id = self._create()
         p.resetBasePositionAndOrientation(self.id, state.base_position, state.base_orientation, physicsClientId=c)
         p.resetBaseVelocity(self.id, state.base_linear, state.base_angular, physicsClientId=c)
         for j, q, qd in zip(self.joints, state.angles.tolist(), state.rates.tolist()):

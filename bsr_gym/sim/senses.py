@@ -34,6 +34,7 @@ class Senses:
     def __init__(self, body) -> None:
         spec, world = body.spec, body.world
         self.body, self.client, self.ground = body, world.client, world.ground
+        self.on_bumps = not world.terrain.flat
         self.set_period(world.config.time_step)  # the controller sets its own reading period
         self.rest_height = float(body.rest_com_height)
         weight = spec.total_mass * world.config.gravity
@@ -85,8 +86,15 @@ class Senses:
         raw[7:10] = rotation[2]  # the world's up axis in the root's frame
         force = raw[10 : 10 + n]
         force[:] = 0.0
-        contacts = () if self.filtered is None else p.getContactPoints(bodyA=body, bodyB=self.ground, physicsClientId=c)
+        if self.filtered is None:
+            contacts = ()
+        elif self.on_bumps:  # the plane and the bumps' blocks: every contact of the figure (it has no others)
+            contacts = p.getContactPoints(bodyA=body, physicsClientId=c)
+        else:
+            contacts = p.getContactPoints(bodyA=body, bodyB=self.ground, physicsClientId=c)
         for contact in contacts:
+            if contact[1] != body:  # reported the other way round: the figure's side is B
+                contact = (*contact[:3], contact[4], contact[3], contact[6], contact[5], *contact[7:])
             spheres = self._contact_of.get(contact[3], ())
             if len(spheres) == 1:
                 force[spheres[0][0]] += contact[9]

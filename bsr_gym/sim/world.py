@@ -34,8 +34,8 @@ class PhysicsConfig:
 class World:
     """A PyBullet client holding the ground: DIRECT (headless), or a GUI window.
 
-    The ground is a plane, or a heightfield of bumps (:class:`bsr_gym.scenarios.Ground`); one
-    world has one ground for its whole life, so its evaluations never depend on another ground's.
+    The ground is a plane, with or without bumps (:class:`bsr_gym.scenarios.Ground`, static
+    blocks on it); one world has one ground for its whole life.
     Every call passes ``physicsClientId`` so several worlds can live in one process.
     """
 
@@ -49,19 +49,25 @@ class World:
             numSolverIterations=config.solver_iterations,
             physicsClientId=self.client,
         )
-        if self.terrain.flat:
-            shape, base_z = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client), 0.0
-        else:
-            heights = self.terrain.heights()
-            n, r = heights.shape[0], self.terrain.resolution
-            shape = p.createCollisionShape(p.GEOM_HEIGHTFIELD, meshScale=[r, r, 1.0], heightfieldData=heights.ravel().tolist(),
-                                           numHeightfieldRows=n, numHeightfieldColumns=n, physicsClientId=self.client)
-            base_z = (heights.max() + heights.min()) / 2  # PyBullet centres a heightfield on its height range
-        self.ground = p.createMultiBody(0.0, shape, basePosition=(0.0, 0.0, base_z), physicsClientId=self.client)
+        plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client)
+        self.ground = p.createMultiBody(0.0, plane, physicsClientId=self.client)
+        self.bumps = self._bumps() if not self.terrain.flat else []
         p.changeDynamics(
             self.ground, -1, lateralFriction=config.ground_friction, physicsClientId=self.client
         )
         self.step_seconds = 0.0  # accumulated by the timed stepper only (benchmarks)
+
+    def _bumps(self) -> list[int]:
+        """Static bodies of the terrain's blocks, a compound shape of up to 500 blocks each."""
+        centres, half = self.terrain.blocks()
+        bodies = []
+        for k in range(0, len(centres), 500):
+            shape = p.createCollisionShapeArray([p.GEOM_BOX] * len(centres[k:k + 500]), halfExtents=half[k:k + 500].tolist(),
+                                                collisionFramePositions=centres[k:k + 500].tolist(), physicsClientId=self.client)
+            body = p.createMultiBody(0.0, shape, physicsClientId=self.client)
+            p.changeDynamics(body, -1, lateralFriction=self.config.ground_friction, physicsClientId=self.client)
+            bodies.append(body)
+        return bodies
 
     def stepper(self, timed: bool = False):
         """The function the hot loop calls once per physics step.

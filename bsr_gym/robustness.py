@@ -1,0 +1,177 @@
+"""Does a gait keep going? The held-out robustness test, and scenario sets to train on.
+
+The **held-out sets** are fixed, seeded and never trained on (:data:`HELD_OUT_SEED` is refused by
+:func:`training_scenarios`): 24 scenarios of 20 s, each a start push of 0.05-0.35 m/s in a random
+horizontal direction plus one push during the motion, a sudden change of 0.1-0.3 m/s of the
+whole figure's velocity in a random horizontal direction at a random time between 2 s and 15 s.
+``"flat"`` plays them on the plane, ``"bumpy"`` the same pushes on ground strewn with bumps up
+to :data:`BUMPS` m (one pattern, :class:`bsr_gym.scenarios.Ground`; each start direction meets
+other bumps).
+
+:func:`robustness_report` plays a controller on a set, one scenario at a time, and measures
+each motion from the simulated state (the poses every 2 physics steps, the centre of mass): did
+it survive the 20 s or fall (when), forward distance and sideways drift along and across the way
+the figure faced at the start, heading change, and alternating forward footfalls.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from bsr_gym.scenarios import Ground, Push, Scenario
+
+HELD_OUT_SEED = 1995  # the paper's year; no training set may use it
+HELD_OUT_SIZE = 24
+HORIZON = 20.0  # s
+START_SPEEDS = (0.05, 0.35)  # m/s
+PUSH_SPEEDS = (0.1, 0.3)  # m/s change of the centre of mass's velocity
+PUSH_TIMES = (2.0, 15.0)  # s
+BUMPS = 0.02  # m, the bumpy set's highest bump
+SETS = ("flat", "bumpy")
+
+
+def _draw(rng: np.random.Generator, start: tuple, push: tuple, window: tuple, horizon: float, ground: Ground,
+          name: str, pushes: int = 1) -> Scenario:
+    speed, direction = rng.uniform(*start), rng.uniform(0.0, 360.0)
+    kicks = []
+    for _ in range(pushes):
+        size, angle, time = rng.uniform(*push), rng.uniform(0.0, 2 * np.pi), rng.uniform(*window)
+        kicks.append(Push(time=round(float(time), 3), velocity=(float(size * np.cos(angle)), float(size * np.sin(angle)), 0.0)))
+    return Scenario(start_speed=round(float(speed), 4), start_direction=round(float(direction), 2),
+                    pushes=tuple(sorted(kicks, key=lambda p: p.time)), horizon=horizon, ground=ground, name=name)
+
+
+def held_out(kind: str = "flat") -> tuple[Scenario, ...]:
+    """The held-out set ``"flat"`` or ``"bumpy"`` (same pushes; bumps up to :data:`BUMPS` m)."""
+    if kind not in SETS:
+        raise ValueError(f"unknown held-out set {kind!r}; valid: {', '.join(SETS)}")
+    scenarios = []
+    for k in range(HELD_OUT_SIZE):
+        ground = Ground() if kind == "flat" else Ground(bumps=BUMPS, seed=HELD_OUT_SEED)
+        scenarios.append(_draw(np.random.default_rng([HELD_OUT_SEED, k]), START_SPEEDS, PUSH_SPEEDS, PUSH_TIMES,
+                               HORIZON, ground, f"held-out-{kind}-{k:02d}"))
+    return tuple(scenarios)
+
+
+def training_scenarios(n: int, seed: int, horizon: float = HORIZON, start: tuple = START_SPEEDS,
+                       push: tuple = PUSH_SPEEDS, window: tuple | None = None, pushes: int = 1,
+                       bumps: float = 0.0, nominal: bool = True) -> list[dict]:
+    """``n`` random scenarios like the held-out ones, from another seed, as dicts for an env's
+    ``scenarios=``; ``nominal`` makes the first the env's own start with no push (the gait's
+    home case). ``window`` is when pushes come (default: from 2 s to 5 s before the end)."""
+    if seed == HELD_OUT_SEED:
+        raise ValueError(f"seed {HELD_OUT_SEED} makes the held-out set; train on another")
+    window = window or (min(2.0, horizon / 2), max(min(2.0, horizon / 2), horizon - 5.0))
+    out = [Scenario(horizon=horizon, name="nominal").as_dict()] if nominal else []
+    for k in range(n - len(out)):
+        ground = Ground() if bumps == 0 else Ground(bumps=bumps, seed=seed)  # one world per ground: one pattern
+        out.append(_draw(np.random.default_rng([seed, k]), start, push, window, horizon, ground,
+                         f"train-{seed}-{k:02d}", pushes).as_dict())
+    return out
+
+
+@dataclass
+class ScenarioResult:
+    """What one scenario's motion did, measured from the simulated state."""
+
+    name: str
+    survived: bool
+    seconds: float  # until the fall, or the horizon
+    forward: float  # m along the way the figure faced at the start
+    sideways: float  # m across it (absolute)
+    heading_change_deg: float
+    alternating_forward_footfalls: int
+    fitness: float
+    com_xy: np.ndarray = field(repr=False)  # (m, 2) centre-of-mass path, for the plot
+    push_times: tuple[float, ...] = ()
+
+
+@dataclass
+class RobustnessReport:
+    env_id: str
+    set_name: str
+    results: list[ScenarioResult]
+
+    @property
+    def survival_rate(self) -> float:
+        return float(np.mean([r.survived for r in self.results]))
+
+    def lines(self) -> list[str]:
+        rows = [f"{'scenario':22s} {'survived':>8s} {'seconds':>7s} {'forward':>8s} {'sideways':>8s} {'heading':>8s} "
+                f"{'footfalls':>9s}"]
+        for r in self.results:
+            rows.append(f"{r.name:22s} {'yes' if r.survived else 'FELL':>8s} {r.seconds:7.2f} {r.forward:8.2f} "
+                        f"{r.sideways:8.2f} {r.heading_change_deg:8.1f} {r.alternating_forward_footfalls:9d}")
+        fell = [r.seconds for r in self.results if not r.survived]
+        rows.append(f"survived {sum(r.survived for r in self.results)} of {len(self.results)} "
+                    f"({self.survival_rate:.0%}) on the held-out {self.set_name} set"
+                    + (f"; falls at {np.min(fell):.1f}-{np.max(fell):.1f} s (median {np.median(fell):.1f})" if fell else "")
+                    + f"; forward median {np.median([r.forward for r in self.results]):.2f} m")
+        return rows
+
+
+def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, set_name: str = "flat",
+                      scenarios: Sequence[Scenario] | None = None) -> RobustnessReport:
+    """Play controller ``x`` on every scenario of a held-out set (or ``scenarios``) and measure it."""
+    from bsr_gym.metrics import foot_events
+
+    scenarios = held_out(set_name) if scenarios is None else scenarios
+    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in ("scenarios", "aggregate", "n_steps", "horizon")}
+    env = gym.make(env_id, scenarios=[scenarios[0]], record_poses=2, **kwargs).unwrapped
+    results = []
+    try:
+        for scenario in scenarios:
+            env.scenarios = (scenario,)
+            fitness, info = env.evaluate(env.validate(x))
+            (stage, trajectory), = env._plays
+            terms = {k: float(v[0]) for k, v in info["scenarios"].items() if np.ndim(v) == 1}
+            horizon = scenario.n_steps(env.n_steps, env.world.config.time_step)
+            survived = not terms["fell"] and not terms["diverged"] and trajectory.steps == horizon
+            _, steps = foot_events(stage.body, trajectory, env.record_poses * env.world.config.time_step)
+            results.append(ScenarioResult(scenario.name, bool(survived), float(trajectory.times[-1]), terms.get("forward", np.nan),
+                                          terms.get("sideways", np.nan), terms.get("turn_deg", np.nan), steps, float(fitness),
+                                          trajectory.com[:, :2].copy(), tuple(p.time for p in scenario.pushes)))
+    finally:
+        env.close()
+    return RobustnessReport(env_id, set_name, results)
+
+
+def plot(report: RobustnessReport, path) -> "Path":
+    """Top view of every scenario's centre-of-mass path (green: survived, red: fell; a dot at each
+    push) beside the time each scenario lasted."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (top, bars) = plt.subplots(1, 2, figsize=(11, 4.5), gridspec_kw={"width_ratios": [1.2, 1]})
+    dt = None
+    for r in report.results:
+        color = "tab:green" if r.survived else "tab:red"
+        top.plot(r.com_xy[:, 0] - r.com_xy[0, 0], r.com_xy[:, 1] - r.com_xy[0, 1], color=color, lw=1, alpha=0.8)
+        dt = dt or r.seconds / max(len(r.com_xy) - 1, 1)
+        for t in r.push_times:
+            k = min(int(round(t / (r.seconds / max(len(r.com_xy) - 1, 1)))), len(r.com_xy) - 1) if r.seconds > t else None
+            if k is not None:
+                top.plot(r.com_xy[k, 0] - r.com_xy[0, 0], r.com_xy[k, 1] - r.com_xy[0, 1], "k.", ms=4)
+    top.set(xlabel="x (m)", ylabel="y (m)", title="centre of mass, from each start", aspect="equal")
+    names = [r.name.rsplit("-", 1)[-1] for r in report.results]
+    bars.barh(names, [r.seconds for r in report.results],
+              color=["tab:green" if r.survived else "tab:red" for r in report.results])
+    for i, r in enumerate(report.results):
+        for t in r.push_times:
+            bars.plot(t, i, "k|", ms=8)
+    bars.set(xlabel="seconds until a fall (or the end)", title=f"{report.survival_rate:.0%} survive ({report.set_name})")
+    bars.invert_yaxis()
+    figure.suptitle(f"{report.env_id}: held-out robustness test")
+    figure.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
+    return path
