@@ -247,6 +247,29 @@ def _seed(args: argparse.Namespace) -> int:
     return 0
 
 
+def _robustness(args: argparse.Namespace) -> int:
+    """A controller on the held-out scenario sets (bsr_gym.robustness): per scenario and in summary."""
+    from bsr_gym.robustness import SETS, plot, robustness_report
+
+    try:
+        env_id, x, env_kwargs = controller_source(args.source, args.env)
+    except ValueError as error:
+        return _usage_error(str(error))
+    if not hasattr(gym.make(env_id).unwrapped, "character"):
+        return _usage_error(f"{env_id}: the held-out sets push and trip articulated figures; Mr. Jello has none")
+    if args.plot and Path(args.plot).suffix.lower() != ".png":
+        return _usage_error(f"--plot must be a .png path, got {args.plot}")
+    for set_name in SETS if args.set == "both" else (args.set,):
+        report = robustness_report(env_id, x, env_kwargs, set_name)
+        print(f"{args.source} on {env_id}, held-out {set_name} set ({len(report.results)} scenarios of 20 s):")
+        print("\n".join(report.lines()))
+        if args.plot:
+            path = Path(args.plot)
+            written = plot(report, path if args.set != "both" else path.with_name(f"{path.stem}-{set_name}{path.suffix}"))
+            print(f"plot: {written}")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     import bsr_gym
     from bsr_gym.benchmark import bench_envs
@@ -322,6 +345,15 @@ def build_parser() -> argparse.ArgumentParser:
     seed.add_argument("--out", default="seed.json", help="the seed, for train --x0")
     seed.add_argument("--quiet", action="store_true")
     seed.set_defaults(run=_seed)
+
+    robust = commands.add_parser("robustness", help="play a controller on the held-out pushes and starts "
+                                 "(20 s each): survived or fell, distance, drift, heading, footfalls")
+    robust.add_argument("source", metavar="CONTROLLER", help="a shipped controller's name, a run folder or a "
+                        ".json/.npy vector (with --env)")
+    robust.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
+    robust.add_argument("--set", choices=("flat", "bumpy", "both"), default="flat", help="which held-out set")
+    robust.add_argument("--plot", default=None, metavar="PNG", help="also draw the paths and survival times")
+    robust.set_defaults(run=_robustness)
 
     bench = commands.add_parser("bench", help="ms per evaluation and share of time outside stepSimulation")
     bench.add_argument("--env", action="append", choices=envs, metavar="ENV")

@@ -74,7 +74,7 @@ class Ground:
         """(n, n) height (m) of the block in each grid cell (0: none), row = y, column = x."""
         n = int(np.ceil(self.size / self.bump_width))
         rng = np.random.default_rng(self.seed)
-        heights = rng.uniform(self.bumps / 2, self.bumps, (n, n)) * (rng.random((n, n)) < self.coverage)
+        heights = np.round(rng.uniform(self.bumps / 2, self.bumps, (n, n)), 5) * (rng.random((n, n)) < self.coverage)
         centres = self.cell_centres(n)
         heights[np.hypot(*np.meshgrid(centres, centres)) < self.flat_radius + self.bump_width] = 0.0
         return heights

@@ -19,16 +19,22 @@ EVALUATION_ONLY = ("n_steps", "horizon", "scenarios", "aggregate", "task_options
 
 
 def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
-    """(env id, vector, env kwargs) from a run folder, or from a .json/.npy vector and --env."""
+    """(env id, vector, env kwargs) from a shipped controller's name, a run folder, or a
+    .json/.npy vector and --env."""
     import optimizers
+    from bsr_gym import pretrained
 
     path = Path(source)
+    if not path.exists() and source in pretrained.names():
+        shipped = pretrained.load(source)
+        return shipped.env_id, shipped.x, shipped.env_kwargs
     if path.is_dir():
         folder = optimizers.RunFolder(path)
         config = folder.config
         return config["env_id"], np.array(folder.best()["x"]), config.get("env_kwargs", {})
     if not path.is_file():
-        raise ValueError(f"{source} is neither a run folder nor a controller file (.json or .npy)")
+        raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}), a run folder "
+                         "nor a controller file (.json or .npy)")
     if env_id is None:
         raise ValueError("a controller file needs --env ENV")
     if path.suffix == ".npy":

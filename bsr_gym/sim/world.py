@@ -1,6 +1,8 @@
 """One PyBullet physics client with gravity and a ground plane."""
 from __future__ import annotations
 
+import os
+import tempfile
 import time
 from dataclasses import dataclass
 
@@ -51,23 +53,28 @@ class World:
         )
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=self.client)
         self.ground = p.createMultiBody(0.0, plane, physicsClientId=self.client)
-        self.bumps = self._bumps() if not self.terrain.flat else []
+        self.bumps = None if self.terrain.flat else self._bumps()
         p.changeDynamics(
             self.ground, -1, lateralFriction=config.ground_friction, physicsClientId=self.client
         )
         self.step_seconds = 0.0  # accumulated by the timed stepper only (benchmarks)
 
-    def _bumps(self) -> list[int]:
-        """Static bodies of the terrain's blocks, a compound shape of up to 500 blocks each."""
+    def _bumps(self) -> int:
+        """One static body holding every block of the terrain (a compound shape loaded from a URDF
+        written to a temporary folder: PyBullet's own compound call takes 16 shapes, and a static
+        body per 16 blocks cost about 1 us per body and step)."""
         centres, half = self.terrain.blocks()
-        bodies = []
-        for k in range(0, len(centres), 500):
-            shape = p.createCollisionShapeArray([p.GEOM_BOX] * len(centres[k:k + 500]), halfExtents=half[k:k + 500].tolist(),
-                                                collisionFramePositions=centres[k:k + 500].tolist(), physicsClientId=self.client)
-            body = p.createMultiBody(0.0, shape, physicsClientId=self.client)
-            p.changeDynamics(body, -1, lateralFriction=self.config.ground_friction, physicsClientId=self.client)
-            bodies.append(body)
-        return bodies
+        boxes = "".join(f'<collision><origin xyz="{x!r} {y!r} {z!r}"/><geometry><box size="{2 * a!r} {2 * b!r} {2 * c!r}"/>'
+                        f"</geometry></collision>\n" for (x, y, z), (a, b, c) in zip(centres.tolist(), half.tolist()))
+        urdf = ('<robot name="bumps"><link name="bumps"><inertial><mass value="0"/>'
+                '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>\n' + boxes + "</link></robot>")
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "bumps.urdf")
+            with open(path, "w") as handle:
+                handle.write(urdf)
+            body = p.loadURDF(path, useFixedBase=True, physicsClientId=self.client)
+        p.changeDynamics(body, -1, lateralFriction=self.config.ground_friction, physicsClientId=self.client)
+        return body
 
     def stepper(self, timed: bool = False):
         """The function the hot loop calls once per physics step.

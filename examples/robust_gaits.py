@@ -1,0 +1,127 @@
+"""Search gaits that keep going: curricula over the horizon and the scenario set, from today's walkers.
+
+    python examples/robust_gaits.py --only rex-time          # one task (resumes after a kill)
+    python examples/robust_gaits.py --report                 # held-out test of every finished task
+
+Each task is a list of stages. A stage is one search (a run folder under ``--out``) on the env
+with a set of training scenarios (``bsr_gym.robustness.training_scenarios``: the nominal start
+and random start pushes and pushes, never the held-out seed), starting from the best controller
+of the stage before (the first from a shipped controller). A killed run resumes from its last
+checkpoint; a stage killed before its first checkpoint starts again. The report plays every
+task's final controller on the held-out flat and bumpy sets (``bsr_gym.robustness``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import bsr_gym  # noqa: F401  (registers the envs)
+import optimizers
+from bsr_gym import pretrained
+from bsr_gym.robustness import robustness_report, training_scenarios
+
+
+@dataclass(frozen=True)
+class Stage:
+    horizon: float  # s
+    n_scenarios: int
+    optimizer: str
+    budget: int
+    hyperparameters: dict = field(default_factory=dict)
+    seed: int = 1  # of the training scenarios (never bsr_gym.robustness.HELD_OUT_SEED)
+
+
+@dataclass(frozen=True)
+class Task:
+    env_id: str
+    start_from: str  # a shipped controller
+    stages: tuple[Stage, ...]
+    env_kwargs: dict = field(default_factory=dict)
+    task_options: dict = field(default_factory=dict)
+
+
+# A fall costs more than in the 4 s tasks: over 20 s a search must not trade survival for distance.
+QUADRUPED = {"fall_penalty": 5.0}
+TASKS = {
+    "rex-time": Task("BSR/RexWalk-v0", "rex-walk", (
+        Stage(10.0, 4, "cmaes", 1200, {"sigma0": 0.1}),
+        Stage(20.0, 6, "cmaes", 1500, {"sigma0": 0.05}, seed=2),
+    ), task_options=QUADRUPED),
+    "cujo-time": Task("BSR/CujoBound-v0", "cujo-bound", (
+        Stage(10.0, 4, "cmaes", 1200, {"sigma0": 0.1}),
+        Stage(20.0, 6, "cmaes", 1500, {"sigma0": 0.05}, seed=2),
+    ), task_options={"fall_penalty": 5.0, "side_weight": 0.5}),
+    "bob-sensor": Task("BSR/BobBiped-v0", "bob-biped", (
+        Stage(6.0, 4, "shc", 3000),
+        Stage(10.0, 6, "shc", 4000, seed=2),
+        Stage(20.0, 8, "shc", 4000, seed=3),
+    )),
+    "bob-time": Task("BSR/BobBiped-v0", "bob-biped-time", (
+        Stage(6.0, 4, "cmaes", 3000, {"sigma0": 0.05}),
+        Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2),
+        Stage(20.0, 8, "cmaes", 4000, {"sigma0": 0.05}, seed=3),
+    ), env_kwargs={"controller": "time"}),
+}
+
+
+def stage_kwargs(task: Task, stage: Stage) -> dict:
+    return {**task.env_kwargs, "task_options": dict(task.task_options),
+            "scenarios": training_scenarios(stage.n_scenarios, stage.seed, horizon=stage.horizon)}
+
+
+def run_task(name: str, out: Path, workers: int) -> Path:
+    """Every stage of a task in turn (resuming the unfinished one); the last stage's folder."""
+    task = TASKS[name]
+    x0 = pretrained.load(task.start_from).x
+    folder = None
+    for index, stage in enumerate(task.stages):
+        folder = out / name / f"{index}-{stage.horizon:g}s-{stage.n_scenarios}"
+        status = folder / "status.json"
+        if not (status.exists() and json.loads(status.read_text()).get("finished")):
+            resume = (folder / "checkpoint.pkl").exists()
+            if not resume and folder.exists():
+                shutil.rmtree(folder)  # killed before its first checkpoint: start it again
+            started = time.perf_counter()
+            result = optimizers.optimize(task.env_id, stage.optimizer, budget=stage.budget, seed=index, workers=workers,
+                                         env_kwargs=stage_kwargs(task, stage), out=folder, resume=resume,
+                                         checkpoint_every=100, x0=x0.tolist(), **stage.hyperparameters)
+            print(f"{name} stage {index}: best {result.best_fitness:.4f} in {time.perf_counter() - started:.0f} s",
+                  flush=True)
+        x0 = np.array(json.loads((folder / "best.json").read_text())["x"], float)
+    return folder
+
+
+def report(out: Path, names: list[str]) -> None:
+    for name in names:
+        task = TASKS[name]
+        last = out / name / f"{len(task.stages) - 1}-{task.stages[-1].horizon:g}s-{task.stages[-1].n_scenarios}"
+        if not (last / "best.json").exists():
+            continue
+        x = np.array(json.loads((last / "best.json").read_text())["x"], float)
+        for set_name in ("flat", "bumpy"):
+            r = robustness_report(task.env_id, x, task.env_kwargs, set_name)
+            print(f"{name} ({set_name}):\n" + "\n".join(r.lines()[-1:]))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="*", choices=sorted(TASKS), default=list(TASKS))
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--out", default="runs/robust")
+    parser.add_argument("--report", action="store_true")
+    args = parser.parse_args()
+    out = Path(args.out)
+    if not args.report:
+        for name in args.only:
+            run_task(name, out, args.workers)
+    report(out, args.only)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,194 @@
+"""Scenarios: pushes, horizons and bumpy ground in the env; the held-out robustness sets and report."""
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import optimizers
+from bsr_gym import pretrained
+from bsr_gym.robustness import (BUMPS, HELD_OUT_SEED, HELD_OUT_SIZE, PUSH_SPEEDS, PUSH_TIMES, START_SPEEDS, held_out,
+                                robustness_report, training_scenarios)
+from bsr_gym.scenarios import Ground, Push, Scenario, as_scenarios
+from bsr_gym.sim.articulated import ArticulatedBody
+from bsr_gym.sim.world import PhysicsConfig, World
+from bsr_gym.characters.quadrupeds import REX
+
+DT = 1 / 240
+
+
+def com_velocity(body) -> np.ndarray:
+    import pybullet as p
+
+    c = body.world.client
+    velocities = [p.getBaseVelocity(body.id, physicsClientId=c)[0]]
+    velocities += [s[6] for s in p.getLinkStates(body.id, body.rod_links, computeLinkVelocity=True, physicsClientId=c)]
+    return body.masses @ np.array(velocities) / body.masses.sum()
+
+
+def test_a_velocity_push_changes_the_centre_of_mass_velocity_by_its_size():
+    """Measured on the raw simulator state, not on the code's own bookkeeping."""
+    world = World(PhysicsConfig(gravity=0.0))  # no gravity, no ground contact: only the push moves him
+    body = ArticulatedBody(world, REX)
+    lifted = type(body.rest)(**{**body.rest.__dict__, "base_position": (0.0, 0.0, 2.0)})
+    kicks = body.kicks([Push(time=10 * DT, velocity=(0.2, -0.1, 0.0))], DT)
+    from bsr_gym.sim.articulated import ArticulatedMotion
+
+    motion = ArticulatedMotion(body, lifted, 30, kicks=kicks)
+    for i in range(30):
+        q, qd = motion.read()
+        motion.advance(np.zeros(20), q, qd)
+        if i == 8:
+            before = com_velocity(body)
+    np.testing.assert_allclose(com_velocity(body) - before, (0.2, -0.1, 0.0), atol=1e-6)
+    world.close()
+
+
+def test_a_force_push_gives_the_impulse_force_times_duration():
+    world = World(PhysicsConfig(gravity=0.0))
+    body = ArticulatedBody(world, REX)
+    lifted = type(body.rest)(**{**body.rest.__dict__, "base_position": (0.0, 0.0, 2.0)})
+    force, duration = (0.0, 60.0, 0.0), 0.1
+    from bsr_gym.sim.articulated import ArticulatedMotion
+
+    motion = ArticulatedMotion(body, lifted, 60, kicks=body.kicks([Push(time=0.0, force=force, duration=duration)], DT))
+    for _ in range(60):
+        q, qd = motion.read()
+        motion.advance(np.zeros(20), q, qd)
+    expected = np.array(force) * duration / REX.total_mass  # m/s
+    # the force acts at the root, not at the figure's centre of mass, so it also turns him a little
+    np.testing.assert_allclose(com_velocity(body), expected, rtol=1e-3, atol=2e-3)
+    assert abs(com_velocity(body)[1] - expected[1]) < 1e-3
+    world.close()
+
+
+def test_a_start_push_replaces_the_characters_own_start_velocity_in_its_direction():
+    env = gym.make("BSR/BobBiped-v0", scenarios=[{"start_speed": 0.3, "start_direction": 90.0, "horizon": 0.1}]).unwrapped
+    start = env._start(env.scenarios[0])
+    np.testing.assert_allclose(start.base_linear, (0.0, 0.3, 0.0), atol=1e-12)  # left, not Bob's 0.2 forward
+    assert env._start(Scenario()) is env.start_state  # no start push: the env's own start
+    env.close()
+
+
+def test_scenarios_score_each_play_and_aggregate_as_asked():
+    shipped = pretrained.load("rex-walk")
+    scenarios = [{}, {"start_speed": 0.3, "start_direction": 180.0}, {"pushes": [{"time": 1.0, "velocity": [0, 0.3, 0]}]}]
+    singles = []
+    for s in scenarios:
+        env = gym.make(shipped.env_id, scenarios=[s])
+        env.reset(seed=0)
+        singles.append(env.step(shipped.x)[1])
+    plain = gym.make(shipped.env_id)
+    plain.reset(seed=0)
+    assert singles[0] == plain.step(shipped.x)[1] == shipped.fitness  # the empty scenario is the env itself
+    assert len(set(singles)) == 3  # each disturbance changes the motion
+    for aggregate, expected in (("mean", np.mean(singles)), ("min", min(singles)), (0.5, np.median(singles))):
+        env = gym.make(shipped.env_id, scenarios=scenarios, aggregate=aggregate)
+        env.reset(seed=0)
+        _, fitness, _, _, info = env.step(shipped.x)
+        assert fitness == pytest.approx(expected, rel=1e-12)
+        np.testing.assert_array_equal(info["scenarios"]["fitness"], singles)
+        assert info["steps"] == info["scenarios"]["steps"].sum() and info["scenarios"]["forward"].shape == (3,)
+
+
+def test_a_horizon_per_scenario_and_a_period_that_does_not_follow_the_episode():
+    shipped = pretrained.load("rex-walk")  # time-based, found on the 1000-step episode
+    long = gym.make(shipped.env_id, horizon=8.0).unwrapped
+    assert long.n_steps == 1920 and long.genome.t_per == gym.make(shipped.env_id).unwrapped.genome.t_per
+    short = gym.make(shipped.env_id).unwrapped
+    long.evaluate(shipped.x)
+    short.evaluate(shipped.x)
+    # the same script: the first 1000 steps of the long motion are the short motion, bit for bit
+    np.testing.assert_array_equal(long.last_trajectory.com[:101], short.last_trajectory.com)
+    env = gym.make(shipped.env_id, scenarios=[{"horizon": 1.0}, {"horizon": 2.0}]).unwrapped
+    _, info = env.evaluate(shipped.x)
+    assert info["scenarios"]["steps"].tolist() == [240, 480]
+    with pytest.raises(ValueError, match="not both"):
+        gym.make(shipped.env_id, n_steps=100, horizon=2.0)
+
+
+def test_bumpy_ground_is_deterministic_whatever_was_played_before():
+    shipped = pretrained.load("rex-walk")
+    bumpy = {"ground": {"bumps": 0.03, "seed": 4}, "horizon": 6.0}
+    env = gym.make(shipped.env_id, scenarios=[bumpy, {"horizon": 6.0}]).unwrapped
+    first = env.evaluate(shipped.x)[1]["scenarios"]["fitness"]
+    for _ in range(2):
+        env.evaluate(np.random.default_rng(0).uniform(-1, 1, 87))
+    np.testing.assert_array_equal(env.evaluate(shipped.x)[1]["scenarios"]["fitness"], first)
+    fresh = gym.make(shipped.env_id, scenarios=[bumpy]).unwrapped
+    assert fresh.evaluate(shipped.x)[1]["scenarios"]["fitness"][0] == first[0]
+    assert first[0] != first[1]  # the bumps were met
+    ground = Ground(bumps=0.03, seed=4)
+    centres, half = ground.blocks()
+    assert 0.015 <= half[:, 2].min() * 2 and half[:, 2].max() * 2 <= 0.03
+    np.testing.assert_allclose(ground.height_at(centres[:5, :2]), 2 * half[:5, 2])
+    assert ground.height_at(np.zeros(2)) == 0.0  # flat where the figure starts
+
+
+def test_bumps_are_felt_by_the_senses_and_the_feet():
+    env = gym.make("BSR/BobBiped-v0", scenarios=[{"ground": {"bumps": 0.02, "flat_radius": 0.0, "coverage": 1.0},
+                                                  "horizon": 0.2}]).unwrapped
+    stage = env._stage(env.scenarios[0].ground)
+    env.evaluate(np.zeros(env.genome.size))
+    feet = stage.body.foot_positions()
+    assert np.all(np.abs(feet[:, 2]) < 0.01)  # standing on the blocks: about zero above the ground under them
+    policy = env.policy
+    assert policy.senses.on_bumps and policy.senses.last_force.sum() > 0  # contact forces come from the blocks
+    env.close()
+
+
+@pytest.mark.parametrize("bad, says", [
+    ([{"start_sped": 0.1}], "unknown Scenario fields"),
+    ([{"pushes": [{"time": -1}]}], r"scenarios\[0\].pushes\[0\]"),
+    ([{"pushes": [{"time": 1, "force": [1, 0, 0]}]}], "duration"),
+    ([{"ground": {"bumps": 2}}], "bumps"),
+    ([], "non-empty"),
+    ("nominal", "non-empty list"),
+])
+def test_bad_scenarios_are_refused_naming_the_field(bad, says):
+    with pytest.raises(ValueError, match=says):
+        as_scenarios(bad)
+
+
+def test_bad_aggregate_is_refused():
+    with pytest.raises(ValueError, match="aggregate"):
+        gym.make("BSR/RexWalk-v0", scenarios=[{}], aggregate="best")
+
+
+def test_scenario_sets_round_trip_through_json_and_a_search_resumes_on_them(tmp_path):
+    scenarios = training_scenarios(3, seed=7, horizon=1.0)
+    assert as_scenarios(json.loads(json.dumps(scenarios))) == as_scenarios(scenarios)
+    kwargs = {"scenarios": scenarios}
+    whole = optimizers.optimize("BSR/RexWalk-v0", "shc", budget=12, seed=0, workers=1, env_kwargs=kwargs)
+    optimizers.optimize("BSR/RexWalk-v0", "shc", budget=12, seed=0, workers=2, env_kwargs=kwargs, out=tmp_path / "r",
+                        checkpoint_every=6, callback=lambda opt, history: len(history) < 6)
+    resumed = optimizers.optimize("BSR/RexWalk-v0", "shc", budget=12, seed=0, workers=1, env_kwargs=kwargs,
+                                  out=tmp_path / "r", resume=True)
+    np.testing.assert_array_equal(resumed.history["fitness"], whole.history["fitness"])
+
+
+def test_the_held_out_sets_are_fixed_and_never_trained_on():
+    flat, bumpy = held_out("flat"), held_out("bumpy")
+    assert len(flat) == len(bumpy) == HELD_OUT_SIZE >= 20 and held_out("flat") == flat
+    for s in flat:
+        assert START_SPEEDS[0] <= s.start_speed <= START_SPEEDS[1] and s.horizon == 20.0 and s.ground.flat
+        (push,) = s.pushes
+        assert PUSH_TIMES[0] <= push.time <= PUSH_TIMES[1] and push.velocity[2] == 0
+        assert PUSH_SPEEDS[0] <= np.hypot(*push.velocity[:2]) <= PUSH_SPEEDS[1]
+    assert len({s.start_direction for s in flat}) == HELD_OUT_SIZE  # any direction, not one
+    assert [(s.start_speed, s.pushes) for s in bumpy] == [(s.start_speed, s.pushes) for s in flat]
+    assert all(s.ground.bumps == BUMPS for s in bumpy)
+    with pytest.raises(ValueError, match="held-out"):
+        training_scenarios(4, seed=HELD_OUT_SEED)
+    assert not {json.dumps(s.as_dict()) for s in flat} & {json.dumps(s) for s in training_scenarios(24, seed=1, horizon=20.0)}
+
+
+def test_the_robustness_report_measures_survival_and_falls():
+    shipped = pretrained.load("rex-walk")
+    scenarios = [Scenario(horizon=3.0, name="calm"),
+                 Scenario(horizon=3.0, name="shoved", pushes=(Push(time=1.0, velocity=(0.0, 4.0, 0.0)),))]
+    report = robustness_report(shipped.env_id, shipped.x, shipped.env_kwargs, scenarios=scenarios)
+    calm, shoved = report.results
+    assert calm.survived and calm.seconds == 3.0 and calm.forward > 1.0 and calm.alternating_forward_footfalls > 2
+    assert not shoved.survived and 1.0 < shoved.seconds < 3.0  # 4 m/s sideways knocks him over
+    assert report.survival_rate == 0.5 and "survived 1 of 2" in report.lines()[-1]
