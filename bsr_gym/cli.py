@@ -72,11 +72,15 @@ def _train(args: argparse.Namespace) -> int:
     if args.resume:
         if out is None:
             return _usage_error("--resume needs --out RUN_FOLDER")
-        config = optimizers.RunFolder(out).config
+        try:
+            folder = optimizers.RunFolder(out)
+            config = folder.config
+            done = folder.checkpoint()["done"] if folder.has_checkpoint else 0
+        except (ValueError, OSError) as error:
+            return _usage_error(f"cannot resume: {error}")
         args.env, args.optimizer, args.seed, args.budget = config["env_id"], config["optimizer"], config["seed"], config["budget"]
         args.steps = config.get("steps")
         hp, env_kwargs = config["hyperparameters"], config["env_kwargs"]
-        done = optimizers.RunFolder(out).checkpoint()["done"]
     elif args.x0 is not None:
         try:
             hp["x0"] = start_vector(args.x0, args.env, env_kwargs).tolist()
@@ -97,9 +101,15 @@ def _train(args: argparse.Namespace) -> int:
             seed=args.seed, workers=args.workers,
             executor=args.executor, address=args.address, callback=report, out=out, resume=args.resume,
             checkpoint_every=args.checkpoint_every, env_kwargs=env_kwargs or None, **hp)
-    except ValueError as error:
+    except (ValueError, OSError) as error:
         bar.close()
         return _usage_error(str(error))
+    except KeyboardInterrupt:
+        bar.close()
+        where = f"; it resumes from its last checkpoint with: bsr-gym train --resume --out {out}" if out else \
+            " (no --out: nothing was saved)"
+        print(f"bsr-gym: interrupted{where}", file=sys.stderr)
+        return 130
     bar.close()
     unit = "episodes" if result.best_x is None else "evaluations"
     print(f"best fitness {result.best_fitness:.4f} after {len(result.history)} {unit} in "

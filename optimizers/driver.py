@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import os
+import pickle
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -10,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 
 from optimizers.base import Optimizer, make
-from optimizers.evaluation import make_evaluator
+from optimizers.evaluation import check_executor, make_evaluator
 from optimizers.run_folder import HISTORY_DTYPE, RunFolder, current_history
 
 
@@ -79,7 +81,8 @@ def optimize(
         import bsr_gym
 
         raise ValueError(f"unknown env {env_id!r}; valid: {', '.join([*bsr_gym.ENV_SPECS, *bsr_gym.CONTROL_SPECS])}")
-    probe = gym.make(env_id, **(env_kwargs or {}))
+    check_executor(workers, executor)  # before anything is made, so a bad start leaves nothing behind
+    probe = make_probe(env_id, env_kwargs)
     episode_steps = probe.unwrapped.n_steps
     if hasattr(probe.unwrapped, "motion_env"):  # a per-step twin
         probe.close()
@@ -102,22 +105,31 @@ def optimize(
         if out is None:
             raise ValueError("resume=True needs the run folder as out=")
         folder = RunFolder(out)
-        _check_same_run(folder.config, config)
+        saved = folder.config
+        if folder.status().get("resumable") is False:
+            raise ValueError(f"{out} cannot be resumed: its optimizer {saved.get('optimizer')!r} could not be pickled "
+                             "for checkpoints (its history and best.json are complete as far as it ran)")
+        _check_same_run(saved, config)
+        folder.lock()
+    if folder is not None and folder.has_checkpoint:
         state = folder.checkpoint()
         opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
         history = _room(history, done)
         history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
         used = max(int(history["steps"][done - 1]), 0) if done else 0
         folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
-    else:
+    else:  # a new run, or one killed before its first checkpoint: from the start
         opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
-        if out is not None:
+        if folder is not None:
+            folder.rewrite_history(history[:0])
+        elif out is not None:
             folder = RunFolder.create(out, config)
     if opt.needs_infos and "record_senses" not in (env_kwargs or {}):
         env_kwargs = {**(env_kwargs or {}), "record_senses": True}  # for the relevance heuristic
     evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
     start = time.perf_counter() - elapsed_before
     since_checkpoint = 0
+    resumable = opt.supports_checkpoint
 
     def more() -> bool:
         return used < steps if steps is not None else done < budget
@@ -143,10 +155,16 @@ def optimize(
                 folder.append_history(history[first:done])
                 if improved:
                     folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
-                if (since_checkpoint >= checkpoint_every or not more()) and opt.supports_checkpoint:
-                    folder.write_checkpoint({"optimizer": opt, "done": done, "best": best, "best_info": best_info,
-                                             "history": history[:done].copy(), "elapsed": elapsed})
-                    folder.write_status(done=done, steps=used, retried=evaluator.retried, finished=not more())
+                if (since_checkpoint >= checkpoint_every or not more()) and resumable:
+                    try:
+                        folder.write_checkpoint({"optimizer": opt, "done": done, "best": best, "best_info": best_info,
+                                                 "history": history[:done].copy(), "elapsed": elapsed})
+                    except (pickle.PicklingError, TypeError, AttributeError) as error:  # what pickling raises
+                        resumable = False
+                        warnings.warn(f"{opt.name} cannot be pickled ({error}); the run goes on and keeps its history "
+                                      "and best controller, but it cannot be resumed", RuntimeWarning, stacklevel=2)
+                    folder.write_status(done=done, steps=used, retried=evaluator.retried, finished=not more(),
+                                        resumable=resumable)
                     since_checkpoint = 0
             if callback is not None and callback(opt, history[:done]) is False:
                 break
@@ -154,13 +172,23 @@ def optimize(
         retried = evaluator.retried
         evaluator.close()
         opt.close()
+        if folder is not None:
+            folder.unlock()
     if folder is not None:
-        folder.write_status(done=done, steps=used, retried=retried, finished=not more())
+        folder.write_status(done=done, steps=used, retried=retried, finished=not more(), resumable=resumable)
     return Result(
         env_id=env_id, optimizer=opt.name, seed=seed, budget=budget, best_x=opt.best_x,
         best_fitness=float(opt.best_fitness), best_info=best_info, controller=genome.decode(opt.best_x),
         history=history[:done], seconds=time.perf_counter() - start, retried=retried, hyperparameters=hyperparameters,
     )
+
+
+def make_probe(env_id: str, env_kwargs: dict | None) -> gym.Env:
+    """The env, made once to read its genome; a keyword it does not take is a ValueError naming it."""
+    try:
+        return gym.make(env_id, **(env_kwargs or {}))
+    except TypeError as error:
+        raise ValueError(f"{env_id}: bad env keyword ({error})") from None
 
 
 def _room(history: np.ndarray, n: int) -> np.ndarray:

@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -61,8 +64,30 @@ class SerialEvaluator:
 _worker_env: gym.Env | None = None
 
 
-def _init_worker(env_id: str, env_kwargs: dict | None) -> None:
+def _exit_with_parent(parent: int) -> None:
+    """End this worker when the process that started it is gone (killed with SIGKILL, it cannot
+    say so): on Linux the kernel signals at once; elsewhere a thread looks every second."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took hold
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="bsr-gym-parent-watch").start()
+
+
+def _init_worker(env_id: str, env_kwargs: dict | None, parent: int) -> None:
     global _worker_env
+    _exit_with_parent(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle, once
     _worker_env = make_env(env_id, env_kwargs)
 
 
@@ -84,7 +109,7 @@ class ProcessEvaluator:
         for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(variable, "1")
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_init_worker, initargs=(self.env_id, self.env_kwargs))
+                                   initializer=_init_worker, initargs=(self.env_id, self.env_kwargs, os.getpid()))
 
     def pids(self) -> list[int]:
         """Process ids of the live workers (for monitoring, and for tests that kill one)."""
@@ -156,14 +181,27 @@ class RayEvaluator:
 EXECUTORS = ("process", "ray")
 
 
-def make_evaluator(env_id: str, workers: int | None = None, env_kwargs: dict | None = None,
-                   executor: str = "process", address: str | None = None):
-    """Serial for one local worker, otherwise the named executor; ``workers`` None = all cores."""
+def check_executor(workers: int | None, executor: str) -> int:
+    """The number of workers (None: all cores), or a ValueError for a bad count or executor."""
+    if isinstance(workers, bool) or not (workers is None or isinstance(workers, (int, np.integer))):
+        raise ValueError(f"workers must be a positive integer or None (all cores), got {workers!r}")
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; valid: {', '.join(EXECUTORS)}")
+    if executor == "ray":
+        from importlib.util import find_spec
+
+        if find_spec("ray") is None:
+            raise ValueError("executor='ray' needs Ray: pip install 'bsr-gym[ray]'")
+    return workers
+
+
+def make_evaluator(env_id: str, workers: int | None = None, env_kwargs: dict | None = None,
+                   executor: str = "process", address: str | None = None):
+    """Serial for one local worker, otherwise the named executor; ``workers`` None = all cores."""
+    workers = check_executor(workers, executor)
     if executor == "ray":
         return RayEvaluator(env_id, workers, env_kwargs, address)
     return SerialEvaluator(env_id, env_kwargs) if workers == 1 else ProcessEvaluator(env_id, workers, env_kwargs)

@@ -4,17 +4,23 @@
       config.json      what was run (env, optimizer, seed, budget, hyperparameters, env kwargs)
       history.csv      one row per evaluation: index, fitness, best, elapsed  (appended as it goes)
       best.json        the best controller so far: fitness, vector, decoded controller, info
-      checkpoint.pkl   optimizer and driver state every N evaluations, for --resume
-      status.json      evaluations done, retried evaluations, finished or not
+      checkpoint.pkl   optimizer and driver state every N evaluations, for --resume (with its SHA-256)
+      status.json      evaluations done, retried evaluations, finished or not, resumable or not
+      lock             held (flock) by the process that runs in the folder
 
 Whole files are written atomically (a temporary file renamed over the old one), so a kill never
 leaves a half-written config, best or checkpoint. The history is appended; on resume it is cut
 back to the checkpoint, so no evaluation before the checkpoint is lost and none after it counted
-twice.
+twice; a folder killed before its first checkpoint resumes from the start. A checkpoint carries
+the SHA-256 of its bytes, and one that does not match (a garbled disk, a partial copy) is
+refused. One process at a time owns a folder: a second is refused while the first lives, and
+the kernel drops the lock of a process that dies, so no lock is ever stale.
 """
 from __future__ import annotations
 
 import dataclasses
+import fcntl
+import hashlib
 import json
 import os
 import pickle
@@ -24,6 +30,7 @@ from typing import Any
 import numpy as np
 
 FORMAT = "bsr-gym-run/1"
+_CHECKSUM = b"sha256:"  # a checkpoint file: this, the hex digest of the pickle, a newline, the pickle
 # One row per evaluation (per episode for a per-step agent); steps = simulation steps so far.
 HISTORY_FIELDS = ("index", "fitness", "best", "elapsed", "steps")
 HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", float), ("elapsed", float),
@@ -54,12 +61,17 @@ def jsonable(value: Any) -> Any:
 
 
 def write_atomic(path: Path, data: bytes | str) -> None:
+    """Write a whole file so that a kill or a full disk leaves either the old file or the new one."""
     temporary = path.with_name(path.name + ".tmp")
-    with open(temporary, "wb") as handle:
-        handle.write(data.encode() if isinstance(data, str) else data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(temporary, path)
+    try:
+        with open(temporary, "wb") as handle:
+            handle.write(data.encode() if isinstance(data, str) else data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
 
 
 def _rows(history: np.ndarray) -> str:
@@ -74,10 +86,15 @@ class RunFolder:
 
     @classmethod
     def create(cls, path: str | os.PathLike, config: dict) -> "RunFolder":
+        """A new run folder, locked by this process. An existing folder must be empty: a run
+        never writes among files it did not make."""
         folder = cls(path)
         if (folder.path / "config.json").exists():
-            raise ValueError(f"{folder.path} already holds a run; resume it or choose another folder")
+            raise ValueError(f"{folder.path} already holds a run; resume it (--resume) or choose another folder")
+        if folder.path.exists() and (not folder.path.is_dir() or any(folder.path.iterdir())):
+            raise ValueError(f"{folder.path} is not an empty folder; a run writes only into a new or empty one")
         folder.path.mkdir(parents=True, exist_ok=True)
+        folder.lock()
         write_atomic(folder.path / "config.json", json.dumps({"format": FORMAT, **config}, indent=2, default=jsonable))
         write_atomic(folder.path / "history.csv", ",".join(HISTORY_FIELDS) + "\n")
         return folder
@@ -127,14 +144,60 @@ class RunFolder:
     def best(self) -> dict:
         return self._read("best.json", "best controller", "has no best.json yet", lambda path: json.loads(path.read_text()))
 
+    def status(self) -> dict:
+        """What status.json says ({} before the first one)."""
+        if not (self.path / "status.json").is_file():
+            return {}
+        return self._read("status.json", "status", "", lambda path: json.loads(path.read_text()))
+
     def write_status(self, **status: Any) -> None:
         write_atomic(self.path / "status.json", json.dumps(status, default=jsonable))
 
     def write_checkpoint(self, state: dict) -> None:
-        write_atomic(self.path / "checkpoint.pkl", pickle.dumps({"format": FORMAT, **state}))
+        """Raises what pickling raises for an optimizer that cannot be pickled; nothing is written then."""
+        data = pickle.dumps({"format": FORMAT, **state})
+        write_atomic(self.path / "checkpoint.pkl", _CHECKSUM + hashlib.sha256(data).hexdigest().encode() + b"\n" + data)
+
+    @property
+    def has_checkpoint(self) -> bool:
+        return (self.path / "checkpoint.pkl").is_file()
 
     def checkpoint(self) -> dict:
-        state = self._read("checkpoint.pkl", "checkpoint", "has no checkpoint to resume from", lambda path: pickle.loads(path.read_bytes()))
+        def parse(path: Path) -> dict:
+            raw = path.read_bytes()
+            if raw.startswith(b"\x80"):  # a bare pickle, written before checksums: read unchecked
+                return pickle.loads(raw)
+            header, _, data = raw.partition(b"\n")
+            if not header.startswith(_CHECKSUM):
+                raise ValueError("it starts with neither a checksum line nor a pickle")
+            if hashlib.sha256(data).hexdigest().encode() != header[len(_CHECKSUM):]:
+                raise ValueError("its bytes do not match their SHA-256: the file is damaged")
+            return pickle.loads(data)
+
+        state = self._read("checkpoint.pkl", "checkpoint", "has no checkpoint to resume from", parse)
         if not isinstance(state, dict) or state.get("format") != FORMAT:
             raise ValueError(f"{self.path / 'checkpoint.pkl'} is not a bsr-gym checkpoint (expected format {FORMAT!r})")
         return state
+
+    def lock(self) -> None:
+        """Own the folder for as long as this process lives (or until :meth:`unlock`); a ValueError if
+        another live process owns it."""
+        handle = open(self.path / "lock", "a+")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            owner = handle.read().strip() or "another process"
+            handle.close()
+            raise ValueError(f"{self.path} is in use by {owner}; wait for it to end or stop it first") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"process {os.getpid()}\n")
+        handle.flush()
+        self._lock = handle
+
+    def unlock(self) -> None:
+        handle = getattr(self, "_lock", None)
+        if handle is not None:
+            handle.close()  # closing drops the flock
+            self._lock = None

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+import bsr_gym
 from tests.conftest import ENV_IDS
 
 
@@ -128,3 +129,17 @@ def test_unknown_task_and_parameter_are_refused():
         gym.make("BSR/MrJelloJump-v0", task="fly")
     with pytest.raises(ValueError, match="edge_stiffness"):
         gym.make("BSR/MrJelloJump-v0", edge_stifness=3.0)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS + list(bsr_gym.CONTROL_SPECS))
+def test_vector_envs_stack_every_env(env_id):
+    """Infos keep one shape whatever the motion did (a fall ends it early), so Gymnasium stacks them."""
+    for mode in ("sync", "async"):
+        envs = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode, n_steps=60)
+        envs.reset(seed=0)
+        actions = np.stack([envs.single_action_space.sample() for _ in range(2)])
+        actions[1] = -1.0  # another motion: a figure crouched to its limits falls or moves otherwise
+        for _ in range(2):
+            _, reward, terminated, truncated, info = envs.step(actions)
+            assert reward.shape == (2,) and np.isfinite(reward).all()
+        envs.close()

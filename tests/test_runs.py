@@ -98,10 +98,10 @@ def test_a_run_from_before_the_steps_column_resumes(tmp_path):
     out = tmp_path / "run"
     optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP, out=out,
                         checkpoint_every=10, callback=lambda opt, h: len(h) < 20)
-    state = pickle.loads((out / "checkpoint.pkl").read_bytes())
+    state = optimizers.RunFolder(out).checkpoint()
     fields = ["index", "fitness", "best", "elapsed"]
     state["history"] = state["history"][fields].astype(np.dtype([(f, state["history"].dtype[f]) for f in fields]))
-    (out / "checkpoint.pkl").write_bytes(pickle.dumps(state))
+    (out / "checkpoint.pkl").write_bytes(pickle.dumps(state))  # as it was written then: no checksum line
     lines = (out / "history.csv").read_text().splitlines()
     (out / "history.csv").write_text("".join(",".join(line.split(",")[:4]) + "\n" for line in lines))
     assert optimizers.load_history(out)["steps"][0] == -1  # the old file reads, steps unknown
