@@ -34,8 +34,8 @@ SETS = ("flat", "bumpy")
 
 
 def _draw(rng: np.random.Generator, start: tuple, push: tuple, window: tuple, horizon: float, ground: Ground,
-          name: str, pushes: int = 1) -> Scenario:
-    speed, direction = rng.uniform(*start), rng.uniform(0.0, 360.0)
+          name: str, pushes: int = 1, directions: tuple = (0.0, 360.0)) -> Scenario:
+    speed, direction = rng.uniform(*start), rng.uniform(*directions) % 360.0
     kicks = []
     for _ in range(pushes):
         size, angle, time = rng.uniform(*push), rng.uniform(0.0, 2 * np.pi), rng.uniform(*window)
@@ -58,10 +58,12 @@ def held_out(kind: str = "flat") -> tuple[Scenario, ...]:
 
 def training_scenarios(n: int, seed: int, horizon: float = HORIZON, start: tuple = START_SPEEDS,
                        push: tuple = PUSH_SPEEDS, window: tuple | None = None, pushes: int = 1,
-                       bumps: float = 0.0, nominal: bool = True) -> list[dict]:
+                       bumps: float = 0.0, nominal: bool = True, directions: tuple = (0.0, 360.0)) -> list[dict]:
     """``n`` random scenarios like the held-out ones, from another seed, as dicts for an env's
     ``scenarios=``; ``nominal`` makes the first the env's own start with no push (the gait's
-    home case). ``window`` is when pushes come (default: from 2 s to 5 s before the end)."""
+    home case). ``window`` is when pushes come (default: from 2 s to 5 s before the end);
+    ``directions`` the range of start-push directions (degrees from the way the figure faces:
+    (-30, 30) pushes him on roughly forward, for a curriculum); ``pushes=0`` none during the motion."""
     if seed == HELD_OUT_SEED:
         raise ValueError(f"seed {HELD_OUT_SEED} makes the held-out set; train on another")
     window = window or (min(2.0, horizon / 2), max(min(2.0, horizon / 2), horizon - 5.0))
@@ -69,7 +71,7 @@ def training_scenarios(n: int, seed: int, horizon: float = HORIZON, start: tuple
     for k in range(n - len(out)):
         ground = Ground() if bumps == 0 else Ground(bumps=bumps, seed=seed)  # one world per ground: one pattern
         out.append(_draw(np.random.default_rng([seed, k]), start, push, window, horizon, ground,
-                         f"train-{seed}-{k:02d}", pushes).as_dict())
+                         f"train-{seed}-{k:02d}", pushes, directions).as_dict())
     return out
 
 

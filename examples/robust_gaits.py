@@ -35,6 +35,7 @@ class Stage:
     budget: int
     hyperparameters: dict = field(default_factory=dict)
     seed: int = 1  # of the training scenarios (never bsr_gym.robustness.HELD_OUT_SEED)
+    scenario_options: dict = field(default_factory=dict)  # training_scenarios keywords (push sizes, directions)
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,8 @@ class Task:
     task_options: dict = field(default_factory=dict)
 
 
+BOB_FORWARD = {"start": (0.1, 0.3), "directions": (-20.0, 20.0), "pushes": 0}
+BOB_WIDER = {"start": (0.05, 0.3), "directions": (-60.0, 60.0), "push": (0.05, 0.15)}
 # A fall costs more than in the 4 s tasks: over 20 s a search must not trade survival for distance.
 QUADRUPED = {"fall_penalty": 5.0}
 TASKS = {
@@ -57,14 +60,16 @@ TASKS = {
         Stage(10.0, 4, "cmaes", 1200, {"sigma0": 0.1}),
         Stage(20.0, 6, "cmaes", 1500, {"sigma0": 0.05}, seed=2),
     ), task_options={"fall_penalty": 5.0, "side_weight": 0.5}),
+    # Bob falls within 2 s of any push but his own, so his curriculum widens the pushes too: first
+    # on roughly forward at the start and none later, then +-60 degrees and small pushes, then the held-out kind
     "bob-sensor": Task("BSR/BobBiped-v0", "bob-biped", (
-        Stage(6.0, 4, "shc", 3000),
-        Stage(10.0, 6, "shc", 4000, seed=2),
+        Stage(6.0, 4, "shc", 3000, scenario_options=BOB_FORWARD),
+        Stage(10.0, 6, "shc", 4000, seed=2, scenario_options=BOB_WIDER),
         Stage(20.0, 8, "shc", 4000, seed=3),
     )),
     "bob-time": Task("BSR/BobBiped-v0", "bob-biped-time", (
-        Stage(6.0, 4, "cmaes", 3000, {"sigma0": 0.05}),
-        Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2),
+        Stage(6.0, 4, "cmaes", 3000, {"sigma0": 0.05}, scenario_options=BOB_FORWARD),
+        Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
         Stage(20.0, 8, "cmaes", 4000, {"sigma0": 0.05}, seed=3),
     ), env_kwargs={"controller": "time"}),
 }
@@ -72,7 +77,7 @@ TASKS = {
 
 def stage_kwargs(task: Task, stage: Stage) -> dict:
     return {**task.env_kwargs, "task_options": dict(task.task_options),
-            "scenarios": training_scenarios(stage.n_scenarios, stage.seed, horizon=stage.horizon)}
+            "scenarios": training_scenarios(stage.n_scenarios, stage.seed, horizon=stage.horizon, **stage.scenario_options)}
 
 
 def run_task(name: str, out: Path, workers: int) -> Path:
