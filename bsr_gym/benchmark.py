@@ -4,30 +4,24 @@ Used by ``bsr-gym bench`` and the scripts in benchmarks/.
 """
 from __future__ import annotations
 
-import statistics
 import time
 
 import numpy as np
 
 
 def measure(env, actions: np.ndarray) -> tuple[float, float, float]:
-    """(median ms per evaluation, ms in stepSimulation per evaluation, share of time outside it).
-
-    The first figure comes from plain evaluations; the split from a second pass with the timed
-    stepper (whose own overhead lands on the outside share, so that share is an upper bound).
-    """
-    walls = []
+    """(median ms per evaluation, ms in stepSimulation per evaluation, share of time outside it),
+    all from one pass with the timed stepper, so the three figures agree with each other (the
+    timer's own cost, two clock reads per step, lands on the outside share: an upper bound)."""
+    walls, inside = [], []
     for a in actions:
+        env.world.step_seconds = 0.0
         start = time.perf_counter()
-        env.evaluate(a)
-        walls.append(time.perf_counter() - start)
-    env.world.step_seconds = 0.0
-    start = time.perf_counter()
-    for a in actions:
         env.evaluate(a, timed=True)
-    timed_wall = time.perf_counter() - start
-    inside = env.world.step_seconds
-    return statistics.median(walls) * 1e3, inside / len(actions) * 1e3, 1 - inside / timed_wall
+        walls.append(time.perf_counter() - start)
+        inside.append(env.world.step_seconds)
+    k = int(np.argsort(walls)[len(walls) // 2])  # the median evaluation, and its own split
+    return walls[k] * 1e3, inside[k] * 1e3, 1 - inside[k] / walls[k]
 
 
 def bench_envs(env_ids, evaluations: int = 10, seed: int = 0) -> list[tuple[str, float, float, float]]:

@@ -31,7 +31,11 @@ def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray,
     if path.is_dir():
         folder = optimizers.RunFolder(path)
         config = folder.config
-        return config["env_id"], np.array(folder.best()["x"]), config.get("env_kwargs", {})
+        best = folder.best()
+        if best.get("x") is None:
+            raise ValueError(f"{source} was learned by a per-step agent ({config.get('optimizer')}): its controller is "
+                             f"{path / 'policy.zip'}, a policy for {config['env_id']}, not a controller vector")
+        return config["env_id"], np.array(best["x"], float), config.get("env_kwargs", {})
     if not path.is_file():
         raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}), a run folder "
                          "nor a controller file (.json or .npy)")

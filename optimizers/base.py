@@ -124,12 +124,28 @@ def available() -> list[str]:
     return sorted(_REGISTRY)
 
 
+# optimizers that come with an extra of the package, when it is not installed
+NEEDS_EXTRA = {"ppo": "rl", "sac": "rl", "td3": "rl"}
+
+
+def check_name(name: str) -> None:
+    """A ValueError for a name no registered optimizer has, naming the extra that brings it if one does."""
+    names = available()
+    if name in names:
+        return
+    if name in NEEDS_EXTRA:
+        raise ValueError(f"optimizer {name!r} needs the {NEEDS_EXTRA[name]} extra: pip install 'bsr-gym[{NEEDS_EXTRA[name]}]'")
+    raise ValueError(f"unknown optimizer {name!r}; available: {', '.join(names)}")
+
+
 def make(name: str, problem: Genome | gym.spaces.Box, seed: int = 0, budget: int | None = None, **hp: Any) -> Optimizer:
     """A new optimizer by registry name; unknown names and hyperparameters raise ValueError."""
-    names = available()
-    if name not in names:
-        raise ValueError(f"unknown optimizer {name!r}; available: {', '.join(names)}")
+    check_name(name)
     try:
-        return _REGISTRY[name](problem, seed=seed, budget=budget, **hp)
+        optimizer = _REGISTRY[name](problem, seed=seed, budget=budget, **hp)
     except TypeError as error:
         raise ValueError(f"optimizer {name!r}: {error}") from None
+    size = optimizer.batch_size
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
+        raise ValueError(f"optimizer {name!r}: batch_size must be a positive integer, got {size!r}")
+    return optimizer

@@ -1,8 +1,13 @@
 """CMA-ES through pycma."""
 from __future__ import annotations
 
-import cma
+import warnings
+
 import numpy as np
+
+with warnings.catch_warnings():  # without the viz extra pycma warns on import that it cannot plot; we never ask it to
+    warnings.filterwarnings("ignore", message="Could not import matplotlib", category=UserWarning)
+    import cma
 
 from optimizers.base import Optimizer, register
 

@@ -11,7 +11,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from optimizers.base import Optimizer, make
+from optimizers.base import Optimizer, check_name, make
 from optimizers.evaluation import check_executor, make_evaluator
 from optimizers.run_folder import HISTORY_DTYPE, RunFolder, current_history
 
@@ -82,6 +82,8 @@ def optimize(
 
         raise ValueError(f"unknown env {env_id!r}; valid: {', '.join([*bsr_gym.ENV_SPECS, *bsr_gym.CONTROL_SPECS])}")
     check_executor(workers, executor)  # before anything is made, so a bad start leaves nothing behind
+    if isinstance(optimizer, str):
+        check_name(optimizer)
     probe = make_probe(env_id, env_kwargs)
     episode_steps = probe.unwrapped.n_steps
     if hasattr(probe.unwrapped, "motion_env"):  # a per-step twin
@@ -118,6 +120,8 @@ def optimize(
         history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
         used = max(int(history["steps"][done - 1]), 0) if done else 0
         folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
+        if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
+            folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
     else:  # a new run, or one killed before its first checkpoint: from the start
         opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
         if folder is not None:

@@ -13,8 +13,10 @@ so the number of workers and the executor never change a run's outcome.
 """
 from __future__ import annotations
 
+import ast
 import multiprocessing as mp
 import os
+import sys
 import signal
 import threading
 import time
@@ -95,10 +97,40 @@ def _evaluate_in_worker(chunk: np.ndarray) -> list[tuple[float, dict[str, Any]]]
     return [evaluate(_worker_env, x) for x in chunk]
 
 
+def unguarded_call() -> str | None:
+    """``file:line`` where the main script's top-level code leads here outside an
+    ``if __name__ == "__main__":`` block, or None. A spawned worker imports the main script again
+    (Python skips that only for ``__main__.py`` files and ``python -c``), so such a call would run
+    once more in every worker, and every worker would die starting its own."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if path is None or os.path.basename(path) == "__main__.py" or not os.path.isfile(path):
+        return None
+    frame = sys._getframe()
+    while frame is not None and not (frame.f_globals is vars(main) and frame.f_code.co_name == "<module>"):
+        frame = frame.f_back
+    if frame is None:
+        return None
+    line = frame.f_lineno
+    try:
+        tree = ast.parse(open(path).read())
+    except (OSError, SyntaxError, ValueError):
+        return None
+
+    def is_main_test(test: ast.expr) -> bool:
+        return (isinstance(test, ast.Compare) and len(test.comparators) == 1
+                and {ast.unparse(test.left), ast.unparse(test.comparators[0])} == {"__name__", "'__main__'"})
+
+    guarded = any(isinstance(node, ast.If) and is_main_test(node.test) and node.lineno <= line <= node.end_lineno
+                  for node in ast.walk(tree))
+    return None if guarded else f"{path}:{line}"
+
+
 class ProcessEvaluator:
     """Evaluates in ``workers`` spawned processes, one env each, replacing workers that die."""
 
     def __init__(self, env_id: str, workers: int, env_kwargs: dict | None = None) -> None:
+        check_executor(workers, "process")
         self.env_id, self.workers, self.env_kwargs = env_id, workers, env_kwargs
         self.retried = 0
         self.pool = self._new_pool()
@@ -195,6 +227,10 @@ def check_executor(workers: int | None, executor: str) -> int:
 
         if find_spec("ray") is None:
             raise ValueError("executor='ray' needs Ray: pip install 'bsr-gym[ray]'")
+    elif workers > 1 and (where := unguarded_call()) is not None:
+        raise ValueError(f"workers={workers} starts worker processes, and each imports your script again, which "
+                         f"would start the search once more ({where}): put the call under "
+                         "`if __name__ == \"__main__\":`, or pass workers=1")
     return workers
 
 

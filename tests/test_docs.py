@@ -1,22 +1,47 @@
-"""Documentation that runs: the code blocks of the docs, executed as a reader would paste them."""
+"""Docs that run: every fenced code block of README.md and docs/*.md, pasted into a fresh shell.
+
+Each block runs on its own in a new interpreter (Python) or shell (bash), in an empty folder, as
+a reader would paste it. A block marked ``<!-- not run: why -->`` on the line before it is not
+run (the reason is required); ``<!-- test: A => B; C => D -->`` runs it with those texts replaced
+(a long search shortened: ``budget=30000 => budget=3``). Any other kind of block must be marked.
+"""
+import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
-DOCS = Path(__file__).resolve().parent.parent / "docs"
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+BLOCK = re.compile(r"(?:<!--\s*(not run|test):(.*?)-->\n)?```(\w*)\n(.*?)```", re.S)
 
 
-def python_blocks(path: Path) -> list[str]:
-    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
+def blocks():
+    for path in FILES:
+        text = path.read_text()
+        for match in BLOCK.finditer(text):
+            line = text[:match.start(3) if match.group(1) else match.start()].count("\n") + 1
+            yield pytest.param(path, *match.groups(), id=f"{path.name}:{line}")
 
 
-def test_the_plugin_example_works_as_written(tmp_path):
-    """docs/optimizers.md: a plug-in written from the docs alone works first time."""
-    block = next(b for b in python_blocks(DOCS / "optimizers.md") if "class RandomRestartClimber" in b)
-    script = tmp_path / "plugin.py"
-    script.write_text(block)
-    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    best, rows = out.stdout.split()
-    assert float(best) > -1 and int(rows) == 40
+@pytest.mark.parametrize("path, mark, note, language, code", list(blocks()))
+def test_code_block(path, mark, note, language, code, tmp_path):
+    if mark == "not run":
+        assert note.strip(), f"{path.name}: say why a block is not run"
+        pytest.skip(f"marked not run: {note.strip()}")
+    for pair in (note or "").split(";"):
+        if "=>" in pair:
+            old, new = (part.strip() for part in pair.split("=>"))
+            assert old in code, f"{path.name}: the test marker replaces {old!r}, which the block does not hold"
+            code = code.replace(old, new)
+    assert language in ("python", "bash"), f"{path.name}: a {language or 'plain'} block must be marked not run"
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}", "MPLBACKEND": "Agg"}
+    if language == "python":
+        (tmp_path / "snippet.py").write_text(code)
+        command = [sys.executable, "snippet.py"]
+    else:
+        command = ["bash", "-euo", "pipefail", "-c", code]
+    out = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, f"{path.name} block failed:\n{code}\n--- stderr ---\n{out.stderr[-3000:]}"

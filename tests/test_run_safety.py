@@ -179,3 +179,27 @@ def test_a_run_never_writes_into_a_folder_that_is_not_its_own(tmp_path):
     blocker.write_text("x")
     result = run(train(blocker / "run"))  # an OSError (not a directory), not a traceback
     assert result.returncode == 2 and "Traceback" not in result.stderr
+
+
+def test_a_full_disk_at_the_first_checkpoint_leaves_a_folder_that_resumes(tmp_path, monkeypatch):
+    import errno
+
+    import optimizers.run_folder as run_folder
+
+    reference = optimizers.optimize(JUMP, "sa", budget=30, seed=3, workers=1, env_kwargs=CHEAP)
+    out = tmp_path / "run"
+    real_fsync = os.fsync
+
+    def full(fd):  # the disk fills while the first checkpoint is written
+        if any(p.name.endswith(".pkl.tmp") for p in out.iterdir()):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real_fsync(fd)
+
+    monkeypatch.setattr(run_folder.os, "fsync", full)
+    with pytest.raises(OSError, match="No space left"):
+        optimizers.optimize(JUMP, "sa", budget=30, seed=3, workers=1, env_kwargs=CHEAP, out=out, checkpoint_every=10)
+    monkeypatch.setattr(run_folder.os, "fsync", real_fsync)
+    assert not list(out.glob("*.tmp")) and not (out / "checkpoint.pkl").exists()
+    resumed = optimizers.optimize(JUMP, "sa", budget=30, seed=3, workers=1, env_kwargs=CHEAP, out=out, resume=True)
+    np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
+    np.testing.assert_array_equal(optimizers.load_history(out)["fitness"], reference.history["fitness"])

@@ -213,7 +213,9 @@ class MassSpringPainter:
             turn = orientation_along(along)
             for capsule, origin, sign in zip(pair, (positions[a], positions[b]), (1.0, -1.0)):
                 p.resetBasePositionAndOrientation(capsule, tuple(origin + sign * unit * half / 2), turn, physicsClientId=c)
-        frame = self.camera.frame(positions.mean(axis=0))
+        # the camera follows him along the ground, not up and down, so a jump shows the air under him
+        centre = positions.mean(axis=0)
+        frame = self.camera.frame((centre[0], centre[1], self.body.spec.side / 2))
         if not live:
             self.body.reset()
         return frame

@@ -1,0 +1,107 @@
+"""The ``bsr-gym`` command: list, train, replay, plot, compose, seed, robustness, bench.
+
+Each command is a function of one module here (``info``, ``train``, ``play``); this module builds
+the parser. Unknown envs, optimizers or options print the valid ones and exit with status 2.
+"""
+from __future__ import annotations
+
+import argparse
+
+from bsr_gym.cli.common import DEFAULT_BUDGET, usage_error
+from bsr_gym.cli.info import _bench, _list
+from bsr_gym.cli.play import _compose, _plot, _replay, _robustness
+from bsr_gym.cli.train import _seed, _train
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import bsr_gym
+    import optimizers
+    from optimizers.evaluation import EXECUTORS
+
+    envs = list(bsr_gym.ENV_SPECS)
+    trainable = envs + list(bsr_gym.CONTROL_SPECS)
+    parser = argparse.ArgumentParser(prog="bsr-gym", description="Motion synthesis with BSR controllers.")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands.add_parser("list", help="every env with its character, task and parameter counts").set_defaults(run=_list)
+
+    train = commands.add_parser("train", help="search a controller for an env")
+    train.add_argument("env", nargs="?", choices=trainable, metavar="ENV",
+                       help=f"one of: {', '.join(envs)}; or a per-step twin (ppo, sac, td3): {', '.join(bsr_gym.CONTROL_SPECS)}")
+    train.add_argument("--optimizer", default="sphc-random", metavar="NAME",
+                       help=f"one of: {', '.join(optimizers.available())} (default: %(default)s)"
+                       + ("" if "ppo" in optimizers.available() else "; ppo, sac, td3 with the rl extra"))
+    train.add_argument("--budget", type=int, default=None, help=f"evaluations (default: {DEFAULT_BUDGET})")
+    train.add_argument("--steps", type=int, default=None, help="budget in simulation steps instead (per-step twins: "
+                       "default 1000 evaluation-equivalents)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--workers", type=int, default=None, help="evaluation processes (default: all cores)")
+    train.add_argument("--executor", default="process", choices=EXECUTORS)
+    train.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
+    train.add_argument("--out", default=None, help="run folder (history, best, checkpoints)")
+    train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    train.add_argument("--checkpoint-every", type=int, default=500, help="evaluations between checkpoints")
+    train.add_argument("--x0", default=None, metavar="CONTROLLER", help="start from this controller (warm start): "
+                       "a shipped controller's name, a run folder (its best) or a .json/.npy vector")
+    train.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help="optimizer hyperparameter")
+    train.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gym.make keyword")
+    train.add_argument("--no-media", action="store_true", help="skip the learning-curve PNG and GIF")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(run=_train)
+
+    replay = commands.add_parser("replay", help="write a GIF/MP4 of a run's best controller (or a vector file, "
+                                               "or with --pretrained a shipped controller)")
+    replay.add_argument("source", metavar="RUN_OR_VECTOR", help="a run folder or vector file; with --pretrained an env "
+                        "id (BSR/RexWalk-v0), a shipped controller's name or a sequence (rex-walk-turn-walk)")
+    replay.add_argument("--pretrained", action="store_true", help="play the controller shipped with the package, "
+                        "with its motion checks")
+    replay.add_argument("--no-video", action="store_true", help="only the fitness and checks")
+    replay.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
+    replay.add_argument("--out", default="motion.gif", help="a .gif or .mp4 path")
+    replay.add_argument("--gui", action="store_true", help="play in PyBullet's window instead (needs a display)")
+    replay.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    replay.set_defaults(run=_replay)
+
+    plot = commands.add_parser("plot", help="learning-curve PNGs of run folders")
+    plot.add_argument("runs", nargs="+", metavar="RUN")
+    plot.add_argument("--out", default=".", help="folder for the PNGs")
+    plot.set_defaults(run=_plot)
+
+    compose = commands.add_parser("compose", help="play the best controllers of several runs as one motion")
+    compose.add_argument("runs", nargs="+", metavar="RUN", help="run folders, in order (e.g. walk, turn, walk)")
+    compose.add_argument("--out", default="composed.gif", help="a .gif or .mp4 path")
+    compose.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    compose.set_defaults(run=_compose)
+
+    seed = commands.add_parser("seed", help="a sensor controller imitating a time-based one, to start a search from")
+    seed.add_argument("env", choices=envs, metavar="ENV", help="an env with a sensor controller (BSR/BobBiped-v0)")
+    seed.add_argument("--from", dest="teacher", required=True, metavar="CONTROLLER", help="the time-based controller: a "
+                      "shipped controller's name (bob-biped-time), a run folder or a .json/.npy vector")
+    seed.add_argument("--max-evaluations", type=int, default=3000, help="budget of the greedy search for stimuli")
+    seed.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gym.make keyword")
+    seed.add_argument("--out", default="seed.json", help="the seed, for train --x0")
+    seed.add_argument("--quiet", action="store_true")
+    seed.set_defaults(run=_seed)
+
+    robust = commands.add_parser("robustness", help="play a controller on the held-out pushes and starts "
+                                 "(20 s each): survived or fell, distance, drift, heading, footfalls")
+    robust.add_argument("source", metavar="CONTROLLER", help="a shipped controller's name, a run folder or a "
+                        ".json/.npy vector (with --env)")
+    robust.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
+    robust.add_argument("--set", choices=("flat", "bumpy", "both"), default="flat", help="which held-out set")
+    robust.add_argument("--plot", default=None, metavar="PNG", help="also draw the paths and survival times")
+    robust.set_defaults(run=_robustness)
+
+    bench = commands.add_parser("bench", help="ms per evaluation and share of time outside stepSimulation")
+    bench.add_argument("--env", action="append", choices=envs, metavar="ENV")
+    bench.add_argument("--evaluations", type=int, default=10)
+    bench.set_defaults(run=_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "train" and args.env is None and not args.resume:
+        return usage_error("train needs ENV (or --resume --out RUN_FOLDER)")
+    return args.run(args)
+
+

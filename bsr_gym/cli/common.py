@@ -1,0 +1,59 @@
+"""What every bsr-gym command shares: errors as one line, KEY=VALUE options, output checks, frames."""
+from __future__ import annotations
+
+import ast
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+DEFAULT_BUDGET = 1000  # evaluations of a train without --budget or --steps
+
+
+def key_values(pairs: list[str], flag: str) -> dict:
+    """KEY=VALUE pairs, values read as Python literals where they parse."""
+    parsed = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise SystemExit(usage_error(f"{flag} expects KEY=VALUE, got {pair!r}"))
+        try:
+            parsed[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            parsed[key] = value
+    return parsed
+
+
+def usage_error(message: str) -> int:
+    print(f"bsr-gym: error: {message}", file=sys.stderr)
+    return 2
+
+
+def frames_of(env_id: str, x, **env_kwargs) -> list[np.ndarray]:
+    """Frames of one evaluation of ``x`` (env keywords as the run used them)."""
+    env = gym.make(env_id, render_mode="rgb_array_list", **env_kwargs)
+    env.reset(seed=0)
+    env.step(np.asarray(x, float))
+    frames = env.render()
+    env.close()
+    return frames
+
+
+def check_output(path: str, overwrite: bool, suffixes: tuple[str, ...] = (".gif", ".mp4")) -> str | None:
+    """Why a video or plot path cannot be written (before anything is simulated), or None."""
+    if Path(path).suffix.lower() not in suffixes:
+        return f"--out must end in {' or '.join(suffixes)}, got {path}"
+    if Path(path).exists() and not overwrite:
+        return f"{path} exists; pass --overwrite to replace it, or choose another --out"
+    return None
+
+
+def needs_viz() -> str | None:
+    """Why videos and plots cannot be made here (the viz extra is missing), or None."""
+    from importlib.util import find_spec
+
+    missing = [name for name in ("imageio", "matplotlib") if find_spec(name) is None]
+    return f"this needs the viz extra ({', '.join(missing)} missing): pip install 'bsr-gym[viz]'" if missing else None
+
+

@@ -1,0 +1,130 @@
+"""bsr-gym train and seed: searches, and the seeds they start from."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+
+from bsr_gym.cli.common import DEFAULT_BUDGET, frames_of, key_values, usage_error
+from bsr_gym.sources import start_vector
+
+
+def _train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    import bsr_gym
+    import optimizers
+
+    out = Path(args.out) if args.out else None
+    hp, env_kwargs = key_values(args.hp, "--hp"), key_values(args.env_kwarg, "--env-kwarg")
+    done = 0
+    if args.resume:
+        if out is None:
+            return usage_error("--resume needs --out RUN_FOLDER")
+        try:
+            folder = optimizers.RunFolder(out)
+            config = folder.config
+            done = folder.checkpoint()["done"] if folder.has_checkpoint else 0
+        except (ValueError, OSError) as error:
+            return usage_error(f"cannot resume: {error}")
+        args.env, args.optimizer, args.seed, args.budget = config["env_id"], config["optimizer"], config["seed"], config["budget"]
+        args.steps = config.get("steps")
+        hp, env_kwargs = config["hyperparameters"], config["env_kwargs"]
+    else:
+        if args.steps is not None and args.budget is not None:
+            return usage_error("give --budget (evaluations) or --steps (simulation steps), not both")
+        if args.steps is None and args.budget is None:
+            args.budget = DEFAULT_BUDGET
+        if args.x0 is not None:
+            try:
+                hp["x0"] = start_vector(args.x0, args.env, env_kwargs).tolist()
+            except ValueError as error:
+                return usage_error(f"--x0: {error}")
+    in_steps = args.steps is not None or args.env in bsr_gym.CONTROL_SPECS
+    bars = []  # the progress bar, made at the first result: an error before it is then one line
+
+    def report(opt, history) -> None:
+        if not bars:
+            bars.append(tqdm(total=args.steps if in_steps else args.budget, initial=done, dynamic_ncols=True,
+                             unit="step" if in_steps else "eval", disable=args.quiet, desc=f"{args.env} {args.optimizer}"))
+        bar = bars[0]
+        bar.update((int(history["steps"][-1]) if in_steps else len(history)) - bar.n)
+        bar.set_postfix(best=f"{history['best'][-1]:.4f}")
+
+    start = time.perf_counter()
+    try:
+        result = optimizers.optimize(
+            args.env, args.optimizer, budget=args.budget, steps=args.steps,
+            seed=args.seed, workers=args.workers,
+            executor=args.executor, address=args.address, callback=report, out=out, resume=args.resume,
+            checkpoint_every=args.checkpoint_every, env_kwargs=env_kwargs or None, **hp)
+    except (ValueError, OSError) as error:
+        [bar.close() for bar in bars]
+        return usage_error(str(error))
+    except KeyboardInterrupt:
+        [bar.close() for bar in bars]
+        where = f"; it resumes from its last checkpoint with: bsr-gym train --resume --out {out}" if out else \
+            " (no --out: nothing was saved)"
+        print(f"bsr-gym: interrupted{where}", file=sys.stderr)
+        return 130
+    [bar.close() for bar in bars]
+    unit = "episodes" if result.best_x is None else "evaluations"
+    print(f"best fitness {result.best_fitness:.4f} after {len(result.history)} {unit} in "
+          f"{time.perf_counter() - start:.1f} s ({result.retried} re-run after a worker died)")
+    if out is not None:
+        print(f"run folder: {out}/ ({', '.join(sorted(path.name for path in out.iterdir()))})")
+        if not args.no_media:
+            _media(out, result)
+    else:
+        print("nothing was saved (no --out): add --out DIR to keep the history, the best controller and a checkpoint")
+    return 0
+
+
+def _media(out: Path, result) -> None:
+    """The learning curve and a GIF of the best motion, when the `viz` extra is installed."""
+    try:
+        from optimizers import plots
+        from bsr_gym.render import write_video
+    except ImportError:
+        return
+    try:
+        plots.evaluations(result.history, out / "learning_curve.png", title=f"{result.env_id}, {result.optimizer}")
+        if result.best_x is None:  # a per-step agent: its controller is policy.zip
+            print(f"learning curve: {out / 'learning_curve.png'}\npolicy: {out / 'policy.zip'}")
+            return
+        import optimizers
+
+        frames = frames_of(result.env_id, result.best_x, **optimizers.RunFolder(out).config.get("env_kwargs", {}))
+        print(f"learning curve: {out / 'learning_curve.png'}\nbest motion: {write_video(frames, out / 'best.gif')}")
+    except ImportError as error:
+        print(f"(no plot or GIF: {error}; pip install 'bsr-gym[viz]')")
+
+
+def _seed(args: argparse.Namespace) -> int:
+    """A sensor-BSR seed imitating a time-based controller (optimizers.seeding), for train --x0."""
+    from optimizers.seeding import seed_from_time
+
+    env_kwargs = key_values(args.env_kwarg, "--env-kwarg")
+    if env_kwargs.get("controller", "sensor") != "sensor":
+        return usage_error("seed makes a sensor controller; leave out --env-kwarg controller=...")
+    try:
+        teacher = start_vector(args.teacher, args.env, {**env_kwargs, "controller": "time"})
+        seed = seed_from_time(args.env, teacher, env_kwargs, args.max_evaluations,
+                              progress=None if args.quiet else print)
+    except ValueError as error:
+        return usage_error(str(error))
+    # an env whose default controller is time-based (Rex) is searched with controller=sensor
+    flag = "" if gym.make(args.env).unwrapped.controller_kind == "sensor" else " --env-kwarg controller=sensor"
+    out = Path(args.out)
+    out.write_text(json.dumps({"env_id": args.env, "env_kwargs": env_kwargs, "from": args.teacher, **seed.as_dict()},
+                              indent=1))
+    print("\n".join(seed.describe()))
+    print(f"seed fitness {seed.fitness:.4f} after {seed.evaluations} evaluations in {seed.seconds:.1f} s: {out}\n"
+          f"search on from it: bsr-gym train {args.env}{flag} --optimizer sphc --x0 {out} --hp initial=100")
+    return 0
+
+

@@ -1,0 +1,176 @@
+"""What a new user trips over: each failure one clear line with exit status 2, nothing of theirs
+overwritten, commands that say what they did. One test per class of fault."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import optimizers
+from bsr_gym import cli
+
+JUMP = "BSR/MrJelloJump-v0"
+CHEAP = ["--env-kwarg", "n_steps=60"]
+
+
+def bsr_gym(*args, cwd=None, timeout=300, prelude: str = ""):
+    """Run the command in a fresh interpreter (``prelude``: Python run first, e.g. to hide a package)."""
+    code = f"{prelude}\nimport sys\nfrom bsr_gym.cli import main\nsys.exit(main({list(map(str, args))!r}))"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, cwd=cwd)
+
+
+def one_line_error(result, says: str) -> None:
+    assert result.returncode == 2, (result.returncode, result.stderr[-2000:])
+    assert "Traceback" not in result.stderr and says in result.stderr, result.stderr[-2000:]
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+@pytest.fixture(scope="module")
+def agent_run(tmp_path_factory):
+    """A per-step agent's run folder: best.json has no vector, and there is no checkpoint."""
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path_factory.mktemp("agent") / "ppo"
+    optimizers.optimize("BSR/MrJelloJumpControl-v0", "ppo", steps=670 * 2, seed=0, out=out, n_steps=64, batch_size=32)
+    return out
+
+
+@pytest.fixture(scope="module")
+def jello_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("jello") / "run"
+    optimizers.optimize(JUMP, "shc", budget=6, seed=0, workers=1, env_kwargs={"n_steps": 60}, out=out)
+    return out
+
+
+def test_replay_and_resume_of_an_agent_run_say_what_it_is(agent_run, tmp_path):
+    one_line_error(bsr_gym("replay", agent_run, "--out", tmp_path / "x.gif"), "per-step agent")
+    one_line_error(bsr_gym("train", "--resume", "--out", agent_run), "cannot resume")
+
+
+def test_resume_of_something_that_is_not_a_run(tmp_path):
+    one_line_error(bsr_gym("train", "--resume", "--out", tmp_path / "nothing"), "not a bsr-gym run folder")
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "config.json").write_text("{truncated")
+    one_line_error(bsr_gym("train", "--resume", "--out", tmp_path / "half"), "not a readable")
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--hp", "batch_size=-3"], "batch_size must be a positive integer"),
+    (["--hp", "creep=0"], "creep"),
+    (["--optimizer", "nelder-mead"], "unknown optimizer 'nelder-mead'; available:"),
+    (["--steps", "1000", "--budget", "10"], "not both"),
+])
+def test_bad_train_options_are_one_line(args, says, tmp_path):
+    one_line_error(bsr_gym("train", JUMP, *CHEAP, "--workers", "1", "--out", tmp_path / "run", *args), says)
+    assert not (tmp_path / "run").exists()
+
+
+def test_unknown_env_keyword_on_a_figure_names_it():
+    one_line_error(bsr_gym("train", "BSR/RexWalk-v0", "--env-kwarg", "foo=1", "--workers", "1"), "foo")
+
+
+def test_compose_refuses_runs_of_different_figures_before_simulating(jello_run, tmp_path):
+    rex = tmp_path / "rex"
+    optimizers.optimize("BSR/RexWalk-v0", "shc", budget=2, workers=1, env_kwargs={"n_steps": 30}, out=rex)
+    bob = tmp_path / "bob"
+    optimizers.optimize("BSR/BobBiped-v0", "shc", budget=2, workers=1, env_kwargs={"n_steps": 30}, out=bob)
+    one_line_error(bsr_gym("compose", rex, bob, "--out", tmp_path / "c.gif"), "one figure and one controller kind")
+    one_line_error(bsr_gym("compose", jello_run, "--out", tmp_path / "c.gif"), "no prelude")
+    assert not (tmp_path / "c.gif").exists()
+
+
+def test_outputs_are_checked_before_anything_is_simulated_and_never_overwritten(jello_run, tmp_path):
+    start = time.perf_counter()
+    one_line_error(bsr_gym("replay", jello_run, "--out", tmp_path / "notes.txt"), ".gif or .mp4")
+    mine = tmp_path / "motion.gif"
+    mine.write_bytes(b"my own animation")
+    one_line_error(bsr_gym("replay", jello_run, "--out", mine), "--overwrite")
+    one_line_error(bsr_gym("compose", jello_run, "--out", mine), "--overwrite")
+    assert mine.read_bytes() == b"my own animation"
+    assert time.perf_counter() - start < 60
+    one_line_error(bsr_gym("replay", "rex-walk", "--pretrained", "--gui"), "without --pretrained")
+    done = bsr_gym("replay", jello_run, "--out", mine, "--overwrite")
+    assert done.returncode == 0 and mine.read_bytes()[:3] == b"GIF"
+
+
+def test_without_the_extras_each_command_names_the_extra(jello_run, tmp_path):
+    hide_viz = "import sys; sys.modules['imageio'] = None; sys.modules['matplotlib'] = None"
+    for args in (["replay", jello_run, "--out", tmp_path / "m.gif"], ["plot", jello_run, "--out", tmp_path],
+                 ["compose", jello_run, "--out", tmp_path / "c.gif"]):
+        one_line_error(bsr_gym(*args, prelude=hide_viz), "pip install 'bsr-gym[viz]'")
+    hide_rl = "import sys; sys.modules['stable_baselines3'] = None"
+    one_line_error(bsr_gym("train", JUMP, "--optimizer", "ppo", prelude=hide_rl), "pip install 'bsr-gym[rl]'")
+    code = (f"{hide_rl}\nimport optimizers\ntry:\n    optimizers.optimize('{JUMP}', 'ppo', budget=2)\n"
+            "except ValueError as error:\n    print(error)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert "needs the rl extra" in out.stdout
+
+
+def test_commands_say_what_they_did(jello_run, tmp_path, capsys):
+    assert cli.main(["list"]) == 0
+    listed = capsys.readouterr().out
+    assert "bob-biped" in listed and "rex-walk-turn-walk" in listed and "shipped controller" in listed
+    assert cli.main(["train", JUMP, *CHEAP, "--budget", "2", "--workers", "1", "--quiet"]) == 0
+    assert "nothing was saved (no --out)" in capsys.readouterr().out
+    assert cli.main(["replay", str(jello_run), "--no-video"]) == 0
+    said = capsys.readouterr().out
+    assert "fitness" in said and "[" in said  # the fitness and the motion checks
+    help_text = subprocess.run([sys.executable, "-m", "bsr_gym.cli", "train", "--help"], capture_output=True,
+                               text=True).stdout
+    assert "default: 1000" in help_text
+
+
+def test_ctrl_c_during_train_says_where_the_run_is_in_one_line(tmp_path):
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, "-m", "bsr_gym.cli", "train", JUMP, "--optimizer", "shc", "--budget",
+                                "100000", "--workers", "2", "--out", str(out), "--quiet", "--no-media",
+                                "--env-kwarg", "n_steps=60", "--hp", "batch_size=4", "--checkpoint-every", "8"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "checkpoint.pkl").exists():
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130 and "Traceback" not in stderr, stderr
+    assert f"bsr-gym train --resume --out {out}" in stderr and len(stderr.strip().splitlines()) == 1
+
+
+def test_a_resume_mends_a_truncated_best_json(tmp_path):
+    out = tmp_path / "run"
+    optimizers.optimize(JUMP, "shc", budget=20, seed=0, workers=1, env_kwargs={"n_steps": 60}, out=out,
+                        checkpoint_every=10, callback=lambda opt, history: len(history) < 10)
+    (out / "best.json").write_text('{"fitness": 0.1, "x": [0.')
+    result = optimizers.optimize(JUMP, "shc", budget=20, seed=0, workers=1, env_kwargs={"n_steps": 60}, out=out,
+                                 resume=True)
+    assert json.loads((out / "best.json").read_text())["fitness"] == result.best_fitness
+
+
+def test_workers_from_a_script_without_a_main_guard_are_refused_with_what_to_add(tmp_path):
+    script = tmp_path / "search.py"
+    script.write_text(f"import optimizers\noptimizers.optimize('{JUMP}', 'shc', budget=4, workers=2, "
+                      "env_kwargs={'n_steps': 50}, out='run')\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 1 and 'if __name__ == "__main__":' in out.stderr and "search.py:2" in out.stderr
+    assert not (tmp_path / "run").exists()  # refused before the folder was made
+    script.write_text(f"import optimizers\nif __name__ == '__main__':\n    print(optimizers.optimize('{JUMP}', 'shc', "
+                      "budget=4, workers=2, env_kwargs={'n_steps': 50}).best_fitness)\n")
+    assert subprocess.run([sys.executable, str(script)], capture_output=True, timeout=120, cwd=tmp_path).returncode == 0
+
+
+def test_mr_jellos_camera_keeps_the_ground_in_view():
+    """The camera follows him along the ground, not up: lifted, he is drawn higher in the frame."""
+    import gymnasium as gym
+
+    env = gym.make(JUMP, render_mode="rgb_array").unwrapped
+
+    def top_row_of_him(lift: float) -> int:
+        frame = env._frame(env.body.start + (0.0, 0.0, lift))
+        red = (frame[:, :, 0] > 150) & (frame[:, :, 1] < 80)
+        return int(np.flatnonzero(red.any(axis=1))[0])
+
+    assert top_row_of_him(0.4) < top_row_of_him(0.0) - 20
+    env.close()
