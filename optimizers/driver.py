@@ -82,7 +82,7 @@ def optimize(
 
         raise ValueError(f"unknown env {env_id!r}; valid: {', '.join([*bsr_gym.ENV_SPECS, *bsr_gym.CONTROL_SPECS])}")
     check_executor(workers, executor)  # before anything is made, so a bad start leaves nothing behind
-    if isinstance(optimizer, str):
+    if isinstance(optimizer, str) and not resume:  # a resumed run's optimizer comes from its checkpoint
         check_name(optimizer)
     probe = make_probe(env_id, env_kwargs)
     episode_steps = probe.unwrapped.n_steps

@@ -110,7 +110,7 @@ def test_bob_starts_with_a_push_and_topples_without_a_step():
     env = gym.make("BSR/BobBiped-v0", controller="time")
     env.reset(seed=0)
     start = env.unwrapped.start_state
-    assert start.base_linear == BOB.start_velocity and BOB.start_velocity[0] > 0
+    assert start.base_linear == (0.2, 0.0, 0.0)  # docs/envs.md: a gentle push, 0.2 m/s forward
     _, _, _, _, info = env.step(rest_pose_vector(env))
     assert info["fell"] == 1.0 and info["forward"] > 0.3
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from bsr_gym.characters.quadrupeds import CUJO, REX
-from bsr_gym.metrics import BARS, FOOT_UP, Footfall, alternating_forward_steps, body_length, footfalls, motion_report
+from bsr_gym.metrics import BARS, Footfall, alternating_forward_steps, body_length, footfalls, motion_report
 
 
 def test_body_length_is_head_and_body():
@@ -19,7 +19,11 @@ def test_a_footfall_needs_a_lift_and_a_landing():
     events = footfalls(heights, positions, times)
     # the 1 cm wobble of foot 0 is chatter; its 3 cm lift then landing counts, as does foot 1's
     assert [(e.foot, e.time) for e in events] == [(0, pytest.approx(0.5)), (1, pytest.approx(0.7))]
-    assert FOOT_UP > 0.01
+    # docs/reproduction.md: a foot lands when it comes below 5 mm after rising above 2 cm
+    for lift, counted in ((0.019, False), (0.021, True)):
+        for landing, lands in ((0.006, False), (0.004, True)):
+            heights = np.array([[0.0], [lift], [landing]])
+            assert len(footfalls(heights, np.zeros((3, 1, 3)), np.arange(3.0))) == int(counted and lands)
 
 
 def test_alternating_forward_steps_counts_the_longest_run():
@@ -42,4 +46,4 @@ def test_every_env_has_bars_and_a_report_checks_them():
     report = motion_report("BSR/RexWalk-v0", np.zeros(87), {"n_steps": 200})
     assert [says for says, *_ in report.checks] == [bar.says for bar in BARS["BSR/RexWalk-v0"]]
     assert not report.passed  # the rest pose does not walk
-    assert report.metrics["body_length"] == pytest.approx(0.75) and report.metrics["footfalls"] >= 0
+    assert report.metrics["body_length"] == pytest.approx(0.75) and report.metrics["footfalls"] == 0  # standing

@@ -11,7 +11,7 @@ from scipy.stats import mannwhitneyu
 
 import optimizers
 from bsr_gym.controllers.mass_spring_bsr import MassSpringBSR
-from optimizers.mutation import TABLE_1, Mutator, rule_mutation, table_operator
+from optimizers.mutation import Mutator, rule_mutation, table_operator
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = {"sphc": {"initial": 12, "population": 4}, "sphc-random": {"population": 4}}
@@ -120,6 +120,10 @@ def test_a_warm_start_begins_at_x0(name):
         opt = optimizers.make("cmaes", gym.make(jump.env_id).unwrapped.genome, x0=jump.x)
         # pycma keeps its mean in the coordinates of its bound transform
         np.testing.assert_array_equal(opt.es.boundary_handler.transform(opt.es.mean), jump.x)
+        # its first samples lie around x0, not around the centre: the run started there
+        first = opt.ask(opt.batch_size)
+        assert np.linalg.norm(first - jump.x, axis=1).max() < np.linalg.norm(first, axis=1).min()
+        assert result.best_fitness > 0.2  # near a jump of 0.486; random controllers score about 0.01
     else:
         assert result.history["fitness"][0] == jump.fitness
         assert result.best_fitness >= jump.fitness
@@ -141,17 +145,24 @@ def genome():
     return gym.make("BSR/MrJelloJump-v0").unwrapped.genome
 
 
-@pytest.mark.parametrize("operator", range(len(TABLE_1)))
+# The paper's Table 1, written out here (not read from optimizers.mutation): probability, action,
+# what it changes, and how much of it: one entry, or every rest length of one rule
+PAPER_TABLE_1 = [(0.1, "creep", "time", "one"), (0.2, "creep", "rest_length", "one"),
+                 (0.2, "creep", "rest_length", "rule"), (0.1, "randomize", "time", "one"),
+                 (0.2, "randomize", "rest_length", "one"), (0.2, "randomize", "rest_length", "rule")]
+
+
+@pytest.mark.parametrize("operator", range(len(PAPER_TABLE_1)))
 def test_each_table_1_operator_changes_only_what_it_should(genome, operator):
     rng = np.random.default_rng(operator)
-    _, action, kind, scope = TABLE_1[operator]
+    _, action, kind, scope = PAPER_TABLE_1[operator]
     for _ in range(50):
         x = rng.uniform(-1, 1, genome.size)
         child = x.copy()
         where = table_operator(child, genome, rng, 0.1, operator)
         changed = np.flatnonzero(child != x)
         assert set(changed) <= set(where)
-        assert (genome.kinds[where] == kind.value).all()
+        assert (genome.kinds[where] == kind).all()
         assert len(set(genome.rule_of[where])) == 1  # one rule
         assert len(where) == (1 if scope == "one" else 24)
         if action == "creep":
@@ -159,21 +170,25 @@ def test_each_table_1_operator_changes_only_what_it_should(genome, operator):
 
 
 def test_table_1_frequencies(genome):
-    """Over 6000 draws each operator's share is within 4 binomial standard deviations of Table 1."""
+    """Over 12,000 mutations each of Table 1's six operators is applied as often as the paper says,
+    within 4 binomial standard deviations. With a creep of 1e-6 a creep moves its entries by about
+    1e-6 and a randomization by about 1, so each mutation tells which operator made it."""
     rng = np.random.default_rng(0)
-    draws = 6000
-    mutate = Mutator(genome, rng)
-    x = rng.uniform(-1, 1, genome.size) * 0.5
+    draws = 12000
+    mutate = Mutator(genome, rng, creep=1e-6)
+    x = np.zeros(genome.size)
     counts = {}
     for _ in range(draws):
-        changed = np.flatnonzero(mutate(x) != x)
+        child = mutate(x)
+        changed = np.flatnonzero(child != x)
+        action = "creep" if np.abs(child - x).max() < 1e-3 else "randomize"
         kind = "time" if (genome.kinds[changed] == "time").all() else "rest_length"
-        key = (kind, "rule" if len(changed) > 1 else "one")
+        key = (action, kind, "rule" if len(changed) > 1 else "one")
         counts[key] = counts.get(key, 0) + 1
-    expected = {("time", "one"): 0.2, ("rest_length", "one"): 0.4, ("rest_length", "rule"): 0.4}
-    for key, p in expected.items():
+    assert set(counts) == {row[1:] for row in PAPER_TABLE_1}
+    for p, *key in PAPER_TABLE_1:
         sd = np.sqrt(draws * p * (1 - p))
-        assert abs(counts.get(key, 0) - draws * p) < 4 * sd, (key, counts)
+        assert abs(counts[tuple(key)] - draws * p) < 4 * sd, (key, p, counts)
 
 
 def test_rule_mutation_creeps_one_rule_and_resets_one_a_fifth_of_the_time(genome):

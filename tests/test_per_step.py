@@ -31,7 +31,8 @@ def test_twins_pass_gymnasium_and_sb3_env_checkers(twin_id):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # SB3's checker warns about anything it would not train well on
         sb3_check_env(env.unwrapped)
-    assert env.action_space.shape == (env.unwrapped.low.size,)
+    # one target per joint angle (10 joints of 2 angles each figure) or per spring (Mr. Jello's 24)
+    assert env.action_space.shape == ((24,) if "MrJello" in twin_id else (20,))
     env.close()
 
 

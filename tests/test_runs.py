@@ -49,29 +49,30 @@ def test_a_worker_killed_mid_evaluation_is_replaced_and_its_evaluation_rerun():
         evaluator.close()
 
 
-def _train_command(out, budget=160, extra=()):
+def _train_command(out, budget=160, extra=(), every=20):
     return [sys.executable, "-m", "bsr_gym.cli", "train", JUMP, "--optimizer", "sa", "--budget", str(budget),
-            "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint-every", "20", "--quiet",
+            "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint-every", str(every), "--quiet",
             "--no-media", "--env-kwarg", "n_steps=120", *extra]
 
 
 def test_resume_after_kill_9_ends_like_the_uninterrupted_run(tmp_path):
     reference = optimizers.optimize(JUMP, "sa", budget=160, seed=3, workers=1, env_kwargs=CHEAP)
     out = tmp_path / "run"
-    process = subprocess.Popen(_train_command(out), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(_train_command(out, every=50), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
-    while time.time() < deadline:
-        status = out / "status.json"
-        if status.exists() and json.loads(status.read_text())["done"] >= 60:
+    while time.time() < deadline:  # past a checkpoint, with rows evaluated after it: those must not count twice
+        status, history = out / "status.json", out / "history.csv"
+        if status.exists() and (done := json.loads(status.read_text())["done"]) >= 50 \
+                and len(history.read_text().splitlines()) - 1 >= done + 5:
             break
-        time.sleep(0.05)
+        time.sleep(0.01)
     process.send_signal(signal.SIGKILL)
     process.wait()
     status = json.loads((out / "status.json").read_text())
     assert not status["finished"], "the run finished before it could be killed; make it longer"
     checkpointed = optimizers.RunFolder(out).checkpoint()["done"]
     before = optimizers.RunFolder(out).history()
-    assert len(before) >= checkpointed  # nothing evaluated before the checkpoint was lost
+    assert len(before) > checkpointed  # rows after the checkpoint were written: the resume must drop them
     subprocess.run([sys.executable, "-m", "bsr_gym.cli", "train", "--resume", "--out", str(out), "--quiet",
                     "--no-media", "--workers", "1"], check=True, capture_output=True)
     history = optimizers.RunFolder(out).history()

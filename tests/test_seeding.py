@@ -20,7 +20,11 @@ def test_the_recording_reads_the_senses_of_the_time_based_motion(teacher):
     recording = record_time_motion(env, time_controller)
     n = len(recording.senses)
     assert n == 1000 // 5 and recording.senses.shape[1] == env.unwrapped.senses.size  # 48 Hz over 1000 steps at 240 Hz
-    assert np.abs(recording.senses).max() <= 1.0 and np.isfinite(recording.senses).all()
+    np.testing.assert_array_equal(recording.commands, time_controller.angle_commands(1000, 1 / 240, np.zeros(20))[::5])
+    # the joint-angle senses (the last 20) follow the commands, mapped from the joint limits onto [-1, 1]
+    limits = env.unwrapped.character.angle_limits
+    commanded = 2 * (recording.commands - limits[:, 0]) / (limits[:, 1] - limits[:, 0]) - 1
+    assert np.abs(recording.senses[:, -20:] - commanded).mean() < 0.2
     np.testing.assert_array_equal(recording.rule, time_controller.active_rule(np.arange(n) * 5 / 240))
     assert set(recording.rule) == {0, 1, 2, 3}
     assert np.ptp(recording.senses[:, 0]) > 0.01  # the centre of mass moved: the figure was really played

@@ -25,11 +25,13 @@ def test_senses_are_named_normalized_and_filtered():
     assert senses.size == 34 and senses.names[0] == "com_height" and senses.names[-1].startswith("angle.")
     _, info = env.evaluate(np.random.default_rng(0).uniform(-1, 1, 880))
     path = info["senses"]
-    assert path.shape[1] == 34 and np.abs(path).max() <= 1.0
-    # standing at the start: up vector along the root's z, centre of mass at its rest height
+    assert path.shape == (1000 // 10, 34) and info["senses_recorded"] <= 100
+    # standing at the start: up vector along the root's z; the centre of mass at its rest height,
+    # which the documented range (0 to 1.5 x the rest height onto [-1, 1]) puts at 1/3
     assert path[0, senses.names.index("up.z")] == pytest.approx(1.0)
-    rest = (senses.rest_height - senses.center[0]) * senses.scale[0]
-    assert path[0, 0] == pytest.approx(rest, abs=1e-3)
+    assert path[0, 0] == pytest.approx(1 / 3, abs=1e-3)
+    # the velocity range is +-3 m/s: Bob's 0.2 m/s start push reads 0.2 / 3 along his forward axis
+    assert path[0, senses.names.index("velocity.x")] == pytest.approx(0.2 / 3, abs=1e-3)
 
 
 def _box(n, low, high, angle):
@@ -104,3 +106,33 @@ def test_population_enrichment_makes_rules_fire_and_the_driver_records_senses():
     for _, _, _, info in opt.ranked:
         assert "senses" in info  # the driver asked the env to record them
         assert info["rules_fired"].any()  # random sensor controllers fire nothing; enriched ones do
+
+
+def test_the_relevance_rule_contains_a_point_of_the_path_and_is_the_most_specific_there():
+    """docs/optimizers.md: the new stimulus spans from a point s of the parent's sense path to s + l d
+    (l in [0.5, 2], d the path's local direction) plus a margin of 0.02-0.15 per sense, halved until
+    it is the most specific stimulus containing s. Here every other rule is the path's tight
+    bounding box, more specific than a first try, so only the halving can make it win."""
+    from optimizers.mutation import relevance_rule
+
+    genome = ArticulatedEnv("bob", "biped_walk", controller="sensor").genome
+    n, rng = genome.n_senses, np.random.default_rng(5)
+    path = np.cumsum(rng.normal(0, 0.01, (50, n)), axis=0) * 0.5
+    for trial in range(20):
+        box = SensorRule(tuple(path.min(axis=0)), tuple(path.max(axis=0)), (0.0,) * 20)
+        x = genome.encode(SensorBSR((box,) * 10))
+        info = {"senses": path, "senses_recorded": len(path), "rules_fired": np.ones(10, bool)}
+        rule = relevance_rule(x, genome, rng, info)
+        controller = genome.decode(x)
+        low, high = np.array(controller.rules[rule].low), np.array(controller.rules[rule].high)
+        inside = [s for s in path if np.all((low <= s) & (s <= high))]
+        assert inside, trial  # it contains a point of the path
+        width = np.log(np.maximum(high - low, 1e-6)).sum()
+
+        def wins_at(point) -> bool:  # no other stimulus there is as specific
+            return all(np.log(np.maximum(np.array(r.high) - np.array(r.low), 1e-6)).sum() > width
+                       for other, r in enumerate(controller.rules)
+                       if other != rule and np.all((np.array(r.low) <= point) & (point <= np.array(r.high))))
+        assert any(wins_at(point) for point in inside), trial
+        # as wide as documented at most: a reach of 2 steps of the path plus a margin of 0.15 a side
+        assert np.all(high - low <= 2 * np.abs(np.diff(path, axis=0)).max(axis=0) * 2 + 0.3 + 1e-12)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
+from gymnasium.utils import EzPickle
 
 from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.characters.bob import BOB
@@ -53,7 +54,7 @@ class _Stage:
     camera: Camera | None = None
 
 
-class ArticulatedEnv(BSREnv):
+class ArticulatedEnv(BSREnv, EzPickle):
     """An articulated figure of rods with two-angle joints learns to bound, walk or turn.
 
     ## Description
@@ -141,6 +142,9 @@ class ArticulatedEnv(BSREnv):
         scenarios: Sequence[Scenario | dict] | None = None,
         aggregate: str | float = "mean",
     ) -> None:
+        # pickled and copied as Gymnasium's envs are: rebuilt from these arguments, a PyBullet client of its own
+        EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
+                          record_senses, record_poses, task_options, horizon, scenarios, aggregate)
         for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
                                     ("controller", controller, CONTROLLERS)):
             if value not in valid:

@@ -5,6 +5,7 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+from gymnasium.utils import EzPickle
 
 from bsr_gym.characters.mass_spring import MassSpringSpec
 from bsr_gym.characters.mr_jello import MR_JELLO
@@ -26,7 +27,7 @@ _SUMMARY_EVERY = 10  # steps between samples of the centre-of-mass path in info
 PAPER_STEPS = 670  # physics steps of the paper's episode (2.79 s at 1/240 s), and the script's default period
 
 
-class MrJelloEnv(BSREnv):
+class MrJelloEnv(BSREnv, EzPickle):
     """Mr. Jello, 8 point masses and 24 springs, learns to jump, tumble or shuffle.
 
     ## Description
@@ -93,6 +94,7 @@ class MrJelloEnv(BSREnv):
         horizon: float | None = None,
         **character: Any,
     ) -> None:
+        EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, **character)
         if task not in TASKS:
             raise ValueError(f"unknown Mr. Jello task {task!r}; valid: {sorted(TASKS)}")
         fields = {f.name for f in dataclasses.fields(MassSpringSpec)} - {"name", "nodes", "springs", "spring_kinds"}

@@ -12,6 +12,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.utils import EzPickle
 
 from bsr_gym.controllers.genome import from_unit
 from bsr_gym.envs.articulated import ArticulatedEnv
@@ -102,7 +103,7 @@ class PerStepEnv(gym.Env):
         return self.motion.steps + 1
 
 
-class ArticulatedControlEnv(PerStepEnv):
+class ArticulatedControlEnv(PerStepEnv, EzPickle):
     """Per-step twin of :class:`ArticulatedEnv`: a policy sets Cujo's, Rex's or Bob's joint targets.
 
     ## Description
@@ -147,6 +148,7 @@ class ArticulatedControlEnv(PerStepEnv):
 
     def __init__(self, character: str = "rex", task: str = "walk", controller: str = "time", frame_skip: int = DEFAULT_FRAME_SKIP,
                  normalize_actions: bool = True, render_mode: str | None = None, **one_step: Any) -> None:
+        EzPickle.__init__(self, character, task, controller, frame_skip, normalize_actions, render_mode, **one_step)
         env = ArticulatedEnv(character, task, controller, **one_step)
         super().__init__(env, frame_skip, render_mode, normalize_actions)
         self.senses = Senses(env.body)
@@ -179,7 +181,7 @@ class ArticulatedControlEnv(PerStepEnv):
         return self.motion_env._frame(state.base_position, state.base_orientation, state.angles, live=True)
 
 
-class MrJelloControlEnv(PerStepEnv):
+class MrJelloControlEnv(PerStepEnv, EzPickle):
     """Per-step twin of :class:`MrJelloEnv`: a policy sets Mr. Jello's 24 spring rest lengths.
 
     ## Description
@@ -222,6 +224,7 @@ class MrJelloControlEnv(PerStepEnv):
 
     def __init__(self, task: str = "jump", frame_skip: int = DEFAULT_FRAME_SKIP, normalize_actions: bool = True,
                  render_mode: str | None = None, **one_step: Any) -> None:
+        EzPickle.__init__(self, task, frame_skip, normalize_actions, render_mode, **one_step)
         env = MrJelloEnv(task, **one_step)
         super().__init__(env, frame_skip, render_mode, normalize_actions)
         natural, rest_range = env.spec_data.natural_lengths, env.spec_data.rest_range

@@ -1,0 +1,131 @@
+"""Mutation testing by planted bugs: does the suite notice the one-line changes a developer could make?
+
+    python tests/plant_bugs.py              # every mutant: killed (a test failed) or SURVIVED
+    python tests/plant_bugs.py --only fall-tilt sense-filter
+
+Each mutant is one textual change in a copy of the repository (``git ls-files`` into a
+temporary folder; the working tree is never touched), and the tests that should notice it are
+run against that copy (``PYTHONPATH`` points at it, so subprocesses import it too). A mutant
+that survives names a behaviour no test pins; review each survivor, and either add a test or say
+in the notes why the change is harmless. Exit status 1 if any survived.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple[str, ...]  # pytest node ids or -k expressions after "::" are not used: plain paths and -k
+    select: str = ""  # a -k expression
+
+
+MUTANTS = (
+    Mutant("fall-tilt", "bsr_gym/characters/articulated.py", "fall_tilt_cos: float = 0.5",
+           "fall_tilt_cos: float = 0.26", ("tests/test_physics_pins.py",), "tilted"),
+    Mutant("sense-filter", "bsr_gym/sim/senses.py",
+           "self.filtered = normalized + (self.filtered - normalized) * self.keep", "self.filtered = normalized",
+           ("tests/test_physics_pins.py",), "filter"),
+    Mutant("jello-friction-1", "bsr_gym/characters/mr_jello.py", "friction=0.8,", "friction=1.0,",
+           ("tests/test_physics_pins.py",), "friction"),
+    Mutant("jello-friction-5", "bsr_gym/characters/mr_jello.py", "friction=0.8,", "friction=5.0,",
+           ("tests/test_physics_pins.py",), "friction"),
+    Mutant("table-1-row", "optimizers/mutation.py", '(0.1, "creep", ParamKind.TIME, "one"),',
+           '(0.1, "randomize", ParamKind.TIME, "one"),', ("tests/test_optimizers.py",), "table_1"),
+    Mutant("specificity-one-pass", "optimizers/mutation.py", "for _ in range(60):  # halve",
+           "for _ in range(1):  # halve", ("tests/test_sensor_bsr.py",), "relevance"),
+    Mutant("arbitration-least-specific", "bsr_gym/controllers/sensor_bsr.py",
+           "np.argmin(np.where(inside, self.log_volume, np.inf))", "np.argmax(np.where(inside, self.log_volume, -np.inf))",
+           ("tests/test_sensor_bsr.py",), "arbitration"),
+    Mutant("resume-keeps-stale-rows", "optimizers/driver.py",
+           "folder.rewrite_history(history[:done])  # drop rows", "pass  # drop rows", ("tests/test_runs.py",), "kill_9"),
+    Mutant("push-backwards", "bsr_gym/sim/articulated.py", "np.add(linear, dv)", "np.subtract(linear, dv)",
+           ("tests/test_scenarios.py",), "velocity_push"),
+    Mutant("aggregate-min-is-mean", "bsr_gym/scenarios.py", "return float(np.min(fitnesses))",
+           "return float(np.mean(fitnesses))", ("tests/test_scenarios.py",), "aggregate"),
+    Mutant("checksum-unchecked", "optimizers/run_folder.py", "if hashlib.sha256(data).hexdigest().encode() != header",
+           "if False and hashlib.sha256(data).hexdigest().encode() != header", ("tests/test_run_safety.py",), "garbled"),
+    Mutant("no-folder-lock", "optimizers/run_folder.py", "fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)", "pass",
+           ("tests/test_run_safety.py",), "two_processes"),
+    Mutant("no-parent-damping-cap", "bsr_gym/sim/articulated.py", "0.08 * inertia / dt), parent_cap)",
+           "0.08 * inertia / dt), np.inf)", ("tests/test_articulated.py",), "chatter"),
+    Mutant("alive-bonus-halved", "bsr_gym/tasks/articulated.py", "fall_penalty=1.0, alive_bonus=1.0,",
+           "fall_penalty=1.0, alive_bonus=0.5,", ("tests/test_articulated.py",), "unstable"),
+    Mutant("foot-up-3cm", "bsr_gym/tasks/footfalls.py", "FOOT_DOWN, FOOT_UP = 0.005, 0.02", "FOOT_DOWN, FOOT_UP = 0.005, 0.03",
+           ("tests/test_metrics.py",), "footfall"),
+    Mutant("cmaes-minimizes-fitness", "optimizers/cmaes.py", "self._told_f.extend(-fitness)", "self._told_f.extend(fitness)",
+           ("tests/test_optimizers.py",), "beat_random and cmaes"),
+    Mutant("workers-outlive-parent", "optimizers/evaluation.py", "    _exit_with_parent(parent)\n", "",
+           ("tests/test_run_safety.py",), "parent"),
+    Mutant("start-push-ignored", "bsr_gym/envs/articulated.py", "        if push is None:\n            return state",
+           "        if True:\n            return state", ("tests/test_scenarios.py",), "start_push"),
+)
+
+
+def copy_repository(to: Path) -> None:
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    for name in files:
+        target = to / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, target)
+
+
+def run(mutant: Mutant, copy: Path) -> tuple[bool, float, str]:
+    """(killed, seconds, what pytest said last) for one mutant applied to ``copy``."""
+    path = copy / mutant.path
+    original = path.read_text()
+    if original.count(mutant.old) != 1:
+        raise SystemExit(f"{mutant.name}: {mutant.old!r} is not in {mutant.path} exactly once; update the mutant")
+    path.write_text(original.replace(mutant.old, mutant.new))
+    env = {**os.environ, "PYTHONPATH": str(copy), "PYTHONDONTWRITEBYTECODE": "1"}
+    command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *mutant.tests]
+    if mutant.select:
+        command += ["-k", mutant.select]
+    started = time.perf_counter()
+    out = subprocess.run(command, cwd=copy, env=env, capture_output=True, text=True)
+    path.write_text(original)
+    last = (out.stdout.strip().splitlines() or [""])[-1]
+    if out.returncode == 5:
+        raise SystemExit(f"{mutant.name}: no test selected by {mutant.tests} -k {mutant.select!r}")
+    return out.returncode != 0, time.perf_counter() - started, last
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="*", choices=[m.name for m in MUTANTS], default=None)
+    args = parser.parse_args()
+    chosen = [m for m in MUTANTS if args.only is None or m.name in args.only]
+    survivors = []
+    with tempfile.TemporaryDirectory(prefix="bsr-gym-mutants-") as folder:
+        copy = Path(folder)
+        copy_repository(copy)
+        check = subprocess.run([sys.executable, "-c", "import bsr_gym; print(bsr_gym.__file__)"], cwd=copy,
+                               env={**os.environ, "PYTHONPATH": str(copy)}, capture_output=True, text=True)
+        if not check.stdout.startswith(str(copy)):
+            raise SystemExit(f"the copy is not what Python imports ({check.stdout.strip()}); run from a plain venv")
+        for mutant in chosen:
+            killed, seconds, last = run(mutant, copy)
+            print(f"{'killed  ' if killed else 'SURVIVED'} {mutant.name:28s} {seconds:6.1f} s  {last}", flush=True)
+            if not killed:
+                survivors.append(mutant.name)
+    print(f"{len(chosen) - len(survivors)} of {len(chosen)} mutants killed" + (f"; survived: {', '.join(survivors)}"
+                                                                                 if survivors else ""))
+    return 1 if survivors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
