@@ -25,8 +25,8 @@ def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray,
     from bsr_gym import pretrained
 
     path = Path(source)
-    if not path.exists() and source in pretrained.names():
-        shipped = pretrained.load(source)
+    if not path.exists() and (source in pretrained.names() or source in gym.registry):
+        shipped = pretrained.load(source) if source in pretrained.names() else pretrained.for_env(source)
         return shipped.env_id, shipped.x, shipped.env_kwargs
     if path.is_dir():
         folder = optimizers.RunFolder(path)
@@ -37,8 +37,8 @@ def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray,
                              f"{path / 'policy.zip'}, a policy for {config['env_id']}, not a controller vector")
         return config["env_id"], np.array(best["x"], float), config.get("env_kwargs", {})
     if not path.is_file():
-        raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}), a run folder "
-                         "nor a controller file (.json or .npy)")
+        raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}) or an env id "
+                         "(its shipped controller), a run folder nor a controller file (.json or .npy)")
     if env_id is None:
         raise ValueError("a controller file needs --env ENV")
     if path.suffix == ".npy":

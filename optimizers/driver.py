@@ -192,7 +192,11 @@ def make_probe(env_id: str, env_kwargs: dict | None) -> gym.Env:
     try:
         return gym.make(env_id, **(env_kwargs or {}))
     except TypeError as error:
-        raise ValueError(f"{env_id}: bad env keyword ({error})") from None
+        import re
+
+        named = re.search(r"unexpected keyword argument '(\w+)'", str(error))
+        what = f"unknown env keyword {named.group(1)!r}" if named else f"bad env keyword ({error})"
+        raise ValueError(f"{env_id}: {what}; the keywords of each env are in docs/envs.md") from None
 
 
 def _room(history: np.ndarray, n: int) -> np.ndarray:

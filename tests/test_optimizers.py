@@ -43,32 +43,37 @@ def test_worker_count_does_not_change_the_result(tmp_path):
     np.testing.assert_array_equal(optimizers.load_history(tmp_path)["fitness"], parallel.history["fitness"])
 
 
-BEAT_RANDOM = {"shc": {}, "sa": {}, "sphc": {"initial": 30, "population": 10}, "sphc-random": {"population": 10}, "cmaes": {}}
+# SA's temperatures are in fitness units; this jump's fitnesses are centimetres, so it starts cooler
+BEAT_RANDOM = {"shc": {}, "sa": {"t_init": 1e-3, "t_final": 1e-5}, "sphc": {"initial": 30, "population": 10},
+               "sphc-random": {"population": 10}, "cmaes": {}}
+SEEDS = 8
 
 
 @pytest.fixture(scope="module")
 def cheap_runs():
-    """Best fitness after 400 evaluations on a cheap jump (150 steps, 3 rules: 75 parameters), 6 seeds.
+    """Best fitness after 400 evaluations on a cheap jump (300 steps, 3 rules: 75 parameters), 8 seeds.
 
-    At a few hundred evaluations of the full 250-parameter env, the best of as many random
-    controllers is as good as any search (measured; see the issue notes), so the comparison
-    uses a smaller problem where a budget a test can afford separates them.
+    Measured: every search's median best is 2.5-14 times random search's, and each beats it at
+    p <= 0.001 (one-sided Mann-Whitney U, 8 seeds against 8), ten times below the test's bar. With
+    150 steps (0.6 s, too short to leave the ground) or 6 seeds the margins were too thin to test.
     """
-    env_kwargs = {"n_steps": 150, "n_rules": 3, "t_per": 150 / 240}  # aperiodic over the short episode
+    env_kwargs = {"n_steps": 300, "n_rules": 3, "t_per": 300 / 240}  # aperiodic over the short episode
     names = {"random": {}, **BEAT_RANDOM}
     return {
         name: [optimizers.optimize("BSR/MrJelloJump-v0", name, budget=400, seed=s, env_kwargs=env_kwargs,
                                    workers=1, **hp).best_fitness
-               for s in range(6)]
+               for s in range(SEEDS)]
         for name, hp in names.items()
     }
 
 
 @pytest.mark.parametrize("name", list(BEAT_RANDOM))
 def test_searches_beat_random_search(cheap_runs, name):
-    """One-sided Mann-Whitney U over 6 seeds each: p < 0.05 that the search's best beats random's."""
+    """One-sided Mann-Whitney U over 8 seeds each: p < 0.01 that the search's best beats random's,
+    and its median best at least twice random's."""
     p = mannwhitneyu(cheap_runs[name], cheap_runs["random"], alternative="greater").pvalue
-    assert p < 0.05, (name, cheap_runs[name], cheap_runs["random"], p)
+    assert p < 0.01, (name, cheap_runs[name], cheap_runs["random"], p)
+    assert np.median(cheap_runs[name]) > 2 * np.median(cheap_runs["random"])
 
 
 def test_registry_refuses_duplicates_and_unknown_names():

@@ -105,3 +105,29 @@ class ArticulatedSpec:
     @property
     def total_mass(self) -> float:
         return float(sum(r.mass for r in self.rods))
+
+    def mirror_angles(self) -> tuple[np.ndarray, np.ndarray]:
+        """The left-right mirror of a posture: ``mirrored = sign * angles[index]``.
+
+        The mirror is the figure's x-z plane (y -> -y): a rod named ``left...`` trades places with
+        its ``right...`` twin (``front_left_thigh`` with ``front_right_thigh``), others with
+        themselves; a rotation about y (pitch) keeps its sign, one about x or z (roll, yaw) flips
+        it. A ValueError if the figure is not mirror-symmetric (a twin missing, or limits that
+        do not mirror onto each other).
+        """
+        names = [r.name for r in self.rods[1:]]
+        index, sign = [], []
+        for rod in self.rods[1:]:
+            twin = rod.name.replace("left", "\0").replace("right", "left").replace("\0", "right")
+            if twin not in names:
+                raise ValueError(f"{self.name}: rod {rod.name!r} has no mirror twin {twin!r}")
+            other = self.rods[1 + names.index(twin)]
+            for k, (axis, limits) in enumerate(zip(rod.axes, (rod.theta_limits, rod.psi_limits))):
+                flip = -1.0 if axis in ("x", "z") else 1.0
+                twin_limits = (other.theta_limits, other.psi_limits)[k]
+                mirrored = tuple(sorted(flip * np.array(twin_limits)))
+                if other.axes[k] != axis or not np.allclose(mirrored, limits):
+                    raise ValueError(f"{self.name}: {rod.name}'s angle {k} does not mirror onto {twin}'s")
+                index.append(2 * names.index(twin) + k)
+                sign.append(flip)
+        return np.array(index), np.array(sign)

@@ -14,14 +14,15 @@ from bsr_gym.sources import controller_source, pretrained_segments
 def _replay(args: argparse.Namespace) -> int:
     if args.gui and args.pretrained:
         return usage_error(f"--gui plays one controller: bsr-gym replay {args.source} --gui (without --pretrained)")
+    try:  # what to play first, then where to write it: both before anything is simulated
+        source = pretrained_segments(args.source) if args.pretrained else controller_source(args.source, args.env)
+    except ValueError as error:
+        return usage_error(str(error))
     if not (args.gui or args.no_video) and (problem := check_output(args.out, args.overwrite) or needs_viz()):
         return usage_error(problem)
     if args.pretrained:
-        return _replay_pretrained(args)
-    try:
-        env_id, x, env_kwargs = controller_source(args.source, args.env)
-    except ValueError as error:
-        return usage_error(str(error))
+        return _replay_pretrained(args, source)
+    env_id, x, env_kwargs = source
     if args.gui:
         if not os.environ.get("DISPLAY"):
             return usage_error("--gui needs a display (DISPLAY is not set); omit it to write a video")
@@ -41,12 +42,8 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _replay_pretrained(args: argparse.Namespace) -> int:
+def _replay_pretrained(args: argparse.Namespace, segments: list) -> int:
     """Play shipped controllers: their fitness, motion checks and (unless --no-video) a video."""
-    try:
-        segments = pretrained_segments(args.source)
-    except ValueError as error:
-        return usage_error(str(error))
     from bsr_gym.metrics import motion_report
 
     frames = []
@@ -68,15 +65,15 @@ def _replay_pretrained(args: argparse.Namespace) -> int:
 
 def _compose(args: argparse.Namespace) -> int:
     """Each run's best controller in turn, each starting where the previous one left the figure."""
-    if problem := check_output(args.out, args.overwrite) or needs_viz():
-        return usage_error(problem)
-    from bsr_gym.render import write_video
     from bsr_gym.sources import EVALUATION_ONLY
 
     try:
         segments = [controller_source(run, None) for run in args.runs]
     except ValueError as error:
         return usage_error(str(error))
+    if problem := check_output(args.out, args.overwrite) or needs_viz():
+        return usage_error(problem)
+    from bsr_gym.render import write_video
     # a prelude is a controller of the same figure and kind: compare what makes each env's figure
     figures = []
     for run, (env_id, _, env_kwargs) in zip(args.runs, segments):

@@ -104,3 +104,34 @@ class TimeBSRGenome(Genome):
             parts.append(to_unit(np.array(r.angles), self.limits[:, 0], self.limits[:, 1]))
             parts.append([to_unit(np.log(r.tau), *self.log_tau)])
         return np.concatenate([np.atleast_1d(np.asarray(x, float)) for x in parts])
+
+
+class SymmetricTimeBSRGenome(TimeBSRGenome):
+    """A time-based controller whose second half-period mirrors its first, left for right.
+
+    The vector holds ``n_rules`` rules over the first half of the period (the layout of
+    :class:`TimeBSRGenome` on ``t_per / 2``); each is played again half a period later with its
+    targets mirrored (``mirror = (index, sign)``: ``mirrored = sign * angles[index]``, from
+    :meth:`ArticulatedSpec.mirror_angles`), so a step of one leg is followed by the same step of the
+    other. Half the parameters of a controller of ``2 n_rules`` rules (Rex: 43 against 87),
+    the symmetry the paper's future work proposes to exploit.
+    """
+
+    def __init__(self, n_rules: int, angle_limits: np.ndarray, t_per: float, mirror: tuple[np.ndarray, np.ndarray],
+                 tau_range: tuple[float, float] = (0.02, 1.0)) -> None:
+        super().__init__(n_rules, angle_limits, t_per / 2, tau_range)
+        self.full_period = float(t_per)
+        self.mirror_index, self.mirror_sign = (np.asarray(m) for m in mirror)
+
+    def decode(self, vector: np.ndarray) -> TimeBSR:
+        half = super().decode(vector)
+        mirrored = tuple(AngleRule(r.t_begin + half.t_per, tuple(map(float, self.mirror_sign * np.array(r.angles)[self.mirror_index])),
+                                   r.tau) for r in half.rules)
+        return TimeBSR(half.rules + mirrored, self.full_period)
+
+    def encode(self, controller: TimeBSR) -> np.ndarray:
+        """The vector of a symmetric controller (its first half; the second must be its mirror)."""
+        if len(controller.rules) != 2 * self.n_rules:
+            raise ValueError(f"expected {2 * self.n_rules} rules (a half and its mirror), got {len(controller.rules)}")
+        first = controller.rules[: self.n_rules]
+        return super().encode(TimeBSR(first, self.t_per))

@@ -12,7 +12,7 @@ from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.characters.bob import BOB
 from bsr_gym.characters.quadrupeds import CUJO, REX
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
-from bsr_gym.controllers.time_bsr import TimeBSRGenome
+from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
 from bsr_gym.envs.base import BSREnv, padded
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
@@ -32,6 +32,12 @@ def _time_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None
     return TimeBSRGenome(n_rules or 4, spec.angle_limits, t_per or PAPER_STEPS * dt / 5)
 
 
+def _symmetric_time_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None,
+                           dt: float) -> SymmetricTimeBSRGenome:
+    # two rules a half period: the same script as the paper's four, its second half the first's mirror
+    return SymmetricTimeBSRGenome(n_rules or 2, spec.angle_limits, t_per or PAPER_STEPS * dt / 5, spec.mirror_angles())
+
+
 def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, dt: float) -> SensorBSRGenome:
     if t_per is not None:
         raise ValueError("t_per is a setting of the time-based controller; the sensor controller has no period")
@@ -39,7 +45,7 @@ def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | No
 
 
 # controller kind -> genome factory
-CONTROLLERS = {"time": _time_genome, "sensor": _sensor_genome}
+CONTROLLERS = {"time": _time_genome, "time-symmetric": _symmetric_time_genome, "sensor": _sensor_genome}
 _SUMMARY_EVERY = 2  # recorded samples (every 10 steps) between centre-of-mass path entries in info
 _CHECK_EVERY = 10  # physics steps between the motion's samples (bsr_gym.sim.articulated)
 
