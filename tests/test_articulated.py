@@ -174,3 +174,35 @@ def test_unknown_names_are_refused():
         ArticulatedEnv("rover", "walk")
     with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['sensor', 'time'\]"):
         ArticulatedEnv("rex", "walk", controller="neural")
+
+
+@pytest.mark.parametrize("spec", [CUJO, REX, BOB], ids=lambda s: s.name)
+def test_the_mirror_swaps_left_and_right_and_flips_roll_and_yaw(spec):
+    index, sign = spec.mirror_angles()
+    names = spec.angle_names
+    np.testing.assert_array_equal(index[index], np.arange(len(names)))  # mirrored twice: itself
+    for k, name in enumerate(names):
+        twin = names[index[k]]
+        assert twin.split(".")[1] == name.split(".")[1]  # theta onto theta, psi onto psi
+        if "left" in name:
+            assert twin == name.replace("left", "right")
+        axis = next(r for r in spec.rods if r.name == name.split(".")[0]).axes[name.endswith("psi")]
+        assert sign[k] == (1.0 if axis == "y" else -1.0)
+
+
+def test_a_symmetric_time_controller_plays_its_half_period_mirrored():
+    env = gym.make("BSR/RexWalk-v0", controller="time-symmetric").unwrapped
+    assert env.genome.size == 43  # 2 rules of 20 angles and a time constant, 1 boundary: half of 87
+    controller = env.genome.decode(np.random.default_rng(3).uniform(-1, 1, 43))
+    index, sign = REX.mirror_angles()
+    half = controller.t_per / 2
+    assert controller.t_per == pytest.approx(1000 / 240 / 5) and len(controller.rules) == 4
+    for first, second in zip(controller.rules[:2], controller.rules[2:]):
+        assert second.t_begin == pytest.approx(first.t_begin + half) and second.tau == first.tau
+        np.testing.assert_array_equal(second.angles, sign * np.array(first.angles)[index])
+    assert env.genome.encode(controller) == pytest.approx(env.genome.encode(env.genome.decode(env.genome.encode(controller))))
+    # half a period (100 steps) on, the commanded posture is the mirror of now, once the start's
+    # transient has decayed (time constants are at most 1 s: after 30 s, by e^-30)
+    commands = controller.angle_commands(7400, 1 / 240, np.zeros(20))
+    late = commands[7200:7300]
+    np.testing.assert_allclose(commands[7300:7400], sign * late[:, index], atol=1e-9)
