@@ -82,6 +82,22 @@ BARS: dict[str, list[Bar]] = {
 }
 
 
+# Gaits that keep going: the nominal start played for 20 s (env_kwargs {"horizon": 20.0}), and the
+# share of the held-out flat set (bsr_gym.robustness) survived for its 20 s
+_HELD_OUT = Bar("held_out_survival", ">=", 0.5, "survives 20 s in at least half of the held-out flat set")
+ROBUST_BARS: dict[str, list[Bar]] = {
+    "BSR/RexWalk-v0": [Bar("forward", ">=", _lengths(8), "walks at least 8 body lengths in 20 s"),
+                       Bar("drift_ratio", "<", 0.25, "sideways drift under a quarter of the forward distance"),
+                       _UPRIGHT, _HELD_OUT],
+    "BSR/CujoBound-v0": [Bar("min_up", ">", 0.5, "never tipping: up vector's vertical component above 0.5 for 20 s"),
+                         _UPRIGHT, _HELD_OUT],
+    "BSR/BobBiped-v0": [Bar("alternating_forward_footfalls", ">=", 40.0, "at least 40 alternating footfalls forward"),
+                        _UPRIGHT, Bar("abs_turn_deg", "<", 20.0, "net heading change under 20 degrees"),
+                        Bar("drift_ratio", "<", 0.25, "sideways drift under a quarter of the forward distance"), _HELD_OUT],
+}
+BAR_SETS = {"paper": BARS, "robust": ROBUST_BARS}
+
+
 @dataclass
 class MotionReport:
     """A controller's fitness, motion metrics and checks against the bars of its env."""
@@ -99,8 +115,10 @@ class MotionReport:
         return [f"  [{'x' if ok else ' '}] {says}: {value:.3f} (bar {bar:.3f})" for says, ok, value, bar in self.checks]
 
 
-def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None) -> MotionReport:
-    """Replay controller ``x`` on ``env_id`` and measure the motion (footfalls too, for bipeds)."""
+def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, bars: str = "paper") -> MotionReport:
+    """Replay controller ``x`` on ``env_id`` and measure the motion (footfalls too, for bipeds),
+    checked against the ``bars`` set: ``"paper"`` (:data:`BARS`) or ``"robust"`` (:data:`ROBUST_BARS`,
+    which also plays the held-out flat set)."""
     env = gym.make(env_id, **(env_kwargs or {}))
     articulated = hasattr(env.unwrapped, "character")
     if articulated:
@@ -118,7 +136,12 @@ def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None) ->
     if "rolling_factor" in metrics:
         metrics["rolled_distance"] = metrics["distance"] * metrics["rolling_factor"]
     report = MotionReport(env_id, float(fitness), metrics)
-    for bar in BARS.get(env_id, []):
+    chosen = BAR_SETS[bars].get(env_id, [])
+    if any(bar.metric == "held_out_survival" for bar in chosen):
+        from bsr_gym.robustness import robustness_report
+
+        metrics["held_out_survival"] = robustness_report(env_id, x, env_kwargs, "flat").survival_rate
+    for bar in chosen:
         ok, value = bar.check(metrics, env.unwrapped)
         report.checks.append((bar.says, ok, metrics[bar.metric], value))
     env.close()

@@ -177,3 +177,50 @@ def plot(report: RobustnessReport, path) -> "Path":
     figure.savefig(path, dpi=90)
     plt.close(figure)
     return path
+
+
+@dataclass
+class SequenceResult:
+    """One held-out scenario played through a sequence of controllers as one motion."""
+
+    name: str
+    survived: bool
+    fell_in: int | None  # the segment it fell in
+    seconds: float  # until the fall, or the end of the last segment
+
+
+def sequence_report(segments: Sequence, scenarios: Sequence[Scenario] | None = None,
+                    set_name: str = "flat") -> list[SequenceResult]:
+    """Play controllers one after another as one motion (walk, turn, walk: each from the exact state
+    the one before left the figure in) under each held-out scenario: its start push at the start,
+    its pushes at their times in the whole motion. ``segments``: (env id, vector, env kwargs) each,
+    e.g. :func:`bsr_gym.pretrained.load` results' fields; a prelude in the kwargs is ignored (the
+    segments before are the prelude)."""
+    import dataclasses
+
+    scenarios = held_out(set_name) if scenarios is None else scenarios
+    envs = [gym.make(env_id, **{k: v for k, v in kwargs.items() if k not in ("prelude", "scenarios", "horizon",
+                                                                             "n_steps")}).unwrapped
+            for env_id, _, kwargs in segments]
+    dt = envs[0].world.config.time_step
+    results = []
+    try:
+        for scenario in scenarios:
+            state, elapsed, fell_in = None, 0.0, None
+            for k, (env, (_, x, _)) in enumerate(zip(envs, segments)):
+                duration = env.n_steps * dt
+                pushes = tuple(dataclasses.replace(p, time=p.time - elapsed) for p in scenario.pushes
+                               if elapsed <= p.time < elapsed + duration)
+                part = dataclasses.replace(scenario, pushes=pushes, horizon=duration,
+                                           start_speed=scenario.start_speed if k == 0 else None)
+                env.start_state = env.body.rest if state is None else state
+                trajectory = env.play(env.validate(x), part, stop_on_fall=True)
+                if trajectory.fell or trajectory.diverged:
+                    fell_in, elapsed = k, elapsed + float(trajectory.times[-1])
+                    break
+                state, elapsed = trajectory.final, elapsed + duration
+            results.append(SequenceResult(scenario.name, fell_in is None, fell_in, elapsed))
+    finally:
+        for env in envs:
+            env.close()
+    return results

@@ -2,6 +2,7 @@
 
     python examples/robust_gaits.py --only rex-time          # one task (resumes after a kill)
     python examples/robust_gaits.py --report                 # held-out test of every finished task
+    python examples/robust_gaits.py --report --ship --media docs/img/robust   # ship those that pass
 
 Each task is a list of stages. A stage is one search (a run folder under ``--out``) on the env
 with a set of training scenarios (``bsr_gym.robustness.training_scenarios``: the nominal start
@@ -41,7 +42,7 @@ class Stage:
 @dataclass(frozen=True)
 class Task:
     env_id: str
-    start_from: str  # a shipped controller
+    start_from: str | None  # a shipped controller, or None: from scratch
     stages: tuple[Stage, ...]
     env_kwargs: dict = field(default_factory=dict)
     task_options: dict = field(default_factory=dict)
@@ -72,6 +73,12 @@ TASKS = {
         Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
         Stage(20.0, 8, "cmaes", 4000, {"sigma0": 0.05}, seed=3),
     ), env_kwargs={"controller": "time"}),
+    # from scratch, with the mirrored controller (43 parameters): every gait it can play alternates legs
+    "bob-symmetric": Task("BSR/BobBiped-v0", None, (
+        Stage(6.0, 4, "cmaes", 20000, {"sigma0": 0.3}, scenario_options=BOB_FORWARD),
+        Stage(10.0, 6, "cmaes", 6000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
+        Stage(20.0, 8, "cmaes", 6000, {"sigma0": 0.05}, seed=3),
+    ), env_kwargs={"controller": "time-symmetric"}),
 }
 
 
@@ -83,7 +90,7 @@ def stage_kwargs(task: Task, stage: Stage) -> dict:
 def run_task(name: str, out: Path, workers: int) -> Path:
     """Every stage of a task in turn (resuming the unfinished one); the last stage's folder."""
     task = TASKS[name]
-    x0 = pretrained.load(task.start_from).x
+    x0 = None if task.start_from is None else pretrained.load(task.start_from).x
     folder = None
     for index, stage in enumerate(task.stages):
         folder = out / name / f"{index}-{stage.horizon:g}s-{stage.n_scenarios}"
@@ -95,23 +102,77 @@ def run_task(name: str, out: Path, workers: int) -> Path:
             started = time.perf_counter()
             result = optimizers.optimize(task.env_id, stage.optimizer, budget=stage.budget, seed=index, workers=workers,
                                          env_kwargs=stage_kwargs(task, stage), out=folder, resume=resume,
-                                         checkpoint_every=100, x0=x0.tolist(), **stage.hyperparameters)
+                                         checkpoint_every=100, **({} if x0 is None else {"x0": x0.tolist()}),
+                                         **stage.hyperparameters)
             print(f"{name} stage {index}: best {result.best_fitness:.4f} in {time.perf_counter() - started:.0f} s",
                   flush=True)
         x0 = np.array(json.loads((folder / "best.json").read_text())["x"], float)
     return folder
 
 
-def report(out: Path, names: list[str]) -> None:
+SHIPPED_AS = {"rex-time": "rex-walk-robust", "cujo-time": "cujo-bound-robust", "bob-sensor": "bob-biped-robust",
+              "bob-time": "bob-biped-time-robust", "bob-symmetric": "bob-biped-symmetric-robust"}
+
+
+def stage_folders(out: Path, name: str) -> list[Path]:
+    return [out / name / f"{i}-{s.horizon:g}s-{s.n_scenarios}" for i, s in enumerate(TASKS[name].stages)]
+
+
+def report(out: Path, names: list[str], ship: bool, media: Path | None) -> None:
+    """Each finished task's final controller: the robust bars (20 s from the nominal start, the
+    held-out flat set), both held-out sets, and with ``ship`` a shipped controller if it passes."""
+    from bsr_gym.metrics import motion_report
+
     for name in names:
-        task = TASKS[name]
-        last = out / name / f"{len(task.stages) - 1}-{task.stages[-1].horizon:g}s-{task.stages[-1].n_scenarios}"
-        if not (last / "best.json").exists():
+        task, folders = TASKS[name], stage_folders(out, name)
+        if not all((f / "status.json").exists() and json.loads((f / "status.json").read_text()).get("finished")
+                   for f in folders):
+            print(f"{name}: not finished")
             continue
-        x = np.array(json.loads((last / "best.json").read_text())["x"], float)
+        x = np.array(json.loads((folders[-1] / "best.json").read_text())["x"], float)
+        kwargs = {**task.env_kwargs, "horizon": 20.0}
+        checked = motion_report(task.env_id, x, kwargs, bars="robust")
+        print(f"{name}: fitness {checked.fitness:.4f} on the nominal 20 s; passes the robust bars: {checked.passed}")
+        print("\n".join(checked.lines()))
         for set_name in ("flat", "bumpy"):
-            r = robustness_report(task.env_id, x, task.env_kwargs, set_name)
-            print(f"{name} ({set_name}):\n" + "\n".join(r.lines()[-1:]))
+            print(f"  held-out {set_name}: " + robustness_report(task.env_id, x, task.env_kwargs, set_name).lines()[-1])
+        if media is not None:
+            write_survived_push(task.env_id, x, task.env_kwargs, media / f"{SHIPPED_AS[name]}.gif")
+        if ship and checked.passed:
+            histories = [optimizers.load_history(f) for f in folders]
+            provenance = {"optimizer": "+".join(s.optimizer for s in task.stages), "seed": 0,
+                          "budget": sum(s.budget for s in task.stages), "evaluations": sum(len(h) for h in histories),
+                          "seconds": round(sum(float(h["elapsed"][-1]) for h in histories), 1),
+                          "start_from": task.start_from, "search": f"python examples/robust_gaits.py --only {name}",
+                          "stages": [{"horizon": s.horizon, "scenarios": s.n_scenarios, "scenario_seed": s.seed,
+                                      "optimizer": s.optimizer, "evaluations": len(h), **s.scenario_options}
+                                     for s, h in zip(task.stages, histories)]}
+            print("shipped", pretrained.save(SHIPPED_AS[name], task.env_id, kwargs, x, checked.fitness, provenance,
+                                             checked, default=False, bars="robust"))
+
+
+def write_survived_push(env_id: str, x: np.ndarray, env_kwargs: dict, path: Path) -> None:
+    """A GIF of the held-out flat scenario with the earliest push that the controller survives,
+    from the start to 4 s after the push."""
+    import dataclasses
+
+    import gymnasium as gym
+
+    from bsr_gym.render import write_video
+    from bsr_gym.robustness import held_out
+
+    report = robustness_report(env_id, x, env_kwargs, "flat")
+    survived = [s for s, r in zip(held_out("flat"), report.results) if r.survived]
+    if not survived:
+        print(f"  no held-out push survived: no GIF for {path.name}")
+        return
+    scenario = min(survived, key=lambda s: s.pushes[0].time)
+    shown = dataclasses.replace(scenario, horizon=scenario.pushes[0].time + 4.0)
+    env = gym.make(env_id, render_mode="rgb_array_list", scenarios=[shown], **env_kwargs)
+    env.reset(seed=0)
+    env.step(x)
+    print(f"  {scenario.name} (push at {scenario.pushes[0].time:.1f} s): {write_video(env.render(), path)}")
+    env.close()
 
 
 def main() -> None:
@@ -119,13 +180,15 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", choices=sorted(TASKS), default=list(TASKS))
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out", default="runs/robust")
-    parser.add_argument("--report", action="store_true")
+    parser.add_argument("--report", action="store_true", help="only report the finished tasks")
+    parser.add_argument("--ship", action="store_true", help="ship each final controller that passes the robust bars")
+    parser.add_argument("--media", default=None, help="a folder for a GIF of a survived held-out push per task")
     args = parser.parse_args()
     out = Path(args.out)
     if not args.report:
         for name in args.only:
             run_task(name, out, args.workers)
-    report(out, args.only)
+    report(out, args.only, args.ship, Path(args.media) if args.media else None)
 
 
 if __name__ == "__main__":

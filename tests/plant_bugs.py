@@ -73,6 +73,15 @@ MUTANTS = (
            ("tests/test_run_safety.py",), "parent"),
     Mutant("start-push-ignored", "bsr_gym/envs/articulated.py", "        if push is None:\n            return state",
            "        if True:\n            return state", ("tests/test_scenarios.py",), "start_push"),
+    # the next ones are not aimed at one test: which file catches them, if any?
+    Mutant("period-a-quarter", "bsr_gym/envs/articulated.py", "t_per or PAPER_STEPS * dt / 5)",
+           "t_per or PAPER_STEPS * dt / 4)", ("tests/test_articulated.py", "tests/test_scenarios.py")),
+    Mutant("divergence-at-2000-rad-s", "bsr_gym/sim/articulated.py", "DIVERGENCE_JOINT_SPEED = 200.0",
+           "DIVERGENCE_JOINT_SPEED = 2000.0", ("tests/test_articulated.py", "tests/test_env_contract.py")),
+    Mutant("relevance-margin-wider", "optimizers/mutation.py", "rng.uniform(0.02, 0.15, genome.n_senses)",
+           "rng.uniform(0.2, 0.5, genome.n_senses)", ("tests/test_sensor_bsr.py",)),
+    Mutant("walk-drift-weight", "bsr_gym/tasks/articulated.py", '"walk", side_weight=0.5,', '"walk", side_weight=0.25,',
+           ("tests/test_articulated.py", "tests/test_scenarios.py")),
 )
 
 

@@ -17,7 +17,7 @@ def test_the_paper_s_tasks_are_all_shipped():
 @pytest.mark.parametrize("name", NAMES)
 def test_a_shipped_controller_reaches_its_recorded_fitness_and_bars(name):
     shipped = pretrained.load(name)
-    report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs)
+    report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs, shipped.bars)
     assert report.fitness == shipped.fitness  # bit for bit: a physics change that moves a gait fails here
     assert [ok for _, ok, _, _ in report.checks] == [ok for _, ok, _, _ in shipped.checks]
     for (says, ok, value, bar), recorded in zip(report.checks, shipped.checks):

@@ -192,3 +192,13 @@ def test_the_robustness_report_measures_survival_and_falls():
     assert calm.survived and calm.seconds == 3.0 and calm.forward > 1.0 and calm.alternating_forward_footfalls > 2
     assert not shoved.survived and 1.0 < shoved.seconds < 3.0  # 4 m/s sideways knocks him over
     assert report.survival_rate == 0.5 and "survived 1 of 2" in report.lines()[-1]
+
+
+def test_a_sequence_plays_as_one_motion_under_the_held_out_pushes():
+    from bsr_gym.robustness import sequence_report
+
+    segments = [(s.env_id, s.x, s.env_kwargs) for s in map(pretrained.load, pretrained.SEQUENCES["rex-walk-turn-walk"])]
+    calm, shoved = sequence_report(segments, [Scenario(name="calm"),
+                                              Scenario(name="shoved", pushes=(Push(time=5.0, velocity=(0.0, 4.0, 0.0)),))])
+    assert calm.survived and calm.seconds == pytest.approx(3 * 1000 / 240)  # walk, turn, walk: 12.5 s
+    assert not shoved.survived and shoved.fell_in == 1 and 5.0 < shoved.seconds < 3 * 1000 / 240  # in the turn

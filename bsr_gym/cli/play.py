@@ -48,7 +48,7 @@ def _replay_pretrained(args: argparse.Namespace, segments: list) -> int:
 
     frames = []
     for shipped in segments:
-        report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs)
+        report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs, shipped.bars)
         how = shipped.provenance
         print(f"{shipped.name} on {shipped.env_id}: fitness {report.fitness:.4f} (recorded {shipped.fitness:.4f}); "
               f"found by {how['optimizer']} seed {how['seed']} in {how['evaluations']:,} evaluations"

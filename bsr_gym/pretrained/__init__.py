@@ -36,7 +36,8 @@ class Pretrained:
     fitness: float
     provenance: dict
     metrics: dict
-    checks: list  # [says, passed, value, bar] per bar of bsr_gym.metrics.BARS, as shipped
+    checks: list  # [says, passed, value, bar] per bar of its bar set, as shipped
+    bars: str = "paper"  # bsr_gym.metrics.BAR_SETS: the paper's results, or "robust" (gaits that keep going)
 
     def make(self, **kwargs: Any) -> gym.Env:
         """Its env, made with the keywords it was found with (and ``kwargs``, e.g. render_mode)."""
@@ -65,7 +66,7 @@ def load(name: str) -> Pretrained:
     if "prelude" in kwargs:
         kwargs["prelude"] = [np.array(v, float) for v in kwargs["prelude"]]
     return Pretrained(name, data["env_id"], kwargs, np.array(data["x"], float), float(data["fitness"]),
-                      data["provenance"], data["metrics"], data["checks"])
+                      data["provenance"], data["metrics"], data["checks"], data.get("bars", "paper"))
 
 
 def for_env(env_id: str) -> Pretrained:
@@ -79,12 +80,12 @@ def for_env(env_id: str) -> Pretrained:
 
 
 def save(name: str, env_id: str, env_kwargs: dict, x: np.ndarray, fitness: float, provenance: dict, report,
-         default: bool = True) -> Path:
+         default: bool = True, bars: str = "paper") -> Path:
     """Write a controller file (examples/reproduce.py --ship). ``report``: its :class:`MotionReport`."""
     kwargs = dict(env_kwargs)
     if "prelude" in kwargs:
         kwargs["prelude"] = [np.asarray(v, float).tolist() for v in kwargs["prelude"]]
-    data = {"env_id": env_id, "env_kwargs": kwargs, "default": default, "fitness": float(fitness),
+    data = {"env_id": env_id, "env_kwargs": kwargs, "default": default, "bars": bars, "fitness": float(fitness),
             "provenance": provenance, "metrics": report.metrics,
             "checks": [[says, ok, value, bar] for says, ok, value, bar in report.checks],
             "x": np.asarray(x, float).tolist()}
