@@ -136,3 +136,22 @@ def test_the_relevance_rule_contains_a_point_of_the_path_and_is_the_most_specifi
         assert any(wins_at(point) for point in inside), trial
         # as wide as documented at most: a reach of 2 steps of the path plus a margin of 0.15 a side
         assert np.all(high - low <= 2 * np.abs(np.diff(path, axis=0)).max(axis=0) * 2 + 0.3 + 1e-12)
+
+
+def test_a_relevance_rule_without_rivals_has_the_documented_margins():
+    """With no other stimulus at the path, no halving: each sense's bounds are the point and the
+    point plus l d (l in [0.5, 2]), widened by a margin in [0.02, 0.15] on each side."""
+    from optimizers.mutation import relevance_rule
+
+    genome = ArticulatedEnv("bob", "biped_walk", controller="sensor").genome
+    n, rng = genome.n_senses, np.random.default_rng(6)
+    path = np.cumsum(rng.normal(0, 0.01, (50, n)), axis=0) * 0.5
+    far = SensorRule((0.95,) * n, (1.0,) * n, (0.0,) * 20)  # nowhere near the path
+    step = np.abs(np.diff(path, axis=0)).max(axis=0)
+    for trial in range(20):
+        x = genome.encode(SensorBSR((far,) * 10))
+        rule = relevance_rule(x, genome, rng, {"senses": path, "senses_recorded": 50, "rules_fired": np.ones(10, bool)})
+        r = genome.decode(x).rules[rule]
+        width = np.array(r.high) - np.array(r.low)
+        assert np.all(width >= 2 * 0.02 - 1e-12), trial
+        assert np.all(width <= 2 * 0.15 + 2.0 * 2 * step + 1e-12), trial  # d spans two steps of the path
