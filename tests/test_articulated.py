@@ -172,7 +172,7 @@ def test_prelude_starts_exactly_where_the_prelude_ended(rng):
 def test_unknown_names_are_refused():
     with pytest.raises(ValueError, match=r"valid: \['bob', 'cujo', 'rex'\]"):
         ArticulatedEnv("rover", "walk")
-    with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['sensor', 'time'\]"):
+    with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['sensor', 'time', 'time-symmetric'\]"):
         ArticulatedEnv("rex", "walk", controller="neural")
 
 
