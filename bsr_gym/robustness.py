@@ -16,6 +16,7 @@ the figure faced at the start, heading change, and alternating forward footfalls
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Sequence
 
 import gymnasium as gym
@@ -141,11 +142,9 @@ def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None
     return RobustnessReport(env_id, set_name, results)
 
 
-def plot(report: RobustnessReport, path) -> "Path":
+def plot(report: RobustnessReport, path) -> Path:
     """Top view of every scenario's centre-of-mass path (green: survived, red: fell; a dot at each
     push) beside the time each scenario lasted."""
-    from pathlib import Path
-
     import matplotlib
 
     matplotlib.use("Agg")

@@ -140,10 +140,15 @@ class Scenario:
         return np.array([np.cos(angle), np.sin(angle), 0.0]) * self.start_speed
 
     def n_steps(self, default: int, dt: float) -> int:
-        return default if self.horizon is None else max(1, int(round(self.horizon / dt)))
+        return default if self.horizon is None else steps_of(self.horizon, dt)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+def steps_of(horizon: float, dt: float) -> int:
+    """Physics steps of ``dt`` s in a horizon of ``horizon`` s (at least one)."""
+    return max(1, int(round(horizon / dt)))
 
 
 def _vector(push: Push, name: str) -> None:

@@ -13,7 +13,7 @@ from bsr_gym.characters.bob import BOB
 from bsr_gym.characters.quadrupeds import CUJO, REX
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
-from bsr_gym.envs.base import BSREnv, padded
+from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
@@ -251,16 +251,3 @@ class ArticulatedEnv(BSREnv, EzPickle):
             stage.world.close()
         super().close()
 
-
-def episode_steps(n_steps: int | None, horizon: float | None, dt: float, default: int) -> int:
-    """The episode's physics steps from ``n_steps`` or ``horizon`` (s), not both; ``default`` if neither."""
-    if n_steps is not None and horizon is not None:
-        raise ValueError(f"give n_steps or horizon (s), not both; got n_steps={n_steps}, horizon={horizon}")
-    if horizon is not None:
-        if not (isinstance(horizon, (int, float)) and np.isfinite(horizon) and horizon > 0):
-            raise ValueError(f"horizon must be a duration > 0 (s), got {horizon!r}")
-        return max(1, int(round(horizon / dt)))
-    steps = default if n_steps is None else n_steps
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
-    return int(steps)

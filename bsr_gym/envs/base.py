@@ -9,7 +9,7 @@ import numpy as np
 
 from bsr_gym.controllers.genome import Genome
 from bsr_gym.render import RENDER_FPS
-from bsr_gym.scenarios import Scenario, as_scenarios, check_aggregate, combine
+from bsr_gym.scenarios import Scenario, as_scenarios, check_aggregate, combine, steps_of
 
 
 class BSREnv(gym.Env):
@@ -147,3 +147,17 @@ def padded(rows: np.ndarray, length: int) -> np.ndarray:
     if len(rows) >= length:
         return rows[:length]
     return np.concatenate([rows, np.repeat(rows[-1:], length - len(rows), axis=0)])
+
+
+def episode_steps(n_steps: int | None, horizon: float | None, dt: float, default: int) -> int:
+    """The episode's physics steps from ``n_steps`` or ``horizon`` (s), not both; ``default`` if neither."""
+    if n_steps is not None and horizon is not None:
+        raise ValueError(f"give n_steps or horizon (s), not both; got n_steps={n_steps}, horizon={horizon}")
+    if horizon is not None:
+        if not (isinstance(horizon, (int, float)) and np.isfinite(horizon) and horizon > 0):
+            raise ValueError(f"horizon must be a duration > 0 (s), got {horizon!r}")
+        return steps_of(horizon, dt)
+    steps = default if n_steps is None else n_steps
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
+    return int(steps)

@@ -10,8 +10,7 @@ from gymnasium.utils import EzPickle
 from bsr_gym.characters.mass_spring import MassSpringSpec
 from bsr_gym.characters.mr_jello import MR_JELLO
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
-from bsr_gym.envs.articulated import episode_steps
-from bsr_gym.envs.base import BSREnv, padded
+from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.render import steps_per_frame
 from bsr_gym.sim.mass_spring import MassSpringBody, MassSpringPainter
 from bsr_gym.sim.world import PhysicsConfig, World
