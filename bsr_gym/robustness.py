@@ -89,6 +89,7 @@ class ScenarioResult:
     alternating_forward_footfalls: int
     fitness: float
     com_xy: np.ndarray = field(repr=False)  # (m, 2) centre-of-mass path, for the plot
+    com_times: np.ndarray = field(repr=False)  # (m,) s
     push_times: tuple[float, ...] = ()
 
 
@@ -136,7 +137,8 @@ def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None
             _, steps = foot_events(stage.body, trajectory, env.record_poses * env.world.config.time_step)
             results.append(ScenarioResult(scenario.name, bool(survived), float(trajectory.times[-1]), terms.get("forward", np.nan),
                                           terms.get("sideways", np.nan), terms.get("turn_deg", np.nan), steps, float(fitness),
-                                          trajectory.com[:, :2].copy(), tuple(p.time for p in scenario.pushes)))
+                                          trajectory.com[:, :2].copy(), trajectory.times.copy(),
+                                          tuple(p.time for p in scenario.pushes)))
     finally:
         env.close()
     return RobustnessReport(env_id, set_name, results)
@@ -151,15 +153,11 @@ def plot(report: RobustnessReport, path) -> Path:
     import matplotlib.pyplot as plt
 
     figure, (top, bars) = plt.subplots(1, 2, figsize=(11, 4.5), gridspec_kw={"width_ratios": [1.2, 1]})
-    dt = None
     for r in report.results:
-        color = "tab:green" if r.survived else "tab:red"
-        top.plot(r.com_xy[:, 0] - r.com_xy[0, 0], r.com_xy[:, 1] - r.com_xy[0, 1], color=color, lw=1, alpha=0.8)
-        dt = dt or r.seconds / max(len(r.com_xy) - 1, 1)
-        for t in r.push_times:
-            k = min(int(round(t / (r.seconds / max(len(r.com_xy) - 1, 1)))), len(r.com_xy) - 1) if r.seconds > t else None
-            if k is not None:
-                top.plot(r.com_xy[k, 0] - r.com_xy[0, 0], r.com_xy[k, 1] - r.com_xy[0, 1], "k.", ms=4)
+        xy = r.com_xy - r.com_xy[0]
+        top.plot(xy[:, 0], xy[:, 1], color="tab:green" if r.survived else "tab:red", lw=1, alpha=0.8)
+        pushed = np.searchsorted(r.com_times, [t for t in r.push_times if t <= r.seconds])
+        top.plot(xy[pushed, 0], xy[pushed, 1], "k.", ms=4)
     top.set(xlabel="x (m)", ylabel="y (m)", title="centre of mass, from each start", aspect="equal")
     names = [r.name.rsplit("-", 1)[-1] for r in report.results]
     bars.barh(names, [r.seconds for r in report.results],

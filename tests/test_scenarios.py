@@ -202,3 +202,14 @@ def test_a_sequence_plays_as_one_motion_under_the_held_out_pushes():
                                               Scenario(name="shoved", pushes=(Push(time=5.0, velocity=(0.0, 4.0, 0.0)),))])
     assert calm.survived and calm.seconds == pytest.approx(3 * 1000 / 240)  # walk, turn, walk: 12.5 s
     assert not shoved.survived and shoved.fell_in == 1 and 5.0 < shoved.seconds < 3 * 1000 / 240  # in the turn
+
+
+def test_the_robustness_command_prints_every_scenario_and_draws_the_plot(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    from bsr_gym import cli
+
+    assert cli.main(["robustness", "rex-walk", "--plot", str(tmp_path / "held-out.png")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("held-out-flat-") == 24 and "survived 24 of 24" in out
+    assert (tmp_path / "held-out.png").read_bytes()[:4] == b"\x89PNG"
+    assert cli.main(["robustness", "jello-jump"]) == 2 and cli.main(["robustness", "rex-walk", "--plot", "x.pdf"]) == 2
