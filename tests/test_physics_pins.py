@@ -86,3 +86,22 @@ def test_mr_jellos_friction_is_the_documented_0_8():
     travelled = p.getBasePositionAndOrientation(mass, physicsClientId=world.client)[0][0] - start
     assert travelled == pytest.approx(v0 ** 2 / (2 * 0.8 * G), rel=0.03)
     world.close()
+
+
+@pytest.mark.parametrize("speed, diverged", [(150.0, False), (280.0, True)])
+def test_a_joint_faster_than_200_rad_s_is_a_diverged_simulation(speed, diverged):
+    """docs/envs.md: joint speeds over 200 rad/s mean the simulation has diverged (no limb of these
+    figures turns that fast); Rex's tail set spinning at the start is still that fast at the first check."""
+    world = World(PhysicsConfig(gravity=0.0))
+    body = ArticulatedBody(world, REX)
+    tail_theta = REX.angle_names.index("tail.theta")
+    rates = np.zeros(20)
+    rates[tail_theta] = speed
+    start = dataclasses.replace(body.rest, base_position=(0.0, 0.0, 1.0), rates=rates)
+    motion = ArticulatedMotion(body, start, 20)
+    for _ in range(20):
+        q, qd = motion.read()
+        if motion.advance(np.zeros(20), q, qd):
+            break
+    assert motion.diverged is diverged and (motion.steps == 10) is diverged
+    world.close()
