@@ -88,17 +88,21 @@ def test_mr_jellos_friction_is_the_documented_0_8():
     world.close()
 
 
-@pytest.mark.parametrize("speed, diverged", [(150.0, False), (280.0, True)])
-def test_a_joint_faster_than_200_rad_s_is_a_diverged_simulation(speed, diverged):
-    """docs/envs.md: joint speeds over 200 rad/s mean the simulation has diverged (no limb of these
-    figures turns that fast); Rex's tail set spinning at the start is still that fast at the first check."""
+@pytest.mark.parametrize("speed, diverged", [(60.0, False), (100.0, True)])
+def test_a_joint_at_pybullets_velocity_clamp_is_a_diverged_simulation(speed, diverged):
+    """docs/envs.md: a joint faster than 95 rad/s means the simulation has diverged: no limb of these
+    figures turns that fast, and PyBullet clamps joints at 100 rad/s (its maxJointVelocity), so a
+    limit above that could never fire. Rex's tail is set spinning just before the 10-step check."""
     world = World(PhysicsConfig(gravity=0.0))
     body = ArticulatedBody(world, REX)
-    tail_theta = REX.angle_names.index("tail.theta")
-    rates = np.zeros(20)
-    rates[tail_theta] = speed
-    start = dataclasses.replace(body.rest, base_position=(0.0, 0.0, 1.0), rates=rates)
-    motion = ArticulatedMotion(body, start, 20)
+    joint = body.joints[REX.angle_names.index("tail.theta")]
+
+    def spin() -> None:
+        p.resetJointState(body.id, joint, p.getJointState(body.id, joint, physicsClientId=world.client)[0], speed,
+                          physicsClientId=world.client)
+
+    start = dataclasses.replace(body.rest, base_position=(0.0, 0.0, 1.0))
+    motion = ArticulatedMotion(body, start, 20, kicks={8: spin})
     for _ in range(20):
         q, qd = motion.read()
         if motion.advance(np.zeros(20), q, qd):

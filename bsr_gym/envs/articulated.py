@@ -90,7 +90,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
     - ``turn`` (Rex): 1 - |turn - 90 deg| / 90 deg - 1 x fell.
     - ``biped_walk`` (Bob): forward - 0.5 x |net turn in rad| - 1 x fell + 0.5 x seconds before a fall.
     A fall (root tilted past 60 degrees, or below its fall height) ends the simulation early.
-    A diverged simulation (joint speeds over 200 rad/s, or NaN) scores -10 with
+    A diverged simulation (joint speeds over 95 rad/s, PyBullet clamping joints at 100, or NaN) scores -10 with
     ``info["diverged"] = True``.
 
     ## Starting State

@@ -131,7 +131,7 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     ## Episode End
     ``terminated`` when the figure falls (root tilted past 60 degrees or below its fall height,
     checked every 10 physics steps, as in the one-step env) or the simulation diverges (joint
-    speeds over 200 rad/s: the reward then brings the return to the task's divergence fitness,
+    speeds over 95 rad/s: the reward then brings the return to the task's divergence fitness,
     -10); ``truncated`` after ``n_steps`` physics steps (1000: 200 control steps).
 
     ## Info

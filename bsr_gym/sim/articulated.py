@@ -23,7 +23,7 @@ from bsr_gym.render import orientation_along
 from bsr_gym.sim.world import World
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-DIVERGENCE_JOINT_SPEED = 200.0  # rad/s: no limb of these figures turns that fast physically
+DIVERGENCE_JOINT_SPEED = 95.0  # rad/s: no limb turns that fast physically; PyBullet clamps joints at 100 (maxJointVelocity)
 _CHECK_EVERY = 10  # steps between fall/divergence checks and recorded samples
 
 
