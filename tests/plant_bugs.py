@@ -76,7 +76,7 @@ MUTANTS = (
     # the next ones are not aimed at one test: which file catches them, if any?
     Mutant("period-a-quarter", "bsr_gym/envs/articulated.py", "t_per or PAPER_STEPS * dt / 5)",
            "t_per or PAPER_STEPS * dt / 4)", ("tests/test_articulated.py", "tests/test_scenarios.py")),
-    Mutant("divergence-at-2000-rad-s", "bsr_gym/sim/articulated.py", "DIVERGENCE_JOINT_SPEED = 200.0",
+    Mutant("divergence-at-2000-rad-s", "bsr_gym/sim/articulated.py", "DIVERGENCE_JOINT_SPEED = 95.0",
            "DIVERGENCE_JOINT_SPEED = 2000.0", ("tests/test_articulated.py", "tests/test_env_contract.py",
                                               "tests/test_physics_pins.py")),
     Mutant("relevance-margin-wider", "optimizers/mutation.py", "rng.uniform(0.02, 0.15, genome.n_senses)",
