@@ -213,3 +213,13 @@ def test_the_robustness_command_prints_every_scenario_and_draws_the_plot(tmp_pat
     assert out.count("held-out-flat-") == 24 and "survived 24 of 24" in out
     assert (tmp_path / "held-out.png").read_bytes()[:4] == b"\x89PNG"
     assert cli.main(["robustness", "jello-jump"]) == 2 and cli.main(["robustness", "rex-walk", "--plot", "x.pdf"]) == 2
+
+
+def test_any_closed_loop_policy_plays_under_the_envs_scenarios():
+    """play_policy: a policy holding the rest pose is the time-based controller that holds it, bit for bit."""
+    scenario = Scenario(start_speed=0.3, start_direction=45.0, horizon=2.0, pushes=(Push(time=0.5, velocity=(0.1, 0, 0)),))
+    env = gym.make("BSR/BobBiped-v0", controller="time").unwrapped
+    held = env.play_policy(lambda i, q, body: np.zeros(20), scenario)
+    script = env.play(env.genome.holding(), scenario)
+    np.testing.assert_array_equal(held.com, script.com)
+    assert held.fell and env.task.score(held) == env.task.score(script)  # pushed and held stiff, he topples

@@ -193,22 +193,41 @@ class ArticulatedEnv(BSREnv, EzPickle):
         return dataclasses.replace(state, base_linear=tuple(float(v) for v in linear))
 
     def play(self, vector: np.ndarray, scenario: Scenario | None, timed: bool = False, stop_on_fall: bool = True):
+        controller = self.genome.decode(vector)
+
+        def drive(stage: _Stage, start: FigureState, n_steps: int, dt: float, common: dict):
+            if stage.senses is None:
+                self.policy = None
+                return stage.body.simulate(controller.angle_commands(n_steps, dt, start.command), start, **common)
+            self.policy = controller.policy(stage.senses, start.command, dt, record=self.record_senses)
+            return stage.body.simulate(None, start, policy=self.policy, n_steps=n_steps, **common)
+
+        return self._play(drive, scenario, timed, stop_on_fall)
+
+    def play_policy(self, policy, scenario: Scenario | None = None, stop_on_fall: bool = True):
+        """Play any closed-loop controller on this env's figure, start, ground and pushes (a
+        scenario's, or the env's own): ``policy(i, q, body)`` returns the joint targets (rad) for
+        physics step ``i`` from the joint angles ``q``, and may read ``body`` (an
+        :class:`ArticulatedBody`: its ``id``, ``foot_positions()``, ``center_of_mass()``). Returns the
+        trajectory; ``env.task.score(trajectory)`` is its fitness on this env's task."""
+        def drive(stage: _Stage, start: FigureState, n_steps: int, dt: float, common: dict):
+            self.policy = None
+            return stage.body.simulate(None, start, policy=lambda i, q: policy(i, q, stage.body), n_steps=n_steps,
+                                       **common)
+
+        return self._play(drive, scenario, False, stop_on_fall)
+
+    def _play(self, drive, scenario: Scenario | None, timed: bool, stop_on_fall: bool):
+        """One motion under a scenario: its ground's stage, start, horizon and pushes around ``drive``."""
         stage = self._stage(Ground() if scenario is None else scenario.ground)
         dt = self.world.config.time_step
         n_steps = self.n_steps if scenario is None else scenario.n_steps(self.n_steps, dt)
         record = steps_per_frame(dt, self.metadata["render_fps"]) if self.render_mode else self.record_poses
         kicks = stage.body.kicks(scenario.pushes, dt) if scenario is not None and scenario.pushes else None
-        start = self._start(scenario)
-        controller = self.genome.decode(vector)
         common = dict(stop_on_fall=stop_on_fall, timed=timed, record_every=record, track_feet=self.task.needs_feet,
                       kicks=kicks)
         self._play_steps = n_steps
-        if stage.senses is None:
-            self.policy = None
-            trajectory = stage.body.simulate(controller.angle_commands(n_steps, dt, start.command), start, **common)
-        else:
-            self.policy = controller.policy(stage.senses, start.command, dt, record=self.record_senses)
-            trajectory = stage.body.simulate(None, start, policy=self.policy, n_steps=n_steps, **common)
+        trajectory = drive(stage, self._start(scenario), n_steps, dt, common)
         self._plays.append((stage, trajectory))
         return trajectory
 

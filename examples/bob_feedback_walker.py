@@ -1,0 +1,128 @@
+"""Can Bob walk through pushes at all? A foot-placement walker with 12 gains, tuned by CMA-ES.
+
+    python examples/bob_feedback_walker.py                      # 6 s, then 10 s of training scenarios
+    python examples/bob_feedback_walker.py --held-out walker.json   # its held-out robustness
+
+Not a BSR controller: an existence proof for the body, against which the BSR searches of
+examples/robust_gaits.py can be read. A state machine in the manner of SIMBICON swaps the stance
+leg when the swing foot lands (or its time is up); the swing hip is aimed at a point that moves
+with the centre of mass's offset from the stance foot and its velocity (``theta = theta0 + cd d
++ cv v``, fore-aft and sideways), the swing knee folds in the first half of the swing, and the
+stance hip turns the pelvis back toward upright (pitch and roll). It plays through
+:meth:`ArticulatedEnv.play_policy`, on the env's own figure, pushes and task.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import bsr_gym  # noqa: F401  (first: it imports PyBullet without its banner)
+import cma
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+from scipy.spatial.transform import Rotation
+
+from bsr_gym.robustness import held_out, training_scenarios
+from bsr_gym.scenarios import as_scenarios
+
+GAINS = ("theta0", "cd", "cv", "psi0", "cd_side", "cv_side", "swing_knee", "swing_time", "k_pitch", "k_roll",
+         "lean", "kd_pitch")
+START = (0.2, 0.5, 0.2, 0.05, 0.5, 0.2, 0.6, 0.35, 0.5, 0.5, 0.0, 0.05)
+EVERY = 5  # physics steps between decisions: 48 Hz, the sensor controller's rate
+
+
+class FootPlacement:
+    """The walker's policy for one motion (``policy(i, q, body)`` of ``play_policy``)."""
+
+    def __init__(self, gains, angle_names: list[str]) -> None:
+        self.g = dict(zip(GAINS, gains))
+        self.g["swing_time"] = float(np.clip(self.g["swing_time"], 0.15, 0.8))
+        self.index = {name: k for k, name in enumerate(angle_names)}
+        self.stance, self.since, self.target = 1, 0, np.zeros(len(angle_names))
+
+    def __call__(self, i: int, q: np.ndarray, body) -> np.ndarray:
+        if i % EVERY:
+            return self.target
+        g, k, c = self.g, self.index, body.world.client
+        position, orientation = p.getBasePositionAndOrientation(body.id, physicsClientId=c)
+        linear, angular = p.getBaseVelocity(body.id, physicsClientId=c)
+        yaw, pitch, roll = Rotation.from_quat(orientation).as_euler("ZYX")
+        heading = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+        feet = body.foot_positions()
+        swing = 1 - self.stance
+        # the offset from the foot that stood until now (on the step the feet trade, the one that lifts)
+        d = heading @ (np.array(position[:2]) - feet[self.stance, :2])
+        v = heading @ np.array(linear[:2])
+        phase = (i - self.since) / 240 / g["swing_time"]
+        if (phase > 0.5 and feet[swing, 2] < 0.01) or phase > 1.5:  # landed, or too long in the air
+            self.stance, self.since, phase, swing = swing, i, 0.0, self.stance
+        sw, st = ("left", "right")[swing], ("left", "right")[self.stance]
+        side = 1.0 if sw == "left" else -1.0
+        t = np.zeros_like(self.target)
+        t[k[f"{sw}_thigh.theta"]] = np.clip(-(g["theta0"] + g["cd"] * d[0] + g["cv"] * v[0]), -1.0, 0.6)
+        t[k[f"{sw}_thigh.psi"]] = np.clip(side * g["psi0"] + g["cd_side"] * d[1] + g["cv_side"] * v[1], -0.3, 0.3)
+        t[k[f"{sw}_shin.theta"]] = g["swing_knee"] if phase < 0.5 else 0.05
+        t[k[f"{st}_shin.theta"]] = 0.05
+        t[k[f"{st}_thigh.theta"]] = np.clip(q[k[f"{st}_thigh.theta"]] + g["k_pitch"] * (pitch - g["lean"])
+                                            + g["kd_pitch"] * angular[1], -1.0, 0.6)
+        t[k[f"{st}_thigh.psi"]] = np.clip(q[k[f"{st}_thigh.psi"]] + g["k_roll"] * roll, -0.3, 0.3)
+        self.target = t
+        return t
+
+
+def fitness(env, gains, scenarios) -> float:
+    scores = []
+    for scenario in scenarios:
+        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names), scenario)
+        scores.append(env.task.diverged_fitness if trajectory.diverged else env.task.score(trajectory)[0])
+    return float(np.mean(scores))
+
+
+def search(env, start, horizon: float, budget: int, sigma: float, seed: int):
+    # like Bob's robust curriculum: pushed on roughly forward at the start, nothing later
+    scenarios = as_scenarios(training_scenarios(4, 11, horizon=horizon, start=(0.1, 0.3), directions=(-20, 20),
+                                                pushes=0))
+    es = cma.CMAEvolutionStrategy(list(start), sigma, {"seed": seed, "popsize": 12, "verbose": -9})
+    best, started = (-np.inf, None), time.perf_counter()
+    while es.countevals < budget:
+        candidates = es.ask()
+        scores = [fitness(env, x, scenarios) for x in candidates]
+        es.tell(candidates, [-s for s in scores])
+        if max(scores) > best[0]:
+            best = (max(scores), [float(v) for v in candidates[int(np.argmax(scores))]])
+        print(f"{horizon:g} s: {es.countevals} evaluations, best {best[0]:.3f}, {time.perf_counter() - started:.0f} s",
+              flush=True)
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="walker.json")
+    parser.add_argument("--held-out", dest="held", default=None, metavar="GAINS_JSON", help="only test these gains")
+    args = parser.parse_args()
+    env = gym.make("BSR/BobBiped-v0", controller="time").unwrapped
+    if args.held is None:
+        fit6, gains = search(env, START, 6.0, 1200, 0.2, 1)
+        fit10, gains = search(env, gains, 10.0, 3000, 0.05, 1)
+        with open(args.out, "w") as handle:
+            json.dump({"gains": dict(zip(GAINS, gains)), "fitness_6s": fit6, "fitness_10s": fit10}, handle, indent=1)
+        print(f"gains: {args.out}")
+    else:
+        try:
+            gains = [json.load(open(args.held))["gains"][name] for name in GAINS]
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            parser.error(f"--held-out needs a gains file written by this script ({error})")
+    survived = 0
+    for scenario in held_out("flat"):
+        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names), scenario)
+        ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240)
+        survived += ok
+        print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "
+              f"{env.task.score(trajectory)[1]['forward_steps']:.0f} alternating forward footfalls")
+    print(f"survived {survived} of 24 held-out flat scenarios")
+
+
+if __name__ == "__main__":
+    main()
