@@ -53,7 +53,7 @@ MUTANTS = (
            ("tests/test_sensor_bsr.py",), "arbitration"),
     Mutant("resume-keeps-stale-rows", "optimizers/driver.py",
            "folder.rewrite_history(history[:done])  # drop rows", "pass  # drop rows", ("tests/test_runs.py",), "kill_9"),
-    Mutant("push-backwards", "bsr_gym/sim/articulated.py", "np.add(linear, dv)", "np.subtract(linear, dv)",
+    Mutant("push-backwards", "bsr_gym/sim/pushes.py", "np.add(linear, dv)", "np.subtract(linear, dv)",
            ("tests/test_scenarios.py",), "velocity_push"),
     Mutant("aggregate-min-is-mean", "bsr_gym/scenarios.py", "return float(np.min(fitnesses))",
            "return float(np.mean(fitnesses))", ("tests/test_scenarios.py",), "aggregate"),

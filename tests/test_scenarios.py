@@ -11,6 +11,7 @@ from bsr_gym.robustness import (BUMPS, HELD_OUT_SEED, HELD_OUT_SIZE, PUSH_SPEEDS
                                 robustness_report, training_scenarios)
 from bsr_gym.scenarios import Ground, Push, Scenario, as_scenarios
 from bsr_gym.sim.articulated import ArticulatedBody
+from bsr_gym.sim.pushes import push_schedule
 from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.characters.quadrupeds import REX
 
@@ -31,7 +32,7 @@ def test_a_velocity_push_changes_the_centre_of_mass_velocity_by_its_size():
     world = World(PhysicsConfig(gravity=0.0))  # no gravity, no ground contact: only the push moves him
     body = ArticulatedBody(world, REX)
     lifted = type(body.rest)(**{**body.rest.__dict__, "base_position": (0.0, 0.0, 2.0)})
-    kicks = body.kicks([Push(time=10 * DT, velocity=(0.2, -0.1, 0.0))], DT)
+    kicks = push_schedule(body, [Push(time=10 * DT, velocity=(0.2, -0.1, 0.0))], DT)
     from bsr_gym.sim.articulated import ArticulatedMotion
 
     motion = ArticulatedMotion(body, lifted, 30, kicks=kicks)
@@ -51,7 +52,7 @@ def test_a_force_push_gives_the_impulse_force_times_duration():
     force, duration = (0.0, 60.0, 0.0), 0.1
     from bsr_gym.sim.articulated import ArticulatedMotion
 
-    motion = ArticulatedMotion(body, lifted, 60, kicks=body.kicks([Push(time=0.0, force=force, duration=duration)], DT))
+    motion = ArticulatedMotion(body, lifted, 60, kicks=push_schedule(body, [Push(time=0.0, force=force, duration=duration)], DT))
     for _ in range(60):
         q, qd = motion.read()
         motion.advance(np.zeros(20), q, qd)

@@ -17,6 +17,7 @@ from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
+from bsr_gym.sim.pushes import push_schedule
 from bsr_gym.sim.senses import Senses, sense_count
 from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.tasks.articulated import TASKS, headings, make_task
@@ -223,7 +224,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
         dt = self.world.config.time_step
         n_steps = self.n_steps if scenario is None else scenario.n_steps(self.n_steps, dt)
         record = steps_per_frame(dt, self.metadata["render_fps"]) if self.render_mode else self.record_poses
-        kicks = stage.body.kicks(scenario.pushes, dt) if scenario is not None and scenario.pushes else None
+        kicks = push_schedule(stage.body, scenario.pushes, dt) if scenario is not None and scenario.pushes else None
         common = dict(stop_on_fall=stop_on_fall, timed=timed, record_every=record, track_feet=self.task.needs_feet,
                       kicks=kicks)
         self._play_steps = n_steps

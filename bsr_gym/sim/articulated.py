@@ -13,7 +13,6 @@ stepSimulation, measured 2-4 times slower (benchmarks/bench_articulated.py).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import pybullet as p
@@ -253,7 +252,7 @@ class ArticulatedBody:
         callable ``policy(k, joint_angles) -> target angles`` called every step.
         ``record_every`` > 0 also keeps the pose every that many steps (for rendering);
         ``track_feet`` the feet's positions at every sample (for a task that counts steps);
-        ``kicks`` the pushes of a scenario (:meth:`kicks`).
+        ``kicks`` the pushes of a scenario (:func:`bsr_gym.sim.pushes.push_schedule`).
         """
         n_steps = len(commands) if commands is not None else int(n_steps)
         motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet, kicks)
@@ -273,45 +272,6 @@ class ArticulatedBody:
         if not self.world.terrain.flat:
             soles[:, 2] -= self.world.terrain.height_at(soles[:, :2])
         return soles
-
-    def kicks(self, pushes, dt: float) -> dict[int, Callable[[], None]]:
-        """Physics step -> what to do to the figure just before that step, for a scenario's pushes:
-        a velocity change of the whole figure (the root's velocity; the links follow through the
-        joint tree), or a force on the root's centre of mass at every step of its duration."""
-        c = self.world.client
-        actions: dict[int, list[Callable[[], None]]] = {}
-
-        def change_velocity(dv: tuple) -> Callable[[], None]:
-            def kick() -> None:
-                linear, angular = p.getBaseVelocity(self.id, physicsClientId=c)
-                p.resetBaseVelocity(self.id, np.add(linear, dv).tolist(), angular, physicsClientId=c)
-            return kick
-
-        def apply_force(force: tuple) -> Callable[[], None]:
-            def kick() -> None:
-                at = p.getBasePositionAndOrientation(self.id, physicsClientId=c)[0]
-                p.applyExternalForce(self.id, -1, force, at, p.WORLD_FRAME, physicsClientId=c)
-            return kick
-
-        for push in pushes:
-            first = int(round(push.time / dt))
-            if any(push.velocity):
-                actions.setdefault(first, []).append(change_velocity(push.velocity))
-            if any(push.force):
-                kick = apply_force(push.force)
-                for k in range(first, first + max(1, int(round(push.duration / dt)))):
-                    actions.setdefault(k, []).append(kick)
-
-        def run_all(kicks: list) -> Callable[[], None]:
-            if len(kicks) == 1:
-                return kicks[0]
-
-            def kick_all() -> None:
-                for kick in kicks:
-                    kick()
-            return kick_all
-
-        return {k: run_all(v) for k, v in actions.items()}
 
     def link_frame(self, link: int) -> tuple[tuple, tuple]:
         """World position and orientation of a link's frame now (-1: the root)."""
