@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from optimizers.evaluation import make_evaluator
+from bsr_gym.optimizers.evaluation import make_evaluator
 
 
 def rate(env_id: str, workers: int, batches: np.ndarray, executor: str = "process") -> float:

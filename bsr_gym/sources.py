@@ -21,7 +21,7 @@ EVALUATION_ONLY = ("n_steps", "horizon", "scenarios", "aggregate", "task_options
 def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
     """(env id, vector, env kwargs) from a shipped controller's name, a run folder, or a
     .json/.npy vector and --env."""
-    import optimizers
+    from bsr_gym import optimizers
     from bsr_gym import pretrained
 
     path = Path(source)
@@ -58,7 +58,7 @@ def start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:
     from gymnasium.envs.registration import load_env_creator
 
     from bsr_gym import pretrained
-    from optimizers.run_folder import jsonable
+    from bsr_gym.optimizers.run_folder import jsonable
 
     if source in pretrained.names():
         shipped = pretrained.load(source)

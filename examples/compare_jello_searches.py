@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-import optimizers
-from optimizers import plots
+from bsr_gym import optimizers
+from bsr_gym.optimizers import plots
 
 SEARCHES = ["shc", "sa", "sphc-random", "cmaes", "ppo"]
 

@@ -13,7 +13,7 @@ thresholds (:mod:`bsr_gym.metrics`), was found.
 
 Rex's task is three searches in a row, each starting where the previous controllers left him.
 Bob's sensor walk (``bob-sensor-seeded``) starts from a seed made of his walking time-based
-controller (:mod:`optimizers.seeding`); ``bob-sensor`` is the same search from scratch.
+controller (:mod:`bsr_gym.optimizers.seeding`); ``bob-sensor`` is the same search from scratch.
 """
 from __future__ import annotations
 
@@ -29,9 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 import bsr_gym  # noqa: F401  (registers the envs)
-import optimizers
-
-
+from bsr_gym import optimizers
 @dataclass(frozen=True)
 class Search:
     """One task of the reproduction: one or more segments searched one after another."""
@@ -84,7 +82,7 @@ def read_improvements(folder: Path) -> list[dict]:
 def sensor_seed(name: str, out: Path) -> dict:
     """The seed of a seeded task, made once and kept in ``out/name/seed.json`` (it is deterministic)."""
     from bsr_gym import pretrained
-    from optimizers.seeding import seed_from_time
+    from bsr_gym.optimizers.seeding import seed_from_time
 
     path = out / name / "seed.json"
     if not path.exists():
@@ -159,7 +157,7 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
     from bsr_gym import pretrained
     from bsr_gym.metrics import motion_report
     from bsr_gym.render import write_video
-    from optimizers import plots
+    from bsr_gym.optimizers import plots
 
     lines = ["| task | optimizer | segment | fitness | passes | evaluations to acceptable | wall time to acceptable "
              "| evaluations | wall time |", "|---|---|---|---|---|---|---|---|---|"]

@@ -12,9 +12,7 @@ import json
 import os
 from pathlib import Path
 
-import optimizers
-
-
+from bsr_gym import optimizers
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=2000, help="evaluations per segment")

@@ -44,8 +44,7 @@ def folder_of(out: Path, env_id: str, label: str, seed: int) -> Path:
 def run(job: tuple) -> dict:
     """One (env, method, seed) run on one core; skipped when its folder holds a finished run."""
     import bsr_gym
-    import optimizers
-
+    from bsr_gym import optimizers
     env_id, label, seed, steps, out = job
     folder = folder_of(Path(out), env_id, label, seed)
     status = folder / "status.json"
@@ -101,7 +100,7 @@ def replayable(folder: Path, env_id: str, label: str) -> float:
     """What the run leaves you to replay: a search's best controller (its best fitness, exactly),
     or a per-step agent's final policy acting deterministically (its best episode was a sample)."""
     import bsr_gym
-    from optimizers import load_history
+    from bsr_gym.optimizers import load_history
 
     optimizer, per_step = METHODS[label]
     if not per_step:
@@ -113,7 +112,7 @@ def report(runs: list[dict], out: Path, steps: int, seeds: int) -> None:
     import gymnasium as gym
 
     import bsr_gym  # noqa: F401
-    from optimizers import load_history, plots
+    from bsr_gym.optimizers import load_history, plots
 
     lines = [f"Budget: {steps:,} simulation steps per run, {seeds} seeds (fitness: mean, [min, max]). "
              "*Best episode*: the best fitness of any evaluation or episode of the run. *Replayable*: a "

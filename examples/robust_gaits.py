@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import bsr_gym  # noqa: F401  (registers the envs)
-import optimizers
+from bsr_gym import optimizers
 from bsr_gym import pretrained
 from bsr_gym.robustness import robustness_report, training_scenarios
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-import optimizers
-from optimizers import plots
+from bsr_gym import optimizers
+from bsr_gym.optimizers import plots
 
 CASES = [("BSR/RexWalk-v0", "time"), ("BSR/RexWalk-v0", "sensor"), ("BSR/BobBiped-v0", "time"), ("BSR/BobBiped-v0", "sensor")]
 

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import register
-from optimizers.hill_climbing import StochasticHillClimbing
+from bsr_gym.optimizers.base import register
+from bsr_gym.optimizers.hill_climbing import StochasticHillClimbing
 
 
 @register

@@ -118,6 +118,11 @@ def _load_entry_points() -> None:
             register(cls)
 
 
+def registered() -> dict[str, type[Optimizer]]:
+    """The registry as it stands (without loading plug-ins): name -> class."""
+    return dict(_REGISTRY)
+
+
 def available() -> list[str]:
     """Every registered optimizer name, ours and those of installed plug-ins."""
     _load_entry_points()

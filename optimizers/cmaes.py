@@ -9,7 +9,7 @@ with warnings.catch_warnings():  # without the viz extra pycma warns on import t
     warnings.filterwarnings("ignore", message="Could not import matplotlib", category=UserWarning)
     import cma
 
-from optimizers.base import Optimizer, register
+from bsr_gym.optimizers.base import Optimizer, register
 
 
 @register

@@ -5,33 +5,15 @@ import os
 import pickle
 import time
 import warnings
-from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
 
-from optimizers.base import Optimizer, check_name, make
-from optimizers.evaluation import check_executor, make_evaluator
-from optimizers.run_folder import HISTORY_DTYPE, RunFolder, current_history
-
-
-@dataclass
-class Result:
-    """What a run found, and every evaluation it made on the way."""
-
-    env_id: str
-    optimizer: str
-    seed: int
-    budget: int
-    best_x: np.ndarray
-    best_fitness: float
-    best_info: dict
-    controller: Any
-    history: np.ndarray  # structured: index, fitness, best (so far), elapsed (s), steps (simulation steps so far)
-    seconds: float
-    retried: int = 0  # evaluations re-run because their worker died
-    hyperparameters: dict = field(default_factory=dict)
+from bsr_gym.optimizers.base import Optimizer, check_name, make
+from bsr_gym.optimizers.evaluation import check_executor, make_evaluator
+from bsr_gym.optimizers.result import Result
+from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, current_history
 
 
 def load_history(folder: str | os.PathLike) -> np.ndarray:
@@ -67,10 +49,10 @@ def optimize(
     stops after the batch that used them up (evaluations that end early, by a fall, cost less),
     and the optimizer plans for ``steps / n_steps`` evaluations unless ``budget`` says otherwise.
     On a per-step twin (``BSR/RexWalkControl-v0``) ``optimizer`` is an SB3 agent (``ppo``, ``sac``,
-    ``td3``) acting at every control step; see :mod:`optimizers.per_step`. The history has a row
+    ``td3``) acting at every control step; see :mod:`bsr_gym.optimizers.per_step`. The history has a row
     per evaluation (per episode on a twin) with the simulation steps used so far.
 
-    ``out`` writes a run folder (``optimizers.run_folder``) as the run goes, with a checkpoint
+    ``out`` writes a run folder (``bsr_gym.optimizers.run_folder``) as the run goes, with a checkpoint
     every ``checkpoint_every`` evaluations; ``resume=True`` continues the run in ``out`` from its
     last checkpoint and ends with the same result as an uninterrupted run.
     """
@@ -88,7 +70,7 @@ def optimize(
     episode_steps = probe.unwrapped.n_steps
     if hasattr(probe.unwrapped, "motion_env"):  # a per-step twin
         probe.close()
-        from optimizers.per_step import learn_per_step
+        from bsr_gym.optimizers.per_step import learn_per_step
 
         return learn_per_step(env_id, optimizer, steps or (budget or 1000) * episode_steps, seed, callback,
                               env_kwargs, out, resume, **hyperparameters)
@@ -211,7 +193,7 @@ def _room(history: np.ndarray, n: int) -> np.ndarray:
 def _check_same_run(saved: dict, asked: dict) -> None:
     import json
 
-    from optimizers.run_folder import jsonable
+    from bsr_gym.optimizers.run_folder import jsonable
 
     normal = json.loads(json.dumps(asked, default=jsonable))
     different = [k for k in ("env_id", "optimizer", "seed", "budget", "steps", "hyperparameters", "env_kwargs")

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import Optimizer, register
-from optimizers.mutation import Mutator
+from bsr_gym.optimizers.base import Optimizer, register
+from bsr_gym.optimizers.mutation import Mutator
 
 
 @register

@@ -21,16 +21,9 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from optimizers.run_folder import HISTORY_DTYPE, RunFolder
-
-# registry name -> (SB3 class, defaults for 48 Hz locomotion on CPU; any may be overridden)
-ALGORITHMS: dict[str, tuple[str, dict[str, Any]]] = {
-    "ppo": ("PPO", {"n_steps": 1024, "batch_size": 64, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99,
-                    "policy_kwargs": {"net_arch": [64, 64]}}),
-    "sac": ("SAC", {"learning_starts": 1000, "batch_size": 256, "gamma": 0.99, "policy_kwargs": {"net_arch": [64, 64]}}),
-    "td3": ("TD3", {"learning_starts": 1000, "batch_size": 256, "gamma": 0.99, "policy_kwargs": {"net_arch": [64, 64]}}),
-}
-
+from bsr_gym.optimizers.result import Result
+from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder
+from bsr_gym.optimizers.sb3 import sb3_agents
 
 class EpisodeLog(gym.Wrapper):
     """Sums each episode's rewards in float64 (SB3 keeps float32) and counts simulation steps."""
@@ -67,14 +60,13 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from optimizers.driver import Result
-
-    if not isinstance(optimizer, str) or optimizer not in ALGORITHMS:
+    agents = sb3_agents()
+    if not isinstance(optimizer, str) or optimizer not in agents:
         raise ValueError(f"a per-step twin ({env_id}) is learned by an SB3 agent; optimizer must be one of "
-                         f"{sorted(ALGORITHMS)}, got {optimizer!r} (searches use the one-step env)")
+                         f"{sorted(agents)}, got {optimizer!r} (searches use the one-step env)")
     if resume:
         raise ValueError("per-step agents cannot resume (the learner is live mid-rollout); start the run again")
-    algorithm, defaults = ALGORITHMS[optimizer]
+    algorithm, defaults = agents[optimizer].algorithm, agents[optimizer].per_step_defaults
     settings = copy.deepcopy({**defaults, **hyperparameters})  # SB3 edits policy_kwargs in place
     config = {"env_id": env_id, "optimizer": optimizer, "seed": seed, "budget": None, "steps": steps,
               "hyperparameters": {"n_envs": n_envs, **hyperparameters}, "env_kwargs": env_kwargs or {}}

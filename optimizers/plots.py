@@ -12,7 +12,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from optimizers.driver import load_history
+from bsr_gym.optimizers.driver import load_history
 
 History = np.ndarray
 

@@ -6,8 +6,8 @@ from collections import deque
 
 import numpy as np
 
-from optimizers.base import Optimizer, register
-from optimizers.mutation import Mutator
+from bsr_gym.optimizers.base import Optimizer, register
+from bsr_gym.optimizers.mutation import Mutator
 
 
 @register

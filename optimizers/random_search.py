@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.base import Optimizer, register
+from bsr_gym.optimizers.base import Optimizer, register
 
 
 @register

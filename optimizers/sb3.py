@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from optimizers.base import Optimizer, register
+from bsr_gym.optimizers.base import Optimizer, register
 
 _STOP, _FINISHED = object(), object()
 
@@ -83,7 +83,9 @@ class SB3Agent(Optimizer):
     """
 
     algorithm: ClassVar[str] = ""
-    defaults: ClassVar[dict[str, Any]] = {}
+    defaults: ClassVar[dict[str, Any]] = {}  # on the one-step env
+    # on a per-step twin (:mod:`bsr_gym.optimizers.per_step`): 48 Hz locomotion on CPU
+    per_step_defaults: ClassVar[dict[str, Any]] = {}
     supports_checkpoint = False  # the learner is a live thread mid-rollout; runs restart instead
 
     def __init__(self, problem, seed=0, budget=None, n_envs: int = 1, **hp: Any) -> None:
@@ -150,6 +152,8 @@ class PPOAgent(SB3Agent):
     algorithm = "PPO"
     defaults = {"n_steps": 32, "batch_size": 32, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.0,
                 "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.0}}
+    per_step_defaults = {"n_steps": 1024, "batch_size": 64, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99,
+                         "policy_kwargs": {"net_arch": [64, 64]}}
 
 
 @register
@@ -159,6 +163,7 @@ class SACAgent(SB3Agent):
     name = "sac"
     algorithm = "SAC"
     defaults = {"learning_starts": 50, "batch_size": 64, "gamma": 0.0, "policy_kwargs": {"net_arch": [64, 64]}}
+    per_step_defaults = {"learning_starts": 1000, "batch_size": 256, "gamma": 0.99, "policy_kwargs": {"net_arch": [64, 64]}}
 
     def algorithm_settings(self, settings: dict, budget: int | None) -> dict:
         return {"buffer_size": settings.get("buffer_size", max(int(budget or 100_000), 100))}
@@ -178,3 +183,10 @@ class TD3Agent(SACAgent):
         if "action_noise" not in settings:
             extra["action_noise"] = NormalActionNoise(np.zeros(self.dim), np.full(self.dim, 0.2))
         return extra
+
+
+def sb3_agents() -> dict[str, type[SB3Agent]]:
+    """The one registry's SB3 agents, by name: the same agents search one-step envs and learn twins."""
+    from bsr_gym.optimizers.base import registered
+
+    return {name: cls for name, cls in registered().items() if isinstance(cls, type) and issubclass(cls, SB3Agent)}

@@ -6,12 +6,15 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bsr_gym.characters.bob import BOB
-from bsr_gym.characters.quadrupeds import CUJO, REX
 from bsr_gym.controllers.time_bsr import AngleRule, TimeBSR, TimeBSRGenome
 from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.sim.articulated import ArticulatedBody, ArticulatedMotion
 from bsr_gym.sim.world import PhysicsConfig, World
+from bsr_gym.characters import load_character
+
+BOB = load_character("bob")
+CUJO = load_character("cujo")
+REX = load_character("rex")
 
 ARTICULATED = ["BSR/CujoBound-v0", "BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/BobBiped-v0"]
 
@@ -170,8 +173,10 @@ def test_prelude_starts_exactly_where_the_prelude_ended(rng):
 
 
 def test_unknown_names_are_refused():
-    with pytest.raises(ValueError, match=r"valid: \['bob', 'cujo', 'rex'\]"):
+    with pytest.raises(ValueError, match=r"unknown character 'rover'; shipped: bob, cujo, mr_jello, rex, or the path"):
         ArticulatedEnv("rover", "walk")
+    with pytest.raises(ValueError, match=r"'Mr. Jello' is of kind 'mass_spring'; this env takes kind 'articulated' or 'urdf'"):
+        ArticulatedEnv("mr_jello", "walk")
     with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['sensor', 'time', 'time-symmetric'\]"):
         ArticulatedEnv("rex", "walk", controller="neural")
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import optimizers
+from bsr_gym import optimizers
 from bsr_gym import cli
 
 JUMP = "BSR/MrJelloJump-v0"
@@ -104,7 +104,7 @@ def test_without_the_extras_each_command_names_the_extra(jello_run, tmp_path):
         one_line_error(bsr_gym(*args, prelude=hide_viz), "pip install 'bsr-gym[viz]'")
     hide_rl = "import sys; sys.modules['stable_baselines3'] = None"
     one_line_error(bsr_gym("train", JUMP, "--optimizer", "ppo", prelude=hide_rl), "pip install 'bsr-gym[rl]'")
-    code = (f"{hide_rl}\nimport optimizers\ntry:\n    optimizers.optimize('{JUMP}', 'ppo', budget=2)\n"
+    code = (f"{hide_rl}\nfrom bsr_gym import optimizers\ntry:\n    optimizers.optimize('{JUMP}', 'ppo', budget=2)\n"
             "except ValueError as error:\n    print(error)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert "needs the rl extra" in out.stdout
@@ -151,12 +151,12 @@ def test_a_resume_mends_a_truncated_best_json(tmp_path):
 
 def test_workers_from_a_script_without_a_main_guard_are_refused_with_what_to_add(tmp_path):
     script = tmp_path / "search.py"
-    script.write_text(f"import optimizers\noptimizers.optimize('{JUMP}', 'shc', budget=4, workers=2, "
+    script.write_text(f"from bsr_gym import optimizers\noptimizers.optimize('{JUMP}', 'shc', budget=4, workers=2, "
                       "env_kwargs={'n_steps': 50}, out='run')\n")
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert out.returncode == 1 and 'if __name__ == "__main__":' in out.stderr and "search.py:2" in out.stderr
     assert not (tmp_path / "run").exists()  # refused before the folder was made
-    script.write_text(f"import optimizers\nif __name__ == '__main__':\n    print(optimizers.optimize('{JUMP}', 'shc', "
+    script.write_text(f"from bsr_gym import optimizers\nif __name__ == '__main__':\n    print(optimizers.optimize('{JUMP}', 'shc', "
                       "budget=4, workers=2, env_kwargs={'n_steps': 50}).best_fitness)\n")
     assert subprocess.run([sys.executable, str(script)], capture_output=True, timeout=120, cwd=tmp_path).returncode == 0
 

@@ -3,10 +3,12 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bsr_gym.characters.mr_jello import MR_JELLO
 from bsr_gym.controllers.mass_spring_bsr import MassSpringBSR, MassSpringGenome, SpringRule
 from bsr_gym.sim.mass_spring import MassSpringBody
 from bsr_gym.sim.world import PhysicsConfig, World
+from bsr_gym.characters import load_character
+
+MR_JELLO = load_character("mr_jello")
 
 
 @pytest.fixture(scope="module")

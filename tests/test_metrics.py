@@ -2,8 +2,11 @@
 import numpy as np
 import pytest
 
-from bsr_gym.characters.quadrupeds import CUJO, REX
-from bsr_gym.metrics import BARS, Footfall, alternating_forward_steps, body_length, footfalls, motion_report
+from bsr_gym.metrics import Footfall, bars_of, alternating_forward_steps, body_length, footfalls, motion_report
+from bsr_gym.characters import load_character
+
+CUJO = load_character("cujo")
+REX = load_character("rex")
 
 
 def test_body_length_is_head_and_body():
@@ -42,8 +45,11 @@ def test_alternating_forward_steps_counts_the_longest_run():
 def test_every_env_has_bars_and_a_report_checks_them():
     import bsr_gym
 
-    assert set(BARS) == set(bsr_gym.ENV_SPECS)
+    for env_id in bsr_gym.ENV_SPECS:  # every task lists its bars (bsr_gym.tasks), so every env has some
+        assert bars_of(env_id), env_id
+    with pytest.raises(ValueError, match="unknown bar set 'hard'; valid: paper, robust"):
+        bars_of("BSR/RexWalk-v0", "hard")
     report = motion_report("BSR/RexWalk-v0", np.zeros(87), {"n_steps": 200})
-    assert [says for says, *_ in report.checks] == [bar.says for bar in BARS["BSR/RexWalk-v0"]]
+    assert [says for says, *_ in report.checks] == [bar.says for bar in bars_of("BSR/RexWalk-v0")]
     assert not report.passed  # the rest pose does not walk
     assert report.metrics["body_length"] == pytest.approx(0.75) and report.metrics["footfalls"] == 0  # standing

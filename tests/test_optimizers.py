@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.stats import mannwhitneyu
 
-import optimizers
+from bsr_gym import optimizers
 from bsr_gym.controllers.mass_spring_bsr import MassSpringBSR
-from optimizers.mutation import Mutator, rule_mutation, table_operator
+from bsr_gym.optimizers.mutation import Mutator, rule_mutation, table_operator
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = {"sphc": {"initial": 12, "population": 4}, "sphc-random": {"population": 4}}
@@ -99,7 +99,7 @@ def test_external_plugin_is_found_through_its_entry_point(tmp_path):
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: bsr-plugin-example\nVersion: 0.1.0\n")
     (dist / "entry_points.txt").write_text("[bsr_gym.optimizers]\none-plus-one = bsr_plugin_example:OnePlusOne\n")
     code = textwrap.dedent("""
-        import optimizers
+        from bsr_gym import optimizers
         assert "one-plus-one" in optimizers.available(), optimizers.available()
         r = optimizers.optimize("BSR/MrJelloJump-v0", "one-plus-one", budget=6, seed=1, workers=1)
         print(r.optimizer, len(r.history))
@@ -150,7 +150,7 @@ def genome():
     return gym.make("BSR/MrJelloJump-v0").unwrapped.genome
 
 
-# The paper's Table 1, written out here (not read from optimizers.mutation): probability, action,
+# The paper's Table 1, written out here (not read from bsr_gym.optimizers.mutation): probability, action,
 # what it changes, and how much of it: one entry, or every rest length of one rule
 PAPER_TABLE_1 = [(0.1, "creep", "time", "one"), (0.2, "creep", "rest_length", "one"),
                  (0.2, "creep", "rest_length", "rule"), (0.1, "randomize", "time", "one"),

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import bsr_gym
-import optimizers
+from bsr_gym import optimizers
 from bsr_gym.sim.articulated import ArticulatedMotion
 from bsr_gym.sim.mass_spring import MassSpringMotion
 
@@ -31,8 +31,10 @@ def test_twins_pass_gymnasium_and_sb3_env_checkers(twin_id):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # SB3's checker warns about anything it would not train well on
         sb3_check_env(env.unwrapped)
-    # one target per joint angle (10 joints of 2 angles each figure) or per spring (Mr. Jello's 24)
-    assert env.action_space.shape == ((24,) if "MrJello" in twin_id else (20,))
+    # one target per joint angle (10 joints of 2 angles each rod figure, 12 motors each robot) or per
+    # spring (Mr. Jello's 24, the worm's 60)
+    expected = {"MrJello": 24, "Worm": 60, "A1": 12, "Laikago": 12, "MiniCheetah": 12}
+    assert env.action_space.shape == (next((n for k, n in expected.items() if k in twin_id), 20),)
     env.close()
 
 

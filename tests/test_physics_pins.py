@@ -8,11 +8,13 @@ import pybullet as p
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bsr_gym.characters.mr_jello import MR_JELLO
-from bsr_gym.characters.quadrupeds import REX
 from bsr_gym.sim.articulated import ArticulatedBody, ArticulatedMotion
 from bsr_gym.sim.mass_spring import MassSpringBody
 from bsr_gym.sim.world import PhysicsConfig, World
+from bsr_gym.characters import load_character
+
+MR_JELLO = load_character("mr_jello")
+REX = load_character("rex")
 
 G = 9.81
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import optimizers
-from optimizers.base import Optimizer
+from bsr_gym import optimizers
+from bsr_gym.optimizers.base import Optimizer
 
 JUMP = "BSR/MrJelloJump-v0"
 CHEAP = {"n_steps": 120}
@@ -184,7 +184,7 @@ def test_a_run_never_writes_into_a_folder_that_is_not_its_own(tmp_path):
 def test_a_full_disk_at_the_first_checkpoint_leaves_a_folder_that_resumes(tmp_path, monkeypatch):
     import errno
 
-    import optimizers.run_folder as run_folder
+    import bsr_gym.optimizers.run_folder as run_folder
 
     reference = optimizers.optimize(JUMP, "sa", budget=30, seed=3, workers=1, env_kwargs=CHEAP)
     out = tmp_path / "run"

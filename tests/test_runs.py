@@ -10,8 +10,8 @@ import time
 import numpy as np
 import pytest
 
-import optimizers
-from optimizers.evaluation import ProcessEvaluator, SerialEvaluator
+from bsr_gym import optimizers
+from bsr_gym.optimizers.evaluation import ProcessEvaluator, SerialEvaluator
 
 JUMP = "BSR/MrJelloJump-v0"
 CHEAP = {"n_steps": 120}

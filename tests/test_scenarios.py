@@ -5,7 +5,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import optimizers
+from bsr_gym import optimizers
 from bsr_gym import pretrained
 from bsr_gym.robustness import (BUMPS, HELD_OUT_SEED, HELD_OUT_SIZE, PUSH_SPEEDS, PUSH_TIMES, START_SPEEDS, held_out,
                                 robustness_report, training_scenarios)
@@ -13,7 +13,9 @@ from bsr_gym.scenarios import Ground, Push, Scenario, as_scenarios
 from bsr_gym.sim.articulated import ArticulatedBody
 from bsr_gym.sim.pushes import push_schedule
 from bsr_gym.sim.world import PhysicsConfig, World
-from bsr_gym.characters.quadrupeds import REX
+from bsr_gym.characters import load_character
+
+REX = load_character("rex")
 
 DT = 1 / 240
 

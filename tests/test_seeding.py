@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bsr_gym import pretrained
-from optimizers.seeding import record_time_motion, seed_from_time
+from bsr_gym.optimizers.seeding import record_time_motion, seed_from_time
 
 BOB = "BSR/BobBiped-v0"
 

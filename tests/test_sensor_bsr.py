@@ -5,7 +5,7 @@ import pytest
 
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule
 from bsr_gym.envs.articulated import ArticulatedEnv
-from optimizers.mutation import Mutator, relevance_rule
+from bsr_gym.optimizers.mutation import Mutator, relevance_rule
 
 
 def test_parameter_counts_match_the_paper(capsys):
@@ -94,8 +94,7 @@ def test_sensor_mutation_creeps_or_adds_a_relevant_rule():
 
 
 def test_population_enrichment_makes_rules_fire_and_the_driver_records_senses():
-    import optimizers
-
+    from bsr_gym import optimizers
     env_kwargs = {"n_steps": 200}
     genome = gym.make("BSR/BobBiped-v0", **env_kwargs).unwrapped.genome
     opt = optimizers.make("sphc", genome, seed=0, initial=6, population=6)
@@ -113,7 +112,7 @@ def test_the_relevance_rule_contains_a_point_of_the_path_and_is_the_most_specifi
     (l in [0.5, 2], d the path's local direction) plus a margin of 0.02-0.15 per sense, halved until
     it is the most specific stimulus containing s. Here every other rule is the path's tight
     bounding box, more specific than a first try, so only the halving can make it win."""
-    from optimizers.mutation import relevance_rule
+    from bsr_gym.optimizers.mutation import relevance_rule
 
     genome = ArticulatedEnv("bob", "biped_walk", controller="sensor").genome
     n, rng = genome.n_senses, np.random.default_rng(5)
@@ -141,7 +140,7 @@ def test_the_relevance_rule_contains_a_point_of_the_path_and_is_the_most_specifi
 def test_a_relevance_rule_without_rivals_has_the_documented_margins():
     """With no other stimulus at the path, no halving: each sense's bounds are the point and the
     point plus l d (l in [0.5, 2]), widened by a margin in [0.02, 0.15] on each side."""
-    from optimizers.mutation import relevance_rule
+    from bsr_gym.optimizers.mutation import relevance_rule
 
     genome = ArticulatedEnv("bob", "biped_walk", controller="sensor").genome
     n, rng = genome.n_senses, np.random.default_rng(6)

@@ -27,6 +27,18 @@ class Rod:
     psi_limits: tuple[float, float] = (-0.3, 0.3)
     max_torque: float = 20.0  # N m on each of the joint's two axes
     contacts: tuple[float, ...] = ()  # contact spheres at these fractions along start -> end
+    feet: tuple[float, ...] = ()  # which of those contacts are feet (they count footfalls)
+
+    def __post_init__(self) -> None:
+        if not set(self.feet) <= set(self.contacts):
+            raise ValueError(f"rod {self.name!r}: feet {list(self.feet)} must be among its contacts {list(self.contacts)}")
+        if self.axes[0] not in "xyz" or self.axes[1] not in "xyz" or self.axes[0] == self.axes[1] or len(self.axes) != 2:
+            raise ValueError(f"rod {self.name!r}: axes must be two different of 'x', 'y', 'z', got {list(self.axes)}")
+        if self.mass <= 0 or self.radius <= 0 or self.length <= 0 or self.max_torque <= 0:
+            raise ValueError(f"rod {self.name!r}: mass, radius, length and max_torque must be positive")
+        for label, (low, high) in (("theta_limits", self.theta_limits), ("psi_limits", self.psi_limits)):
+            if not low <= 0.0 <= high:
+                raise ValueError(f"rod {self.name!r}: {label} must hold the rest angle 0, got {[low, high]}")
 
     @property
     def vector(self) -> np.ndarray:
@@ -67,8 +79,11 @@ class ArticulatedSpec:
     fall_height: float = 0.5
     fall_tilt_cos: float = 0.5
     start_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m/s
+    description: str = ""
 
     def __post_init__(self) -> None:
+        if not self.rods:
+            raise ValueError(f"{self.name}: a figure needs at least one rod")
         names = [r.name for r in self.rods]
         if len(set(names)) != len(names) or self.rods[0].parent is not None:
             raise ValueError(f"{self.name}: rod names must be unique and rods[0] the root")
@@ -98,9 +113,10 @@ class ArticulatedSpec:
         return [(r.name, f) for r in self.rods for f in r.contacts]
 
     @property
-    def feet(self) -> list[int]:
-        """Indices (in :attr:`contact_points`) of the feet: the contact points at the far end of a shin."""
-        return [k for k, (rod, fraction) in enumerate(self.contact_points) if rod.endswith("shin") and fraction == 1.0]
+    def foot_indices(self) -> list[int]:
+        """Indices (in :attr:`contact_points`) of the feet: the contacts each rod lists in ``feet``."""
+        feet = {(r.name, f) for r in self.rods for f in r.feet}
+        return [k for k, point in enumerate(self.contact_points) if point in feet]
 
     @property
     def total_mass(self) -> float:

@@ -15,8 +15,8 @@ from bsr_gym.cli.train import _seed, _train
 
 def build_parser() -> argparse.ArgumentParser:
     import bsr_gym
-    import optimizers
-    from optimizers.evaluation import EXECUTORS
+    from bsr_gym import optimizers
+    from bsr_gym.optimizers.evaluation import EXECUTORS
 
     envs = list(bsr_gym.ENV_SPECS)
     trainable = envs + list(bsr_gym.CONTROL_SPECS)

@@ -12,22 +12,39 @@ def _list(args: argparse.Namespace) -> int:
     print(f"{'env id':26s} {'character':16s} {'task':11s} {'controllers':12s} parameters")
     for env_id in bsr_gym.ENV_SPECS:
         env = gym.make(env_id).unwrapped
-        kinds = getattr(env, "controller_kinds", ("time",))
-        counts = []
-        for kind in kinds:
-            size = gym.make(env_id, controller=kind).unwrapped.genome.size if len(kinds) > 1 else env.genome.size
-            counts.append(f"{kind}={size}")
+        counts = {}
+        for kind in getattr(env, "controller_kinds", ()):
+            try:
+                counts[kind] = gym.make(env_id, controller=kind).unwrapped.genome.size
+            except ValueError:  # a controller this figure cannot have (a URDF robot has no mirror)
+                pass
+        counts = counts or {"time": env.genome.size}
         character = getattr(env, "character", None)
         name = character.name if character is not None else env.spec_data.name
-        print(f"{env_id:26s} {name:16s} {env.task.name:11s} {','.join(kinds):12s} {' '.join(counts)}")
+        print(f"{env_id:26s} {name:16s} {env.task.name:11s} {','.join(counts):12s} "
+              f"{' '.join(f'{k}={n}' for k, n in counts.items())}")
         env.close()
     print(f"\n{'per-step twin':33s} {'observation':>11s} {'action':>6s} {'control rate':>12s}")
     for env_id in bsr_gym.CONTROL_SPECS:
         env = gym.make(env_id).unwrapped
         print(f"{env_id:33s} {env.observation_space.shape[0]:11d} {env.action_space.shape[0]:6d} {env.control_rate:9.0f} Hz")
         env.close()
+    _characters()
     _shipped()
     return 0
+
+
+def _characters() -> None:
+    from bsr_gym.characters import KINDS, character_names, load_character
+
+    print(f"\n{'character file':16s} {'kind':12s} {'name':18s} size")
+    for name in character_names():
+        spec = load_character(name)
+        kind = next(k for k, cls in KINDS.items() if isinstance(spec, cls))
+        size = (f"{len(spec.nodes)} masses, {spec.n_springs} springs" if hasattr(spec, "springs")
+                else f"{spec.n_angles} joint angles, {len(spec.foot_indices)} feet")
+        print(f"{name:16s} {kind:12s} {spec.name:18s} {size}")
+    print("any env takes one: --env-kwarg character=NAME or character=PATH.json (docs/characters.md)")
 
 
 def _shipped() -> None:
@@ -37,7 +54,7 @@ def _shipped() -> None:
     for name in pretrained.names():
         shipped = pretrained.load(name)
         kind = shipped.env_kwargs.get("controller") or gym.spec(shipped.env_id).kwargs.get("controller", "time")
-        if "character" not in gym.spec(shipped.env_id).kwargs:
+        if gym.spec(shipped.env_id).entry_point.startswith("bsr_gym.envs.mr_jello"):
             kind = "mass-spring"
         how = shipped.provenance
         print(f"{name:20s} {shipped.env_id:22s} {kind:10s} {shipped.fitness:8.3f}  {how['optimizer']}, "

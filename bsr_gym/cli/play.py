@@ -127,8 +127,8 @@ def _robustness(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     if problem := needs_viz():
         return usage_error(problem)
-    import optimizers
-    from optimizers import plots
+    from bsr_gym import optimizers
+    from bsr_gym.optimizers import plots
 
     out = Path(args.out)
     runs = {Path(run).name: run for run in args.runs}

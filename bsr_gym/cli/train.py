@@ -17,8 +17,7 @@ def _train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import bsr_gym
-    import optimizers
-
+    from bsr_gym import optimizers
     out = Path(args.out) if args.out else None
     hp, env_kwargs = key_values(args.hp, "--hp"), key_values(args.env_kwarg, "--env-kwarg")
     done = 0
@@ -87,7 +86,7 @@ def _train(args: argparse.Namespace) -> int:
 def _media(out: Path, result) -> None:
     """The learning curve and a GIF of the best motion, when the `viz` extra is installed."""
     try:
-        from optimizers import plots
+        from bsr_gym.optimizers import plots
         from bsr_gym.render import write_video
     except ImportError:
         return
@@ -96,8 +95,7 @@ def _media(out: Path, result) -> None:
         if result.best_x is None:  # a per-step agent: its controller is policy.zip
             print(f"learning curve: {out / 'learning_curve.png'}\npolicy: {out / 'policy.zip'}")
             return
-        import optimizers
-
+        from bsr_gym import optimizers
         frames = frames_of(result.env_id, result.best_x, **optimizers.RunFolder(out).config.get("env_kwargs", {}))
         print(f"learning curve: {out / 'learning_curve.png'}\nbest motion: {write_video(frames, out / 'best.gif')}")
     except ImportError as error:
@@ -105,8 +103,8 @@ def _media(out: Path, result) -> None:
 
 
 def _seed(args: argparse.Namespace) -> int:
-    """A sensor-BSR seed imitating a time-based controller (optimizers.seeding), for train --x0."""
-    from optimizers.seeding import seed_from_time
+    """A sensor-BSR seed imitating a time-based controller (bsr_gym.optimizers.seeding), for train --x0."""
+    from bsr_gym.optimizers.seeding import seed_from_time
 
     env_kwargs = key_values(args.env_kwarg, "--env-kwarg")
     if env_kwargs.get("controller", "sensor") != "sensor":

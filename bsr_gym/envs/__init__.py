@@ -8,16 +8,24 @@ ENV_SPECS: dict[str, tuple[str, dict]] = {
     "BSR/MrJelloJump-v0": ("bsr_gym.envs.mr_jello:MrJelloEnv", {"task": "jump"}),
     "BSR/MrJelloTumble-v0": ("bsr_gym.envs.mr_jello:MrJelloEnv", {"task": "tumble"}),
     "BSR/MrJelloShuffle-v0": ("bsr_gym.envs.mr_jello:MrJelloEnv", {"task": "shuffle"}),
+    # the paper's future work: a longer lattice (characters/data/worm.json), 8 s of a periodic 1 s script
+    "BSR/WormCrawl-v0": ("bsr_gym.envs.mr_jello:MassSpringEnv",
+                         {"character": "worm", "task": "crawl", "n_steps": 1920, "t_per": 1.0}),
     "BSR/CujoBound-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "cujo", "task": "bound"}),
     "BSR/RexWalk-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "rex", "task": "walk"}),
     "BSR/RexTurn-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "rex", "task": "turn"}),
     "BSR/BobBiped-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "bob", "task": "biped_walk", "controller": "sensor"}),
+    # robots from the URDF files that ship in pybullet_data (bsr_gym/characters/data)
+    "BSR/A1Walk-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "unitree_a1", "task": "walk"}),
+    "BSR/LaikagoWalk-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "laikago", "task": "walk"}),
+    "BSR/MiniCheetahWalk-v0": ("bsr_gym.envs.articulated:ArticulatedEnv", {"character": "mini_cheetah", "task": "walk"}),
 }
 
 # Every one-step env has a per-step control twin (bsr_gym.envs.per_step): BSR/RexWalk-v0 ->
 # BSR/RexWalkControl-v0, same kwargs.
 _TWIN_ENTRY_POINTS = {
     "bsr_gym.envs.mr_jello:MrJelloEnv": "bsr_gym.envs.per_step:MrJelloControlEnv",
+    "bsr_gym.envs.mr_jello:MassSpringEnv": "bsr_gym.envs.per_step:MrJelloControlEnv",
     "bsr_gym.envs.articulated:ArticulatedEnv": "bsr_gym.envs.per_step:ArticulatedControlEnv",
 }
 CONTROL_SPECS: dict[str, tuple[str, dict]] = {

@@ -8,23 +8,22 @@ from typing import Any, Sequence
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from bsr_gym.characters.articulated import ArticulatedSpec
-from bsr_gym.characters.bob import BOB
-from bsr_gym.characters.quadrupeds import CUJO, REX
+from bsr_gym.characters import ArticulatedSpec, UrdfSpec, load_character
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
+from bsr_gym.sim.urdf import UrdfBody
 from bsr_gym.sim.pushes import push_schedule
 from bsr_gym.sim.senses import Senses, sense_count
 from bsr_gym.sim.world import PhysicsConfig, World
-from bsr_gym.tasks.articulated import TASKS, headings, make_task
+from bsr_gym.tasks import make_task
+from bsr_gym.tasks.articulated import headings
 
-CHARACTERS: dict[str, ArticulatedSpec] = {"cujo": CUJO, "rex": REX, "bob": BOB}
-
-
+# spec class -> the body that simulates it
+BODIES = {ArticulatedSpec: ArticulatedBody, UrdfSpec: UrdfBody}
 PAPER_STEPS = 1000  # physics steps of the paper's episode (4.17 s at 1/240 s); the period is a fifth of it
 
 
@@ -62,7 +61,7 @@ class _Stage:
 
 
 class ArticulatedEnv(BSREnv, EzPickle):
-    """An articulated figure of rods with two-angle joints learns to bound, walk or turn.
+    """An articulated figure (rods with two-angle joints, or a URDF robot) learns to bound, walk or turn.
 
     ## Description
     The seed paper's 3D articulated figures (§2): rods joined by joints with two Euler angles
@@ -116,7 +115,10 @@ class ArticulatedEnv(BSREnv, EzPickle):
     motion at 30 fps): PyBullet's CPU renderer, headless, a camera following the root rod.
 
     ## Arguments
-    ``character`` ("cujo", "rex", "bob"), ``task`` ("bound", "walk", "turn", "biped_walk"),
+    ``character``: a shipped figure ("cujo", "rex", "bob", "unitree_a1", "laikago", "mini_cheetah"), the
+    path of a character file, its parsed JSON or a spec (docs/characters.md): rods with two-angle
+    joints, or a URDF robot whose revolute joints become the controller's angles (position motors);
+    ``task`` ("bound", "walk", "turn", "biped_walk"),
     ``controller`` ("time", "sensor"), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
     only, default T/5), ``n_steps`` (1000), ``record_senses`` (False), ``record_poses`` (0: physics steps
     between poses kept in ``env.last_trajectory.poses`` for analysis, :mod:`bsr_gym.metrics`),
@@ -152,16 +154,17 @@ class ArticulatedEnv(BSREnv, EzPickle):
         # pickled and copied as Gymnasium's envs are: rebuilt from these arguments, a PyBullet client of its own
         EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
                           record_senses, record_poses, task_options, horizon, scenarios, aggregate)
-        for label, value, valid in (("character", character, CHARACTERS), ("task", task, TASKS),
-                                    ("controller", controller, CONTROLLERS)):
-            if value not in valid:
-                raise ValueError(f"unknown {label} {value!r}; valid: {sorted(valid)}")
-        self.character = CHARACTERS[character]
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; valid: {sorted(CONTROLLERS)}")
+        self.character = load_character(character, kinds=tuple(BODIES))
         self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
         super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, physics.time_step), render_mode,
                          scenarios, aggregate)
         self.env_name = f"{self.character.name}[{task}, {controller}]"
-        self.task = make_task(task, task_options)
+        self.task = make_task(task, task_options)  # an unknown task: a ValueError naming the valid ones
+        if self.task.needs_feet and not self.character.foot_indices:
+            raise ValueError(f"task {task!r} counts footfalls and {self.character.name} has no feet; mark them in the "
+                             "character file ('feet' of a rod or a URDF robot), or pass task_options={'step_bonus': 0.0}")
         self.controller_kind, self.record_senses, self.record_poses = controller, bool(record_senses), int(record_poses)
         self._physics, self._gui = physics, gui
         self._stages: dict[Ground, _Stage] = {}
@@ -179,7 +182,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
         """The world of this ground (made once; each ground has its own PyBullet client)."""
         if ground not in self._stages:
             world = World(self._physics, gui=self._gui and ground.flat, ground=ground)
-            body = ArticulatedBody(world, self.character)
+            body = BODIES[type(self.character)](world, self.character)
             self._stages[ground] = _Stage(world, body, Senses(body) if self.controller_kind == "sensor" else None)
         return self._stages[ground]
 

@@ -7,21 +7,15 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from bsr_gym.characters.mass_spring import MassSpringSpec
-from bsr_gym.characters.mr_jello import MR_JELLO
+from bsr_gym.characters import MassSpringSpec, load_character
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.render import steps_per_frame
 from bsr_gym.sim.mass_spring import MassSpringBody, MassSpringPainter
 from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.tasks.base import Task
-from bsr_gym.tasks.mass_spring import Jump, Shuffle, Tumble
+from bsr_gym.tasks import task_entry
 
-TASKS = {
-    "jump": lambda spec: Jump(spec.radius),
-    "tumble": lambda spec: Tumble(spec.nodes, spec.side),
-    "shuffle": lambda spec: Shuffle(spec.nodes),
-}
 _SUMMARY_EVERY = 10  # steps between samples of the centre-of-mass path in info
 PAPER_STEPS = 670  # physics steps of the paper's episode (2.79 s at 1/240 s), and the script's default period
 
@@ -50,6 +44,8 @@ class MrJelloEnv(BSREnv, EzPickle):
     - ``jump``: peak clearance of the lowest mass + 0.1 x peak rise of the centre of mass (m).
     - ``tumble``: horizontal travel, credited only in proportion to rolling over (m).
     - ``shuffle``: horizontal travel until he first tilts past 30 degrees (m).
+    - ``crawl``: travel along the lattice's length (x) minus half the sideways travel, until it
+      first tilts past 30 degrees (m).
     A simulation that diverges (a mass faster than 50 m/s, or NaN) stops and scores -1.0 with
     ``info["diverged"] = True``.
 
@@ -70,7 +66,9 @@ class MrJelloEnv(BSREnv, EzPickle):
     motion at 30 fps): PyBullet's CPU renderer, headless, a camera following the centre of mass.
 
     ## Arguments
-    ``task`` ("jump", "tumble", "shuffle"), ``n_rules`` (10), ``t_per`` (seconds; default the
+    ``character`` (a mass-spring character file, its name, parsed JSON or spec; default
+    "mr_jello"; the worm is "worm", ``BSR/WormCrawl-v0``; docs/characters.md), ``task`` ("jump",
+    "tumble", "shuffle", "crawl"), ``n_rules`` (10), ``t_per`` (seconds; default the
     episode length, i.e. aperiodic), ``n_steps`` (670), ``physics`` (a :class:`PhysicsConfig`:
     time step 1/240 s, solver iterations), and any field of the character's
     :class:`MassSpringSpec` as a keyword (``edge_stiffness=200.0``, ``rest_range=0.3`` ...).
@@ -91,24 +89,26 @@ class MrJelloEnv(BSREnv, EzPickle):
         render_mode: str | None = None,
         gui: bool = False,
         horizon: float | None = None,
-        **character: Any,
+        character: Any = "mr_jello",
+        **overrides: Any,
     ) -> None:
-        EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, **character)
-        if task not in TASKS:
-            raise ValueError(f"unknown Mr. Jello task {task!r}; valid: {sorted(TASKS)}")
+        EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, character, **overrides)
+        entry = task_entry(task, "mass_spring")
+        spec = load_character(character, kinds=(MassSpringSpec,))
         fields = {f.name for f in dataclasses.fields(MassSpringSpec)} - {"name", "nodes", "springs", "spring_kinds"}
-        unknown = set(character) - fields
+        unknown = set(overrides) - fields
         if unknown:
-            raise ValueError(f"unknown Mr. Jello parameters {sorted(unknown)}; valid: {sorted(fields)}")
-        self.spec_data: MassSpringSpec = dataclasses.replace(MR_JELLO, **character)
+            raise ValueError(f"unknown mass-spring parameters {sorted(unknown)}; valid: {sorted(fields)}")
+        self.spec_data: MassSpringSpec = dataclasses.replace(spec, **overrides)
         self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
         # the paper's script spans its 670-step episode (aperiodic); a longer episode repeats it
         period = t_per or PAPER_STEPS * physics.time_step
         super().__init__(
             MassSpringGenome(n_rules, self.spec_data.natural_lengths, self.spec_data.rest_range, period), render_mode,
         )
-        self.task: Task = TASKS[task](self.spec_data)
-        self.env_name = f"MrJello[{task}]"
+        self.character = self.spec_data  # the figure, as every env calls it
+        self.task: Task = entry.make(self.spec_data)
+        self.env_name = f"{spec.name}[{task}]"
         self.world = World(physics, gui=gui)
         self.body = MassSpringBody(self.world, self.spec_data)
         self._painter = None
@@ -142,3 +142,6 @@ class MrJelloEnv(BSREnv, EzPickle):
     def close(self) -> None:
         self.world.close()
         super().close()
+
+
+MassSpringEnv = MrJelloEnv  # the same env for any lattice: character= a mass-spring file

@@ -104,7 +104,7 @@ class PerStepEnv(gym.Env):
 
 
 class ArticulatedControlEnv(PerStepEnv, EzPickle):
-    """Per-step twin of :class:`ArticulatedEnv`: a policy sets Cujo's, Rex's or Bob's joint targets.
+    """Per-step twin of :class:`ArticulatedEnv`: a policy sets a figure's joint targets (Cujo, Rex, Bob, a robot).
 
     ## Description
     The same figure, task and physics as the one-step env (``BSR/RexWalk-v0`` for
@@ -112,13 +112,14 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     step the agent observes the figure's senses and sets the target angles its PD joints track.
 
     ## Action Space
-    ``Box(-1, 1, (2(N-1),), float32)``: one target per joint angle, mapped linearly onto the joint
-    limits (20 for all three figures). The targets hold for ``frame_skip`` physics steps (5:
+    ``Box(-1, 1, (A,), float32)``: one target per joint angle, mapped linearly onto the joint
+    limits (A = 2(N-1) = 20 for the rod figures, 12 for the URDF quadrupeds). The targets hold for ``frame_skip`` physics steps (5:
     48 Hz, the sensor controller's rate). Non-finite entries or a wrong shape raise ``ValueError``.
 
     ## Observation Space
     ``Box(-1, 1, (S,), float32)``: the sensor BSR controller's senses (:mod:`bsr_gym.sim.senses`),
-    low-pass filtered and normalized, read every control step: S = 34 Bob, 54 Rex, 52 Cujo.
+    low-pass filtered and normalized, read every control step: S = 34 Bob, 54 Rex, 52 Cujo, 30 a
+    URDF quadruped (its four feet are its contact points).
 
     ## Rewards
     The increase, over the step, of the one-step env's fitness of the motion so far (computed

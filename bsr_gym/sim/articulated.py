@@ -118,7 +118,76 @@ def _depth_first(rods, index) -> list[int]:
     return order
 
 
-class ArticulatedBody:
+class Figure:
+    """What every simulated figure shares (rods or a URDF robot): state, centre of mass, poses and
+    the motion loop. A subclass sets ``world``, ``spec``, ``id``, ``joints`` (the driven joints in
+    the controller's order), ``rod_links``, ``masses`` (root first), ``start_position``, ``rest``,
+    and defines ``actuate`` and ``foot_positions``."""
+
+    def set_state(self, state: FigureState) -> None:
+        c = self.world.client
+        p.resetBasePositionAndOrientation(self.id, state.base_position, state.base_orientation, physicsClientId=c)
+        p.resetBaseVelocity(self.id, state.base_linear, state.base_angular, physicsClientId=c)
+        for j, q, qd in zip(self.joints, state.angles.tolist(), state.rates.tolist()):
+            p.resetJointState(self.id, j, q, qd, physicsClientId=c)
+
+    def get_state(self, command: np.ndarray) -> FigureState:
+        c = self.world.client
+        position, orientation = p.getBasePositionAndOrientation(self.id, physicsClientId=c)
+        linear, angular = p.getBaseVelocity(self.id, physicsClientId=c)
+        states = p.getJointStates(self.id, self.joints, physicsClientId=c)
+        return FigureState(position, orientation, linear, angular, np.array([s[0] for s in states]),
+                           np.array([s[1] for s in states]), np.array(command, float))
+
+    def center_of_mass(self) -> np.ndarray:
+        c = self.world.client
+        points = [p.getBasePositionAndOrientation(self.id, physicsClientId=c)[0]]
+        points += [s[0] for s in p.getLinkStates(self.id, self.rod_links, physicsClientId=c)]
+        return self.masses @ np.array(points) / self.masses.sum()
+
+    def simulate(self, commands: np.ndarray | None, start: FigureState, stop_on_fall: bool = True,
+                 timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None,
+                 track_feet: bool = False, kicks: dict | None = None) -> ArticulatedTrajectory:
+        """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
+
+        A closed-loop controller instead passes ``commands=None``, ``n_steps`` and ``policy``, a
+        callable ``policy(k, joint_angles) -> target angles`` called every step.
+        ``record_every`` > 0 also keeps the pose every that many steps (for rendering);
+        ``track_feet`` the feet's positions at every sample (for a task that counts steps);
+        ``kicks`` the pushes of a scenario (:func:`bsr_gym.sim.pushes.push_schedule`).
+        """
+        n_steps = len(commands) if commands is not None else int(n_steps)
+        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet, kicks)
+        read, advance = motion.read, motion.advance
+        for i in range(n_steps):
+            q, qd = read()
+            if advance(commands[i] if policy is None else policy(i, q), q, qd):
+                break
+        return motion.trajectory()
+
+    def link_frame(self, link: int) -> tuple[tuple, tuple]:
+        """World position and orientation of a link's frame now (-1: the root)."""
+        c = self.world.client
+        if link == -1:
+            return p.getBasePositionAndOrientation(self.id, physicsClientId=c)
+        state = p.getLinkState(self.id, link, computeForwardKinematics=True, physicsClientId=c)
+        return state[4], state[5]
+
+    def sole_positions(self, base_position, base_orientation, angles) -> np.ndarray:
+        """World positions (feet, 3) of the soles, the lowest points of the feet, in a pose (analysis;
+        poses the figure)."""
+        return self.contact_positions(base_position, base_orientation, angles)[self.spec.foot_indices] - (
+            0.0, 0.0, self.spec.contact_radius)
+
+    def show_pose(self, base_position, base_orientation, angles) -> None:
+        """Put the figure in a pose (for rendering; the next simulate() resets it)."""
+        c = self.world.client
+        p.resetBasePositionAndOrientation(self.id, base_position, base_orientation, physicsClientId=c)
+        for j, q in zip(self.joints, np.asarray(angles).tolist()):
+            p.resetJointState(self.id, j, q, 0.0, physicsClientId=c)
+
+
+class ArticulatedBody(Figure):
     """Builds an :class:`ArticulatedSpec` in a :class:`World` and simulates it under commands."""
 
     def __init__(self, world: World, spec: ArticulatedSpec) -> None:
@@ -176,8 +245,8 @@ class ArticulatedBody:
         self.contacts = [(-1 if index[name] == 0 else self.rod_links[index[name] - 1],
                           np.array(rods[index[name]].start) + f * rods[index[name]].vector - frame_origin(index[name]))
                          for name, f in spec.contact_points]
-        self._foot_links = [self.contacts[k][0] for k in spec.feet]
-        self._foot_offsets = [self.contacts[k][1] for k in spec.feet]
+        self._foot_links = [self.contacts[k][0] for k in spec.foot_indices]
+        self._foot_offsets = [self.contacts[k][1] for k in spec.foot_indices]
         n = len(masses)
         self.start_position = tuple(root_origin)
         self._multibody = dict(
@@ -222,46 +291,11 @@ class ArticulatedBody:
                                     physicsClientId=c)
         return body
 
-    def set_state(self, state: FigureState) -> None:
-        c = self.world.client
-        p.resetBasePositionAndOrientation(self.id, state.base_position, state.base_orientation, physicsClientId=c)
-        p.resetBaseVelocity(self.id, state.base_linear, state.base_angular, physicsClientId=c)
-        for j, q, qd in zip(self.joints, state.angles.tolist(), state.rates.tolist()):
-            p.resetJointState(self.id, j, q, qd, physicsClientId=c)
-
-    def get_state(self, command: np.ndarray) -> FigureState:
-        c = self.world.client
-        position, orientation = p.getBasePositionAndOrientation(self.id, physicsClientId=c)
-        linear, angular = p.getBaseVelocity(self.id, physicsClientId=c)
-        states = p.getJointStates(self.id, self.joints, physicsClientId=c)
-        return FigureState(position, orientation, linear, angular, np.array([s[0] for s in states]),
-                           np.array([s[1] for s in states]), np.array(command, float))
-
-    def center_of_mass(self) -> np.ndarray:
-        c = self.world.client
-        points = [p.getBasePositionAndOrientation(self.id, physicsClientId=c)[0]]
-        points += [s[0] for s in p.getLinkStates(self.id, self.rod_links, physicsClientId=c)]
-        return self.masses @ np.array(points) / self.masses.sum()
-
-    def simulate(self, commands: np.ndarray | None, start: FigureState, stop_on_fall: bool = True,
-                 timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None,
-                 track_feet: bool = False, kicks: dict | None = None) -> ArticulatedTrajectory:
-        """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
-
-        A closed-loop controller instead passes ``commands=None``, ``n_steps`` and ``policy``, a
-        callable ``policy(k, joint_angles) -> target angles`` called every step.
-        ``record_every`` > 0 also keeps the pose every that many steps (for rendering);
-        ``track_feet`` the feet's positions at every sample (for a task that counts steps);
-        ``kicks`` the pushes of a scenario (:func:`bsr_gym.sim.pushes.push_schedule`).
-        """
-        n_steps = len(commands) if commands is not None else int(n_steps)
-        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet, kicks)
-        read, advance = motion.read, motion.advance
-        for i in range(n_steps):
-            q, qd = read()
-            if advance(commands[i] if policy is None else policy(i, q), q, qd):
-                break
-        return motion.trajectory()
+    def actuate(self, target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> None:
+        """Set the joint torques of the next step: explicit PD toward ``target``, clipped."""
+        torque = np.clip(self.kp * (target - q) - self.kd * qd, -self.max_torque, self.max_torque)
+        p.setJointMotorControlArray(self.id, self.joints, p.TORQUE_CONTROL, forces=torque.tolist(),
+                                    physicsClientId=self.world.client)
 
     def foot_positions(self) -> np.ndarray:
         """World positions (feet, 3) of the soles, the lowest points of the feet's contact spheres
@@ -273,14 +307,6 @@ class ArticulatedBody:
             soles[:, 2] -= self.world.terrain.height_at(soles[:, :2])
         return soles
 
-    def link_frame(self, link: int) -> tuple[tuple, tuple]:
-        """World position and orientation of a link's frame now (-1: the root)."""
-        c = self.world.client
-        if link == -1:
-            return p.getBasePositionAndOrientation(self.id, physicsClientId=c)
-        state = p.getLinkState(self.id, link, computeForwardKinematics=True, physicsClientId=c)
-        return state[4], state[5]
-
     def contact_positions(self, base_position, base_orientation, angles) -> np.ndarray:
         """World positions (k, 3) of the spec's contact points in a pose (analysis; poses the figure)."""
         self.show_pose(base_position, base_orientation, angles)
@@ -289,14 +315,6 @@ class ArticulatedBody:
             origin, orientation = self.link_frame(link)
             points.append(_in_world(origin, orientation, offset))
         return np.array(points)
-
-    def show_pose(self, base_position, base_orientation, angles) -> None:
-        """Put the figure in a pose (for rendering; the next simulate() resets it)."""
-        c = self.world.client
-        p.resetBasePositionAndOrientation(self.id, base_position, base_orientation, physicsClientId=c)
-        for j, q in zip(self.joints, np.asarray(angles).tolist()):
-            p.resetJointState(self.id, j, q, 0.0, physicsClientId=c)
-
 
 class ArticulatedMotion:
     """One motion of an :class:`ArticulatedBody`, a physics step at a time.
@@ -337,8 +355,7 @@ class ArticulatedMotion:
         self.target = target
         if self.steps in self.kicks:
             self.kicks[self.steps]()
-        torque = np.clip(body.kp * (target - q) - body.kd * qd, -body.max_torque, body.max_torque)
-        p.setJointMotorControlArray(body.id, body.joints, p.TORQUE_CONTROL, forces=torque.tolist(), physicsClientId=c)
+        body.actuate(target, q, qd)
         self._step()
         self.steps = i = self.steps + 1
         if self.record_every and i % self.record_every == 0:

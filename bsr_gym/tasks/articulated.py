@@ -8,10 +8,6 @@ penalized by ``fall_penalty``.
 """
 from __future__ import annotations
 
-import inspect
-from functools import partial
-from typing import Any
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -106,23 +102,3 @@ class Turn(Task):
         t = motion_terms(trajectory)
         fitness = 1.0 - abs(t["turn_deg"] - self.target) / abs(self.target) - self.fall_penalty * t["fell"]
         return float(fitness), t
-
-
-# name -> the task's constructor with its defaults; an env's ``task_options`` override them
-TASKS = {
-    "bound": partial(Locomotion, "bound", fall_penalty=0.0),
-    "walk": partial(Locomotion, "walk", side_weight=0.5, fall_penalty=1.0),
-    "turn": partial(Turn),
-    "biped_walk": partial(Locomotion, "biped_walk", turn_weight=0.5, fall_penalty=1.0, alive_bonus=1.0,
-                          forfeit_on_fall=True, step_bonus=0.5),
-}
-
-
-def make_task(name: str, options: dict[str, Any] | None = None) -> Task:
-    """The task ``name`` with its defaults overridden by ``options`` (e.g. ``{"alive_bonus": 0.5}``)."""
-    make = TASKS[name]
-    try:
-        return make(**(options or {}))
-    except TypeError as error:
-        valid = sorted(p for p in inspect.signature(make.func).parameters if p not in ("self", "name"))
-        raise ValueError(f"task {name!r}: bad task_options {options!r} ({error}); valid names: {valid}") from None

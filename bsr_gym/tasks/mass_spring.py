@@ -17,6 +17,14 @@ def tilt_angles(rotations: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(rotations[:, 2, 2], -1.0, 1.0))
 
 
+def upright_until(trajectory: MassSpringTrajectory, reference: np.ndarray, max_tilt: float) -> tuple[int, np.ndarray]:
+    """The first frame at which the body tilts more than ``max_tilt`` (rad), or the last frame if
+    it never does; and the tilt of every frame."""
+    tilt = tilt_angles(trajectory.rotations(reference))
+    over = np.flatnonzero(tilt > max_tilt)
+    return (int(over[0]) if over.size else len(tilt) - 1), tilt
+
+
 class Jump(Task):
     """Height reached.
 
@@ -86,13 +94,37 @@ class Shuffle(Task):
         self.reference, self.max_tilt = reference, np.radians(max_tilt_deg)
 
     def score(self, trajectory: MassSpringTrajectory) -> tuple[float, dict[str, float]]:
-        tilt = tilt_angles(trajectory.rotations(self.reference))
-        over = np.flatnonzero(tilt > self.max_tilt)
-        upright_until = int(over[0]) if over.size else len(tilt) - 1
+        until, tilt = upright_until(trajectory, self.reference, self.max_tilt)
         com = trajectory.com
-        distance = float(np.hypot(*(com[upright_until, :2] - com[0, :2])))
+        distance = float(np.hypot(*(com[until, :2] - com[0, :2])))
         return distance, {
             "distance": distance,
             "max_tilt_deg": float(np.degrees(tilt.max())),
-            "upright_seconds": upright_until * trajectory.time_step,
+            "upright_seconds": until * trajectory.time_step,
+        }
+
+
+class Crawl(Task):
+    """Travel forward along the body's length while staying upright (a worm's crawl).
+
+    fitness = forward - 0.5 x |sideways|: the centre of mass's travel (m) along the lattice's
+    long axis at rest (x) and across it, measured at the first moment the body tilts more than
+    ``max_tilt`` (30 degrees) from upright, or at the end if it never does. Rolling over or
+    sliding sideways does not count.
+    """
+
+    name = "crawl"
+    terms = ("forward", "sideways", "max_tilt_deg", "upright_seconds")
+
+    def __init__(self, reference: np.ndarray, max_tilt_deg: float = 30.0) -> None:
+        self.reference, self.max_tilt = reference, np.radians(max_tilt_deg)
+
+    def score(self, trajectory: MassSpringTrajectory) -> tuple[float, dict[str, float]]:
+        until, tilt = upright_until(trajectory, self.reference, self.max_tilt)
+        forward, sideways = trajectory.com[until, :2] - trajectory.com[0, :2]
+        return float(forward - 0.5 * abs(sideways)), {
+            "forward": float(forward),
+            "sideways": float(sideways),
+            "max_tilt_deg": float(np.degrees(tilt.max())),
+            "upright_seconds": until * trajectory.time_step,
         }

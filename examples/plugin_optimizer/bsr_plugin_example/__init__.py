@@ -1,7 +1,7 @@
 """A (1+1) evolution strategy with the 1/5th success rule, as an external bsr-gym optimizer."""
 import numpy as np
 
-from optimizers import Optimizer
+from bsr_gym.optimizers import Optimizer
 
 
 class OnePlusOne(Optimizer):

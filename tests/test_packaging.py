@@ -1,0 +1,73 @@
+"""The installed package: one top-level name, no import cycles, one registry of SB3 agents."""
+import ast
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SOURCES = [p for folder in ("bsr_gym", "optimizers", "tests", "examples", "benchmarks") for p in (ROOT / folder).rglob("*.py")]
+
+
+def _imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+    return names
+
+
+def test_nothing_imports_a_top_level_optimizers_package():
+    # a top-level `optimizers` would be an unrelated package of that name from the public index
+    offenders = [str(p.relative_to(ROOT)) for p in SOURCES
+                 if any(name == "optimizers" or name.startswith("optimizers.") for name in _imports(p))]
+    assert not offenders, offenders
+    # nor does code written into scripts by tests, or shown in the docs
+    pattern = re.compile(r"(?:^|\\n|;)[ \t]*import optimizers\b|(?<![\w.])from optimizers\b", re.M)
+    texts = [*SOURCES, ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
+    offenders = [str(p.relative_to(ROOT)) for p in texts if p != Path(__file__).resolve() and pattern.search(p.read_text())]
+    assert not offenders, offenders
+
+
+def test_optimizers_install_inside_bsr_gym_and_import_from_anywhere(tmp_path):
+    code = ("import importlib.util, bsr_gym.optimizers as o; print(o.__name__); "
+            "print(importlib.util.find_spec('optimizers') is None)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["bsr_gym.optimizers", "True"]
+
+
+def test_the_search_and_per_step_drivers_do_not_import_each_other():
+    folder = ROOT / "optimizers"
+    driver, per_step = _imports(folder / "driver.py"), _imports(folder / "per_step.py")
+    # driver loads per_step only for a per-step twin; per_step takes Result from its own module
+    assert "bsr_gym.optimizers.driver" not in per_step and "bsr_gym.optimizers.result" in per_step
+    assert "bsr_gym.optimizers.result" in driver
+
+
+def test_one_registry_names_the_sb3_agents_for_both_kinds_of_env():
+    pytest.importorskip("stable_baselines3")
+    from bsr_gym import optimizers
+    from bsr_gym.optimizers.sb3 import SB3Agent, sb3_agents
+
+    agents = sb3_agents()
+    assert set(agents) == {"ppo", "sac", "td3"} <= set(optimizers.available())
+    for name, cls in agents.items():
+        assert issubclass(cls, SB3Agent) and cls.defaults and cls.per_step_defaults, name
+
+
+def test_every_package_folder_is_installed():
+    listed = _pyproject_packages()
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "bsr_gym").rglob("__init__.py")}
+    assert found | {"bsr_gym.optimizers"} == set(listed), "pyproject.toml [tool.setuptools] packages is out of date"
+
+
+def _pyproject_packages() -> list[str]:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        pytest.skip("tomllib is Python 3.11+")
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
