@@ -78,10 +78,12 @@ def report(out: Path, names: list[str], ship: bool, media: Path | None) -> None:
         x = np.array(json.loads((folder / "best.json").read_text())["x"], float)
         checked = motion_report(search.env_id, x)
         # the distance bar in metres (body lengths of this figure): how soon the search's fitness reached it
+        # (fitness <= forward distance on walk and crawl, so this is when the distance bar was surely met)
         distance_bar = next(value for says, _, _, value in checked.checks)
         reached = first_reaching(history, distance_bar)
         print(f"{name}: fitness {checked.fitness:.4f} after {len(history)} evaluations ({history['elapsed'][-1]:.0f} s); "
-              f"bars passed: {checked.passed}; best fitness first >= {distance_bar:.3f} after {reached} evaluations")
+              f"bars passed: {checked.passed}; the search's fitness first >= the distance bar {distance_bar:.3f} after "
+              f"{reached if reached is not None else 'no'} evaluations")
         print("\n".join(checked.lines()))
         if search.ships_as is None or not checked.passed or search.ships_as in shipped:
             continue

@@ -92,6 +92,9 @@ def copy_repository(to: Path) -> None:
         target = to / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, target)
+    # the top-level optimizers/ folder is installed as bsr_gym.optimizers (pyproject.toml): in the
+    # copy, a link makes that name find the copy's folder, not the installed checkout's
+    (to / "bsr_gym" / "optimizers").symlink_to(to / "optimizers", target_is_directory=True)
 
 
 def run(mutant: Mutant, copy: Path) -> tuple[bool, float, str]:
@@ -123,7 +126,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bsr-gym-mutants-") as folder:
         copy = Path(folder)
         copy_repository(copy)
-        check = subprocess.run([sys.executable, "-c", "import bsr_gym; print(bsr_gym.__file__)"], cwd=copy,
+        check = subprocess.run([sys.executable, "-c", "import bsr_gym.optimizers as o; print(o.__file__)"], cwd=copy,
                                env={**os.environ, "PYTHONPATH": str(copy)}, capture_output=True, text=True)
         if not check.stdout.startswith(str(copy)):
             raise SystemExit(f"the copy is not what Python imports ({check.stdout.strip()}); run from a plain venv")

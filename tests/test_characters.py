@@ -98,6 +98,10 @@ def test_urdf_robots_stand_in_their_rest_pose_and_repeat_bit_for_bit(name):
     env.evaluate(-x)
     assert env.evaluate(x)[0] == first == ArticulatedEnv(name, "walk", n_steps=480).evaluate(x)[0]
     assert pickle.loads(pickle.dumps(env.character)) == env.character
+    # the sensor controller reads a robot's senses: its feet are its contact points
+    sensing = ArticulatedEnv(name, "walk", controller="sensor", n_steps=120, record_senses=True)
+    fitness, info = sensing.evaluate(np.random.default_rng(1).uniform(-1, 1, sensing.action_space.shape))
+    assert np.isfinite(fitness) and info["senses"].shape[1] == 10 + 2 * 4 + 12
 
 
 def _broken(change):
