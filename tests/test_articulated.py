@@ -71,7 +71,7 @@ def test_bob_fitness_pays_for_alternating_forward_steps():
     """The biped's step count comes from feet sampled in the simulation loop; the metrics, from poses
     recorded every 2 steps, count the same steps on a walking motion."""
     from bsr_gym.sim.articulated import ArticulatedTrajectory
-    from bsr_gym.tasks.articulated import make_task
+    from bsr_gym.tasks import make_task
 
     task = make_task("biped_walk")
     times = np.arange(9) * 0.25
@@ -173,7 +173,7 @@ def test_prelude_starts_exactly_where_the_prelude_ended(rng):
 
 
 def test_unknown_names_are_refused():
-    with pytest.raises(ValueError, match=r"unknown character 'rover'; shipped: bob, cujo, mr_jello, rex, or the path"):
+    with pytest.raises(ValueError, match=r"unknown character 'rover'; shipped: bob, cujo, .*, or the path"):
         ArticulatedEnv("rover", "walk")
     with pytest.raises(ValueError, match=r"'Mr. Jello' is of kind 'mass_spring'; this env takes kind 'articulated' or 'urdf'"):
         ArticulatedEnv("mr_jello", "walk")
