@@ -181,7 +181,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
     def _stage(self, ground: Ground) -> _Stage:
         """The world of this ground (made once; each ground has its own PyBullet client)."""
         if ground not in self._stages:
-            world = World(self._physics, gui=self._gui and ground.flat, ground=ground)
+            world = World(self._physics, gui=self._gui and ground.flat, ground=ground,
+                          visuals=self.render_mode is not None)
             body = BODIES[type(self.character)](world, self.character)
             self._stages[ground] = _Stage(world, body, Senses(body) if self.controller_kind == "sensor" else None)
         return self._stages[ground]
@@ -263,6 +264,9 @@ class ArticulatedEnv(BSREnv, EzPickle):
         """A frame of the figure in this pose; ``live=True``: it is in that pose now, mid-motion
         (a per-step env), so nothing is moved."""
         stage = stage or self._stages[Ground()]
+        if not stage.body.drawable:
+            raise RuntimeError(f"{self.env_name} was made without render_mode, so without its meshes; make it with "
+                               "render_mode='rgb_array' (or 'rgb_array_list') to draw frames")
         if stage.camera is None:
             stage.camera = Camera(stage.world.client, distance=4.0 * stage.body.start_position[2] + 1.0)
         if not live:

@@ -150,7 +150,7 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     def __init__(self, character: str = "rex", task: str = "walk", controller: str = "time", frame_skip: int = DEFAULT_FRAME_SKIP,
                  normalize_actions: bool = True, render_mode: str | None = None, **one_step: Any) -> None:
         EzPickle.__init__(self, character, task, controller, frame_skip, normalize_actions, render_mode, **one_step)
-        env = ArticulatedEnv(character, task, controller, **one_step)
+        env = ArticulatedEnv(character, task, controller, render_mode=render_mode, **one_step)  # its meshes, if drawn
         super().__init__(env, frame_skip, render_mode, normalize_actions)
         self.senses = Senses(env.body)
         self.senses.set_period(self.frame_skip * env.world.config.time_step)

@@ -124,6 +124,7 @@ class Figure:
     the controller's order), ``rod_links``, ``masses`` (root first), ``start_position``, ``rest``,
     and defines ``actuate`` and ``foot_positions``."""
 
+    drawable = True  # has the shapes a frame shows
     def set_state(self, state: FigureState) -> None:
         c = self.world.client
         p.resetBasePositionAndOrientation(self.id, state.base_position, state.base_orientation, physicsClientId=c)

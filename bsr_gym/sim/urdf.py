@@ -23,8 +23,10 @@ class UrdfBody(Figure):
     def __init__(self, world: World, spec: UrdfSpec) -> None:
         self.world, self.spec = world, spec
         c = world.client
-        self.id = p.loadURDF(spec.urdf, basePosition=(0.0, 0.0, 1.0), useFixedBase=False,
-                             flags=p.URDF_USE_INERTIA_FROM_FILE if spec.inertia_from_file else 0, physicsClientId=c)
+        flags = (p.URDF_USE_INERTIA_FROM_FILE if spec.inertia_from_file else 0) | (
+            0 if world.visuals else p.URDF_IGNORE_VISUAL_SHAPES)  # meshes only where frames are drawn
+        self.drawable = world.visuals
+        self.id = p.loadURDF(spec.urdf, basePosition=(0.0, 0.0, 1.0), useFixedBase=False, flags=flags, physicsClientId=c)
         n = p.getNumJoints(self.id, physicsClientId=c)
         info = [p.getJointInfo(self.id, j, physicsClientId=c) for j in range(n)]
         joint_index = {i[1].decode(): i[0] for i in info}

@@ -41,8 +41,10 @@ class World:
     Every call passes ``physicsClientId`` so several worlds can live in one process.
     """
 
-    def __init__(self, config: PhysicsConfig = PhysicsConfig(), gui: bool = False, ground: Ground | None = None) -> None:
-        self.config, self.gui = config, gui
+    def __init__(self, config: PhysicsConfig = PhysicsConfig(), gui: bool = False, ground: Ground | None = None,
+                 visuals: bool = True) -> None:
+        # visuals=False: bodies may skip what only rendering needs (a URDF robot's meshes: 200 MB for Laikago)
+        self.config, self.gui, self.visuals = config, gui, visuals or gui
         self.terrain = ground if ground is not None else Ground()
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         p.setGravity(0.0, 0.0, -config.gravity, physicsClientId=self.client)

@@ -53,7 +53,7 @@ def _robot_length(document: str) -> float:
     from bsr_gym.sim.urdf import UrdfBody
     from bsr_gym.sim.world import World
 
-    world = World()
+    world = World(visuals=False)
     try:
         body = UrdfBody(world, spec_from_dict(json.loads(document), "robot"))
         boxes = [p.getAABB(body.id, link, physicsClientId=world.client) for link in [-1, *body.rod_links]]
