@@ -216,6 +216,7 @@ def test_the_robustness_command_prints_every_scenario_and_draws_the_plot(tmp_pat
     assert out.count("held-out-flat-") == 24 and "survived 24 of 24" in out
     assert (tmp_path / "held-out.png").read_bytes()[:4] == b"\x89PNG"
     assert cli.main(["robustness", "jello-jump"]) == 2 and cli.main(["robustness", "rex-walk", "--plot", "x.pdf"]) == 2
+    assert cli.main(["robustness", "worm-crawl"]) == 2  # any lattice, not just Mr. Jello
 
 
 def test_any_closed_loop_policy_plays_under_the_envs_scenarios():

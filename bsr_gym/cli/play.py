@@ -8,6 +8,7 @@ from pathlib import Path
 import gymnasium as gym
 
 from bsr_gym.cli.common import check_output, frames_of, needs_viz, usage_error
+from bsr_gym.envs import is_articulated
 from bsr_gym.sources import controller_source, pretrained_segments
 
 
@@ -78,9 +79,9 @@ def _compose(args: argparse.Namespace) -> int:
     figures = []
     for run, (env_id, _, env_kwargs) in zip(args.runs, segments):
         spec = gym.spec(env_id)
-        if "character" not in spec.kwargs:
+        if not is_articulated(env_id):
             return usage_error(f"{run} ({env_id}): compose plays articulated figures one after another; "
-                                "Mr. Jello's envs take no prelude")
+                                "mass-spring envs take no prelude")
         made = {**spec.kwargs, **env_kwargs}
         figures.append((made["character"], made.get("controller", "time"),
                         {k: v for k, v in env_kwargs.items() if k not in (*EVALUATION_ONLY, "prelude", "controller")}))
@@ -109,8 +110,8 @@ def _robustness(args: argparse.Namespace) -> int:
         env_id, x, env_kwargs = controller_source(args.source, args.env)
     except ValueError as error:
         return usage_error(str(error))
-    if not hasattr(gym.make(env_id).unwrapped, "character"):
-        return usage_error(f"{env_id}: the held-out sets push and trip articulated figures; Mr. Jello has none")
+    if not is_articulated(env_id):
+        return usage_error(f"{env_id}: the held-out sets push and trip articulated figures; a mass-spring lattice has none")
     if args.plot and Path(args.plot).suffix.lower() != ".png":
         return usage_error(f"--plot must be a .png path, got {args.plot}")
     for set_name in SETS if args.set == "both" else (args.set,):

@@ -34,6 +34,15 @@ CONTROL_SPECS: dict[str, tuple[str, dict]] = {
 }
 
 
+def is_articulated(env_id: str) -> bool:
+    """Whether an id's env is of an articulated figure (rods or a URDF robot: preludes, scenarios,
+    robustness), not of a mass-spring lattice."""
+    import gymnasium as gym
+
+    return gym.spec(env_id).entry_point in ("bsr_gym.envs.articulated:ArticulatedEnv",
+                                            "bsr_gym.envs.per_step:ArticulatedControlEnv")
+
+
 def control_twin(env_id: str) -> str:
     """The id of the per-step twin of a one-step env id."""
     twin = env_id.replace("-v0", "Control-v0")
