@@ -93,5 +93,4 @@ class UrdfBody(Figure):
         self.show_pose(base_position, base_orientation, angles)
         return self._soles()
 
-    def sole_positions(self, base_position, base_orientation, angles) -> np.ndarray:
-        return self.contact_positions(base_position, base_orientation, angles)
+    sole_positions = contact_positions  # a robot's contact points are its feet's soles
