@@ -44,6 +44,16 @@ def evaluate(env: gym.Env, x: np.ndarray) -> tuple[float, dict[str, Any]]:
     return float(fitness), info
 
 
+def evaluate_batch(env: gym.Env, batch: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
+    """Every evaluation of ``batch``: one ``step_batch`` call where the env has one (a batched
+    engine simulates them together; each result is the one ``step`` gives), else ``step`` each."""
+    step_batch = getattr(env.unwrapped, "step_batch", None)
+    if step_batch is None or len(batch) == 0:
+        return [evaluate(env, x) for x in batch]
+    fitnesses, infos = step_batch(batch)
+    return [(float(f), info) for f, info in zip(fitnesses, infos)]
+
+
 def _split(results: list) -> tuple[list[float], list[dict]]:
     return [r[0] for r in results], [r[1] for r in results]
 
@@ -57,7 +67,7 @@ class SerialEvaluator:
         self.env = make_env(env_id, env_kwargs)
 
     def __call__(self, batch: np.ndarray) -> tuple[list[float], list[dict]]:
-        return _split([evaluate(self.env, x) for x in batch])
+        return _split(evaluate_batch(self.env, batch))
 
     def close(self) -> None:
         self.env.close()
@@ -94,7 +104,7 @@ def _init_worker(env_id: str, env_kwargs: dict | None, parent: int) -> None:
 
 
 def _evaluate_in_worker(chunk: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
-    return [evaluate(_worker_env, x) for x in chunk]
+    return evaluate_batch(_worker_env, chunk)
 
 
 def unguarded_call() -> str | None:

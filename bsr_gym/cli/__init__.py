@@ -94,6 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = commands.add_parser("bench", help="ms per evaluation and share of time outside stepSimulation")
     bench.add_argument("--env", action="append", choices=envs, metavar="ENV")
     bench.add_argument("--evaluations", type=int, default=10)
+    bench.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                       help="gym.make keyword, e.g. backend=numba")
     bench.set_defaults(run=_bench)
     return parser
 

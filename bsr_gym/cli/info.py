@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
 import gymnasium as gym
 
 
@@ -66,10 +68,21 @@ def _shipped() -> None:
 def _bench(args: argparse.Namespace) -> int:
     import bsr_gym
     from bsr_gym.benchmark import bench_envs
+    from bsr_gym.cli.common import key_values, usage_error
 
+    env_kwargs = key_values(args.env_kwarg, "--env-kwarg")
+    env_ids = args.env or list(bsr_gym.ENV_SPECS)
+    try:
+        for env_id in env_ids:  # refuse bad keywords before any timing starts
+            gym.make(env_id, **env_kwargs).close()
+    except (ValueError, TypeError) as error:
+        return usage_error(str(error))
     print(f"{'env':26s} {'ms/eval':>8s} {'ms in step':>10s} {'outside step':>13s}   (random controllers)")
-    for env_id, ms, step_ms, outside in bench_envs(args.env or list(bsr_gym.ENV_SPECS), args.evaluations):
-        print(f"{env_id:26s} {ms:8.1f} {step_ms:10.1f} {outside:12.0%}")
+    for env_id, ms, step_ms, outside in bench_envs(env_ids, args.evaluations, env_kwargs=env_kwargs):
+        if np.isnan(step_ms):  # an engine without PyBullet: no stepSimulation to split off
+            print(f"{env_id:26s} {ms:8.3f} {'-':>10s} {'-':>12s}")
+        else:
+            print(f"{env_id:26s} {ms:8.1f} {step_ms:10.1f} {outside:12.0%}")
     return 0
 
 

@@ -85,10 +85,14 @@ class MassSpringGenome(Genome):
         self.rule_of = np.repeat(np.arange(n_rules), per_rule)
         self._low, self._high = self.natural * (1 - rest_range), self.natural * (1 + rest_range)
 
+    def decode_batch(self, vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rules of controllers ``vectors`` (C, D) as arrays: midpoints (C, R) and target rest
+        lengths (C, R, S), the numbers :meth:`decode` puts in its rules."""
+        table = np.asarray(vectors, float).reshape(len(vectors), self.n_rules, -1)
+        return from_unit(table[:, :, 0], 0.0, self.t_per), from_unit(table[:, :, 1:], self._low, self._high)
+
     def decode(self, vector: np.ndarray) -> MassSpringBSR:
-        table = np.asarray(vector, float).reshape(self.n_rules, -1)
-        t_mid = from_unit(table[:, 0], 0.0, self.t_per)
-        rest = from_unit(table[:, 1:], self._low, self._high)
+        t_mid, rest = (values[0] for values in self.decode_batch(np.asarray(vector, float)[None]))
         rules = tuple(SpringRule(float(t), tuple(map(float, r))) for t, r in zip(t_mid, rest))
         return MassSpringBSR(rules, self.t_per)
 

@@ -124,7 +124,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
     between poses kept in ``env.last_trajectory.poses`` for analysis, :mod:`bsr_gym.metrics`),
     ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors),
     ``task_options`` (keyword overrides of the task's weights, e.g. ``{"step_bonus": 0.0}`` for
-    Bob; the names are those of :class:`bsr_gym.tasks.articulated.Locomotion` or ``Turn``).
+    Bob; the names are those of :class:`bsr_gym.tasks.articulated.Locomotion` or ``Turn``),
+    ``backend`` ("pybullet", the one engine of the articulated figures).
 
     ## Version History
     - v0: initial release.
@@ -150,10 +151,14 @@ class ArticulatedEnv(BSREnv, EzPickle):
         horizon: float | None = None,
         scenarios: Sequence[Scenario | dict] | None = None,
         aggregate: str | float = "mean",
+        backend: str = "pybullet",
     ) -> None:
         # pickled and copied as Gymnasium's envs are: rebuilt from these arguments, a PyBullet client of its own
         EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
-                          record_senses, record_poses, task_options, horizon, scenarios, aggregate)
+                          record_senses, record_poses, task_options, horizon, scenarios, aggregate, backend)
+        if backend != "pybullet":
+            raise ValueError(f"unknown backend {backend!r} for an articulated figure; valid: pybullet "
+                             "(backend='numba' simulates the mass-spring lattices only)")
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; valid: {sorted(CONTROLLERS)}")
         self.character = load_character(character, kinds=tuple(BODIES))
@@ -166,7 +171,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
             raise ValueError(f"task {task!r} counts footfalls and {self.character.name} has no feet; mark them in the "
                              "character file ('feet' of a rod or a URDF robot), or pass task_options={'step_bonus': 0.0}")
         self.controller_kind, self.record_senses, self.record_poses = controller, bool(record_senses), int(record_poses)
-        self._physics, self._gui = physics, gui
+        self.physics, self._gui = physics, gui
         self._stages: dict[Ground, _Stage] = {}
         self._plays: list[tuple[_Stage, Any]] = []  # (stage, trajectory) of each play of the last evaluation
         flat = self._stage(Ground())
@@ -181,7 +186,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
     def _stage(self, ground: Ground) -> _Stage:
         """The world of this ground (made once; each ground has its own PyBullet client)."""
         if ground not in self._stages:
-            world = World(self._physics, gui=self._gui and ground.flat, ground=ground,
+            world = World(self.physics, gui=self._gui and ground.flat, ground=ground,
                           visuals=self.render_mode is not None)
             body = BODIES[type(self.character)](world, self.character)
             self._stages[ground] = _Stage(world, body, Senses(body) if self.controller_kind == "sensor" else None)

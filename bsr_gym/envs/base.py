@@ -47,6 +47,25 @@ class BSREnv(gym.Env):
             self._frames = self.motion_frames()
         return self._observation.copy(), fitness, True, False, info
 
+    def step_batch(self, actions) -> tuple[np.ndarray, list[dict[str, Any]]]:
+        """Evaluate a batch of controllers, (C, D): (fitnesses (C,), infos). Each result is what
+        :meth:`step` returns for that action alone; an env with a batched engine (the mass-spring
+        envs with ``backend="numba"``) simulates the whole batch in one call. With a render mode,
+        the frames are those of the last action's motion."""
+        expected = f"a non-empty batch of actions, shape (C, {self.genome.size})"
+        if not hasattr(actions, "__len__") or len(actions) == 0 or np.ndim(actions[0]) != 1:
+            raise ValueError(f"{self._name()}: step_batch needs {expected}; got {type(actions).__name__} "
+                             f"of shape {np.shape(actions) if hasattr(actions, '__len__') else ()}")
+        vectors = np.stack([self.validate(a) for a in actions])
+        results = self.evaluate_batch(vectors)
+        if self.render_mode is not None:
+            self._frames = self.motion_frames()
+        return np.array([r[0] for r in results]), [r[1] for r in results]
+
+    def evaluate_batch(self, vectors: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
+        """(fitness, info) of each controller of ``vectors`` (already valid); one at a time here."""
+        return [self.evaluate(x) for x in vectors]
+
     def render(self):
         """``rgb_array``: the last frame of the last motion (the start pose before any step).
         ``rgb_array_list``: every frame of the last motion at ``metadata["render_fps"]``."""
@@ -69,7 +88,10 @@ class BSREnv(gym.Env):
 
     def validate(self, action: Any) -> np.ndarray:
         """The action as float64 in [-1, 1]^D, or a ValueError naming what is wrong."""
-        return validate_vector(action, self.genome.size, self.spec.id if self.spec is not None else self.env_name)
+        return validate_vector(action, self.genome.size, self._name())
+
+    def _name(self) -> str:
+        return self.spec.id if self.spec is not None else self.env_name
 
     def score(self, trajectory: Any, **summary: Any) -> tuple[float, dict[str, Any]]:
         """The task's fitness of a simulated motion and the info dict: its terms, ``diverged`` and

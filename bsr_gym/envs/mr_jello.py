@@ -16,8 +16,26 @@ from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.tasks.base import Task
 from bsr_gym.tasks import task_entry
 
+_CHUNK_BYTES = 4 << 20  # positions of the motions one batched simulation call holds
 _SUMMARY_EVERY = 10  # steps between samples of the centre-of-mass path in info
 PAPER_STEPS = 670  # physics steps of the paper's episode (2.79 s at 1/240 s), and the script's default period
+
+
+def _pybullet_engine(spec: MassSpringSpec, physics: PhysicsConfig, gui: bool) -> MassSpringBody:
+    return MassSpringBody(World(physics, gui=gui), spec)
+
+
+def _numba_engine(spec: MassSpringSpec, physics: PhysicsConfig, gui: bool):
+    from bsr_gym.sim.mass_spring_numba import NumbaMassSpring  # imports numba (half a second) only when asked
+
+    if gui:
+        raise ValueError("gui=True watches PyBullet simulate: it needs backend='pybullet' "
+                         "(the numba backend renders with render_mode='rgb_array')")
+    return NumbaMassSpring(spec, physics)
+
+
+# backend name -> the engine that simulates the lattice (docs/backends.md)
+ENGINES = {"pybullet": _pybullet_engine, "numba": _numba_engine}
 
 
 class MrJelloEnv(BSREnv, EzPickle):
@@ -60,6 +78,12 @@ class MrJelloEnv(BSREnv, EzPickle):
     The fitness terms, ``diverged``, ``steps`` simulated, and ``com_path``: the centre of mass
     every 10 steps, shape (n, 3).
 
+    ## Backends
+    ``backend="pybullet"`` (the default and the reference): PyBullet integrates the masses.
+    ``backend="numba"``: the same physics in compiled loops, many controllers per call
+    (``env.unwrapped.step_batch``), about a hundred times faster; centre-of-mass paths agree with
+    PyBullet's to about 1e-8 m (docs/backends.md has the measured agreement and speed).
+
     ## Rendering
     ``gui=True`` simulates in PyBullet's window in real time instead (needs a display).
     ``render_mode="rgb_array"`` (the last frame) or ``"rgb_array_list"`` (every frame of the last
@@ -70,7 +94,7 @@ class MrJelloEnv(BSREnv, EzPickle):
     "mr_jello"; the worm is "worm", ``BSR/WormCrawl-v0``; docs/characters.md), ``task`` ("jump",
     "tumble", "shuffle", "crawl"), ``n_rules`` (10), ``t_per`` (seconds; default the
     episode length, i.e. aperiodic), ``n_steps`` (670), ``physics`` (a :class:`PhysicsConfig`:
-    time step 1/240 s, solver iterations), and any field of the character's
+    time step 1/240 s, solver iterations), ``backend`` ("pybullet" or "numba"), and any field of the character's
     :class:`MassSpringSpec` as a keyword (``edge_stiffness=200.0``, ``rest_range=0.3`` ...).
 
     ## Version History
@@ -90,9 +114,13 @@ class MrJelloEnv(BSREnv, EzPickle):
         gui: bool = False,
         horizon: float | None = None,
         character: Any = "mr_jello",
+        backend: str = "pybullet",
         **overrides: Any,
     ) -> None:
-        EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, character, **overrides)
+        EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, character, backend,
+                          **overrides)
+        if backend not in ENGINES:
+            raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(ENGINES)}")
         entry = task_entry(task, "mass_spring")
         spec = load_character(character, kinds=(MassSpringSpec,))
         fields = {f.name for f in dataclasses.fields(MassSpringSpec)} - {"name", "nodes", "springs", "spring_kinds"}
@@ -109,16 +137,28 @@ class MrJelloEnv(BSREnv, EzPickle):
         self.character = self.spec_data  # the figure, as every env calls it
         self.task: Task = entry.make(self.spec_data)
         self.env_name = f"{spec.name}[{task}]"
-        self.world = World(physics, gui=gui)
-        self.body = MassSpringBody(self.world, self.spec_data)
+        self.physics, self.backend = physics, backend
+        # the engine that simulates: a PyBullet body (in self.world) or the numba engine
+        self.body = ENGINES[backend](self.spec_data, physics, gui)
+        self.world = getattr(self.body, "world", None)  # the numba engine has none until a frame is drawn
         self._painter = None
 
     def play(self, vector: np.ndarray, scenario=None, timed: bool = False):
-        controller = self.genome.decode(vector)
-        commands = controller.rest_length_commands(
-            self.n_steps, self.world.config.time_step, self.spec_data.natural_lengths, self.spec_data.actuation_tau
-        )
-        return self.body.simulate(commands, timed=timed)
+        return self.body.play_batch(self.genome, vector[None], self.n_steps, timed)[0]
+
+    def evaluate_batch(self, vectors: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
+        """(fitness, info) of each controller of ``vectors`` (already valid): on the numba backend
+        one simulation call for the whole batch. Each result is the one :meth:`evaluate` gives
+        (the same call with a batch of one), whatever else is in the batch."""
+        # in chunks whose motions fit in a few MB: simulated, scored and let go while the cache holds them
+        per_motion = (self.n_steps + 1) * len(self.body.start) * 3 * 8
+        chunk = max(1, _CHUNK_BYTES // per_motion)
+        results = []
+        for first in range(0, len(vectors), chunk):
+            for trajectory in self.body.play_batch(self.genome, vectors[first:first + chunk], self.n_steps):
+                self.last_trajectory = trajectory
+                results.append(self.score(trajectory, **self.summary()))
+        return results
 
     def summary(self) -> dict[str, Any]:
         positions = self.last_trajectory.positions
@@ -128,7 +168,7 @@ class MrJelloEnv(BSREnv, EzPickle):
 
     def motion_frames(self) -> list[np.ndarray]:
         trajectory = self.last_trajectory
-        every = steps_per_frame(self.world.config.time_step, self.metadata["render_fps"])
+        every = steps_per_frame(self.physics.time_step, self.metadata["render_fps"])
         return [self._frame(x) for x in trajectory.positions[::every]]
 
     def start_frame(self) -> np.ndarray:
@@ -136,11 +176,16 @@ class MrJelloEnv(BSREnv, EzPickle):
 
     def _frame(self, positions: np.ndarray, live: bool = False) -> np.ndarray:
         if self._painter is None:
-            self._painter = MassSpringPainter(self.world, self.body)
-        return self._painter.frame(positions, live)
+            # the numba backend draws with PyBullet's renderer in a world of its own, made now
+            drawn = self.body if self.world is not None else _pybullet_engine(self.spec_data, self.physics, False)
+            self.world = drawn.world
+            self._painter = MassSpringPainter(self.world, drawn)
+        # the numba backend's drawing world simulates nothing: move its spheres for every frame
+        return self._painter.frame(positions, live and self.backend == "pybullet")
 
     def close(self) -> None:
-        self.world.close()
+        if self.world is not None:
+            self.world.close()
         super().close()
 
 

@@ -19,7 +19,6 @@ from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.envs.base import BSREnv, validate_vector
 from bsr_gym.envs.mr_jello import MrJelloEnv
 from bsr_gym.sim.articulated import ArticulatedMotion
-from bsr_gym.sim.mass_spring import MassSpringMotion
 from bsr_gym.sim.senses import MassSpringSenses, Senses
 
 DEFAULT_FRAME_SKIP = 5  # physics steps per control step: 48 Hz at 240 Hz, the sensor controller's rate
@@ -41,7 +40,7 @@ class PerStepEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.motion_env, self.frame_skip, self.render_mode = motion_env, int(frame_skip), render_mode
         self.task, self.n_steps = motion_env.task, motion_env.n_steps
-        self.control_rate = 1.0 / (self.frame_skip * motion_env.world.config.time_step)
+        self.control_rate = 1.0 / (self.frame_skip * motion_env.physics.time_step)
         self.metadata = {**self.metadata, "render_fps": round(self.control_rate)}
         self.motion = None
         self.normalize_actions = bool(normalize_actions)
@@ -233,7 +232,7 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
         self._spaces(natural * (1 - rest_range), natural * (1 + rest_range), self.senses.size)
 
     def _start(self) -> MassSpringMotion:
-        return MassSpringMotion(self.motion_env.body, self.n_steps, self.timed)
+        return self.motion_env.body.motion(self.n_steps, self.timed)
 
     def _advance(self, target: np.ndarray) -> bool:
         return self.motion.advance(target)

@@ -11,6 +11,7 @@ saves a third of the per-step Python time.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pybullet as p
@@ -21,7 +22,7 @@ from bsr_gym.sim.world import World
 
 # A point mass of a 0.5 m jelly moving faster than this has left physics behind.
 DIVERGENCE_SPEED = 50.0  # m/s
-_DIVERGENCE_CHECK_EVERY = 8  # steps; cheap enough, and early enough to stop before inf
+DIVERGENCE_CHECK_EVERY = 8  # steps; cheap enough, and early enough to stop before inf
 
 
 def body_rotations(positions: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -34,6 +35,19 @@ def body_rotations(positions: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.einsum("nij,njk->nki", u, vt)
 
 
+def rotation_steps(rotations: np.ndarray) -> np.ndarray:
+    """(n - 1, 3) rotation vectors of the turn from each of ``rotations`` (n, 3, 3) to the next."""
+    return Rotation.from_matrix(np.einsum("nij,nkj->nik", rotations[1:], rotations[:-1])).as_rotvec()
+
+
+class Kinematics:
+    """How a trajectory's body rotations are fitted: numpy's SVD and scipy (the reference).
+    The numba engine's trajectories carry a compiled equivalent (same results to about 1e-15)."""
+
+    rotations = staticmethod(body_rotations)
+    rotation_steps = staticmethod(rotation_steps)
+
+
 @dataclass
 class MassSpringTrajectory:
     """What one simulated motion leaves behind, for tasks to score."""
@@ -43,17 +57,18 @@ class MassSpringTrajectory:
     time_step: float
     diverged: bool
     fitted: dict = field(default_factory=dict)  # reference id -> rotations of a prefix (shared by views of one motion)
+    kinematics: type = Kinematics
 
     def rotations(self, reference: np.ndarray) -> np.ndarray:
         """(n, 3, 3) :func:`body_rotations` of every frame."""
         return self._per_frame("rotations", reference, len(self.positions),
-                               lambda start: body_rotations(self.positions[start:], reference))
+                               lambda start: self.kinematics.rotations(self.positions[start:], reference))
 
     def rotation_steps(self, reference: np.ndarray) -> np.ndarray:
         """(n - 1, 3) rotation vectors of the body's turn from each frame to the next."""
         rotations = self.rotations(reference)
-        return self._per_frame("steps", reference, len(rotations) - 1, lambda start: Rotation.from_matrix(
-            np.einsum("nij,nkj->nik", rotations[start + 1:], rotations[start:-1])).as_rotvec())
+        return self._per_frame("steps", reference, len(rotations) - 1,
+                               lambda start: self.kinematics.rotation_steps(rotations[start:]))
 
     def _per_frame(self, name: str, reference: np.ndarray, n: int, compute) -> np.ndarray:
         """Rows 0..n-1 of a per-frame quantity; ``compute(start)`` gives rows start..n-1.
@@ -70,8 +85,9 @@ class MassSpringTrajectory:
             self.fitted[key] = (reference, done)  # keeps reference alive, so its id stays its own
         return done[:n]
 
-    @property
+    @cached_property
     def com(self) -> np.ndarray:
+        """(n, 3) centre of mass of every frame (computed once: tasks and the info both ask)."""
         return np.einsum("npi,p->ni", self.positions, self.masses) / self.masses.sum()
 
 
@@ -109,6 +125,25 @@ class MassSpringBody:
         for body, x in zip(self.ids, self.start):
             p.resetBasePositionAndOrientation(body, tuple(x), (0.0, 0.0, 0.0, 1.0), physicsClientId=client)
             p.resetBaseVelocity(body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=client)
+
+    @property
+    def time_step(self) -> float:
+        return self.world.config.time_step
+
+    def motion(self, n_steps: int, timed: bool = False) -> "MassSpringMotion":
+        """A motion from the start state, to advance a step at a time."""
+        return MassSpringMotion(self, n_steps, timed)
+
+    def simulate_batch(self, rest_lengths: np.ndarray) -> list[MassSpringTrajectory]:
+        """:meth:`simulate` for each candidate of ``rest_lengths`` (C, n_steps, n_springs), in turn."""
+        return [self.simulate(commands) for commands in rest_lengths]
+
+    def play_batch(self, genome, vectors: np.ndarray, n_steps: int, timed: bool = False) -> list[MassSpringTrajectory]:
+        """Motions of the time-based controllers ``vectors`` (C, D) of ``genome``
+        (:class:`bsr_gym.controllers.mass_spring_bsr.MassSpringGenome`), in turn."""
+        spec, dt = self.spec, self.time_step
+        return [self.simulate(genome.decode(x).rest_length_commands(n_steps, dt, spec.natural_lengths,
+                                                                    spec.actuation_tau), timed) for x in vectors]
 
     def simulate(self, rest_lengths: np.ndarray, timed: bool = False) -> MassSpringTrajectory:
         """Run one motion from the start state; ``rest_lengths[k]`` holds during step k."""
@@ -148,7 +183,7 @@ class MassSpringMotion:
         body, i = self.body, self.steps
         client, inv_dt = body.world.client, self.inv_dt
         x = self.positions[i]
-        if i % _DIVERGENCE_CHECK_EVERY == 0 and not np.abs(x - self.previous).max() * inv_dt < DIVERGENCE_SPEED:
+        if i % DIVERGENCE_CHECK_EVERY == 0 and not np.abs(x - self.previous).max() * inv_dt < DIVERGENCE_SPEED:
             self.diverged = self.ended = True  # also catches NaN, for which every comparison is False
             return True
         # Spring s joins masses a -> b along d = x_b - x_a; its tension (positive when

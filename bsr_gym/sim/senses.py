@@ -133,8 +133,8 @@ class MassSpringSenses:
         spec = body.spec
         self.reference, self.radius, self.side = spec.nodes, spec.radius, spec.side
         self.weights = body.masses / body.masses.sum()
-        self.inv_dt = 1.0 / body.world.config.time_step
-        n = len(body.ids)
+        self.inv_dt = 1.0 / body.time_step
+        n = len(body.start)
         self.size = 7 + 7 * n
         self.names = (["com_height"] + [f"com_velocity.{a}" for a in "xyz"] + [f"up.{a}" for a in "xyz"]
                       + [f"position.{m}.{a}" for m in range(n) for a in "xyz"]
