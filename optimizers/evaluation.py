@@ -5,11 +5,15 @@
   contiguous share of the batch. A worker that dies mid-evaluation (killed, segfault) breaks
   the pool; the pool is rebuilt and the unfinished shares run again (``retried`` counts the
   evaluations re-run).
-- :class:`RayEvaluator`: Ray tasks on a local or remote Ray cluster (``address``), each worker
-  process caching its env; Ray itself re-runs tasks whose worker died.
+- :class:`RayEvaluator`: long-lived Ray actors on a local or remote Ray cluster (``address``),
+  one env each, built once from a spec sent once per actor; each batch is one task per share. Ray restarts an actor whose process or node died and re-runs its share.
 
-An evaluation does not depend on which process ran it, and results come back in batch order,
-so the number of workers and the executor never change a run's outcome.
+With scenarios (``scenarios=[...]`` of an articulated env), the parallel evaluators split a batch
+into plays, one per candidate and scenario, so a batch of 20 candidates of 24 scenarios is 480
+pieces of work for the cluster instead of 20; the plays are put back together exactly as the env
+does (:func:`bsr_gym.envs.base.combine_plays`). An evaluation does not depend on which process
+ran it or its plays, and results come back in batch order, so the number of workers and the
+executor never change a run's outcome.
 """
 from __future__ import annotations
 
@@ -28,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 MAX_RETRIES = 3  # per evaluation; one that kills its worker every time is a bug to report
+
 
 
 def make_env(env_id: str, env_kwargs: dict | None = None) -> gym.Env:
@@ -52,6 +57,57 @@ def evaluate_batch(env: gym.Env, batch: np.ndarray) -> list[tuple[float, dict[st
         return [evaluate(env, x) for x in batch]
     fitnesses, infos = step_batch(batch)
     return [(float(f), info) for f, info in zip(fitnesses, infos)]
+
+
+def run_share(env: gym.Env, vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> list:
+    """What a worker does with its share of a batch: every evaluation of ``vectors`` (``plays`` None),
+    or the plays ``(candidate, scenario)`` of them, each a dict of
+    :meth:`bsr_gym.envs.base.BSREnv.play_scenarios`."""
+    if plays is None:
+        return evaluate_batch(env, vectors)
+    unwrapped = env.unwrapped
+    valid = [unwrapped.validate(x) for x in vectors]
+    return [unwrapped.play_scenarios(valid[i], [k])[0] for i, k in plays]
+
+
+class BatchPlan:
+    """How a batch is cut into ``parts`` contiguous shares, and put back together.
+
+    Without scenarios a share is a run of candidates. With ``scenarios`` > 1 it is a run of plays
+    (candidate i, scenario k), in the order i, k, so the shares fill many workers even when the
+    batch is small; each candidate's plays are combined with ``aggregate`` as the env would."""
+
+    def __init__(self, parts: int, scenarios: int = 0, aggregate: str | float = "mean") -> None:
+        self.parts, self.scenarios, self.aggregate = parts, scenarios, aggregate
+
+    def shares(self, batch: np.ndarray) -> list[tuple[int, np.ndarray, list[tuple[int, int]] | None]]:
+        """``(first row, vectors, plays)`` of each share: the candidates from that row of the batch
+        on, and the plays of them (candidate within the share, scenario), or None for all of them."""
+        if self.scenarios <= 1:
+            return [(int(c[0]), batch[c], None) for c in np.array_split(np.arange(len(batch)), self.parts) if c.size]
+        plays = [(i, k) for i in range(len(batch)) for k in range(self.scenarios)]
+        out = []
+        for chunk in np.array_split(np.arange(len(plays)), self.parts):
+            if chunk.size:
+                mine = [plays[j] for j in chunk]
+                first = mine[0][0]
+                out.append((first, batch[first:mine[-1][0] + 1], [(i - first, k) for i, k in mine]))
+        return out
+
+    def assemble(self, results: list[list]) -> list[tuple[float, dict[str, Any]]]:
+        flat = [r for share in results for r in share]
+        if self.scenarios <= 1:
+            return flat
+        from bsr_gym.envs.base import combine_plays
+
+        k = self.scenarios
+        return [combine_plays(flat[i * k:(i + 1) * k], self.aggregate) for i in range(len(flat) // k)]
+
+
+def plan_for(env_id: str, env_kwargs: dict | None, parts: int) -> BatchPlan:
+    """The :class:`BatchPlan` of an env: its scenario count and aggregate from its keywords."""
+    kwargs = {**gym.spec(env_id).kwargs, **(env_kwargs or {})}
+    return BatchPlan(parts, len(kwargs.get("scenarios") or ()), kwargs.get("aggregate", "mean"))
 
 
 def _split(results: list) -> tuple[list[float], list[dict]]:
@@ -103,8 +159,8 @@ def _init_worker(env_id: str, env_kwargs: dict | None, parent: int) -> None:
     _worker_env = make_env(env_id, env_kwargs)
 
 
-def _evaluate_in_worker(chunk: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
-    return evaluate_batch(_worker_env, chunk)
+def _run_in_worker(vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> list:
+    return run_share(_worker_env, vectors, plays)
 
 
 def unguarded_call() -> str | None:
@@ -142,6 +198,7 @@ class ProcessEvaluator:
     def __init__(self, env_id: str, workers: int, env_kwargs: dict | None = None) -> None:
         check_executor(workers, "process")
         self.env_id, self.workers, self.env_kwargs = env_id, workers, env_kwargs
+        self.plan = plan_for(env_id, env_kwargs, workers)
         self.retried = 0
         self.pool = self._new_pool()
 
@@ -158,66 +215,117 @@ class ProcessEvaluator:
         return list(getattr(self.pool, "_processes", None) or {})
 
     def __call__(self, batch: np.ndarray) -> tuple[list[float], list[dict]]:
-        # one contiguous chunk per worker: a message each way per worker and batch, not per evaluation
-        chunks = [c for c in np.array_split(np.arange(len(batch)), self.workers) if c.size]
-        results: list = [None] * len(batch)
-        attempts = np.zeros(len(chunks), int)
-        pending = set(range(len(chunks)))
+        # one contiguous share per worker: a message each way per worker and batch, not per evaluation
+        shares = self.plan.shares(batch)
+        results: list = [None] * len(shares)
+        attempts = np.zeros(len(shares), int)
+        pending = set(range(len(shares)))
         while pending:
             try:
-                futures = [(k, self.pool.submit(_evaluate_in_worker, batch[chunks[k]])) for k in sorted(pending)]
+                futures = [(k, self.pool.submit(_run_in_worker, *shares[k][1:])) for k in sorted(pending)]
                 for k, future in futures:
-                    for i, result in zip(chunks[k], future.result()):
-                        results[i] = result
+                    results[k] = future.result()
                     pending.discard(k)
             except BrokenProcessPool:
                 attempts[list(pending)] += 1
                 if attempts.max() > MAX_RETRIES:
-                    bad = chunks[int(np.argmax(attempts))]
-                    raise RuntimeError(f"{self.env_id}: the worker evaluating candidates {bad.tolist()} of the batch "
-                                       f"died {MAX_RETRIES + 1} times (killed, crashed, or could not start: "
-                                       f"see its traceback above)") from None
-                self.retried += sum(len(chunks[k]) for k in pending)
+                    bad = int(np.argmax(attempts))
+                    first, vectors, _ = shares[bad]
+                    raise RuntimeError(f"{self.env_id}: the worker evaluating candidates "
+                                       f"{list(range(first, first + len(vectors)))} of the batch died {MAX_RETRIES + 1} "
+                                       "times (killed, crashed, or could not start: see its traceback above)") from None
+                self.retried += sum(len(shares[k][1]) for k in pending)
                 self.pool.shutdown(wait=False, cancel_futures=True)
                 self.pool = self._new_pool()
-        return _split(results)
+        return _split(self.plan.assemble(results))
 
     def close(self) -> None:
         self.pool.shutdown(cancel_futures=True)
 
 
-def _ray_evaluate(env_id: str, env_kwargs: dict | None, x: np.ndarray) -> tuple[float, dict[str, Any]]:
-    global _worker_env
-    key = (env_id, repr(env_kwargs))
-    if _worker_env is None or getattr(_worker_env, "_bsr_key", None) != key:
-        _worker_env = make_env(env_id, env_kwargs)
-        _worker_env._bsr_key = key
-    return evaluate(_worker_env, x)
+class EnvWorker:
+    """A Ray actor's state: one env, built once from ``(env_id, env_kwargs)`` and kept for the run.
+
+    The spec travels once per actor, with its creation, never with a task (Ray keeps it to
+    restart the actor; a spec too large to travel inline goes through the object store, Ray's
+    own rule). Tasks carry only their share of the batch."""
+
+    def __init__(self, env_id: str, env_kwargs: dict | None) -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        self.env = make_env(env_id, env_kwargs)
+
+    def run(self, vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> list:
+        return run_share(self.env, vectors, plays)
+
+    def pid(self) -> int:
+        return os.getpid()
 
 
 class RayEvaluator:
-    """Evaluates as Ray tasks (``pip install bsr-gym[ray]``); ``address`` as for ``ray.init``."""
+    """Evaluates on ``workers`` Ray actors (``pip install bsr-gym[ray]``; ``address`` as for
+    ``ray.init``; ``workers`` None: one per CPU of the cluster). Each batch is cut into
+    ``shares_per_worker`` shares per actor, handed out as actors come free (more shares balance
+    evaluations of uneven length, at about a millisecond each). An actor whose process or node dies
+    is restarted by Ray (on another node if need be) and its share is run again; results never
+    depend on which actor ran what. ``retried`` counts the evaluations run again."""
 
-    retried = 0  # Ray re-runs tasks of dead workers itself (max_retries) and does not report it
+    LOST_ATTEMPTS = 8  # a share whose actor is lost this many times in a row: the cluster cannot run it
 
-    def __init__(self, env_id: str, workers: int, env_kwargs: dict | None = None, address: str | None = None) -> None:
+    def __init__(self, env_id: str, workers: int | None, env_kwargs: dict | None = None, address: str | None = None,
+                 shares_per_worker: int = 1) -> None:
         try:
             import ray
         except ImportError:
             raise ValueError("executor='ray' needs Ray: pip install 'bsr-gym[ray]'") from None
         self.ray = ray
         if not ray.is_initialized():
-            ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+            # no address: a new local instance, as documented, even where `ray start` left one running
+            ray.init(address=address or "local", num_cpus=None if address else workers, include_dashboard=False,
                      log_to_driver=False, configure_logging=False)
-        self.env_id, self.env_kwargs = env_id, env_kwargs
-        self._task = ray.remote(max_retries=MAX_RETRIES)(_ray_evaluate)
+        if workers is None:
+            workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        self.env_id, self.env_kwargs, self.workers, self.retried = env_id, env_kwargs, workers, 0
+        self.plan = plan_for(env_id, env_kwargs, workers * max(1, int(shares_per_worker)))
+        actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=MAX_RETRIES,
+                           scheduling_strategy="SPREAD")(EnvWorker)
+        self.actors = [actor.remote(env_id, env_kwargs) for _ in range(workers)]
+
+    def pids(self) -> list[int]:
+        """Process ids of the actors (for tests that kill one)."""
+        return self.ray.get([a.pid.remote() for a in self.actors])
 
     def __call__(self, batch: np.ndarray) -> tuple[list[float], list[dict]]:
-        refs = [self._task.remote(self.env_id, self.env_kwargs, x) for x in batch]
-        return _split(self.ray.get(refs))
+        from ray.exceptions import RayActorError
+
+        shares = self.plan.shares(batch)
+        results: list = [None] * len(shares)
+        attempts = np.zeros(len(shares), int)
+        todo, free, running = list(range(len(shares)))[::-1], list(self.actors), {}
+        while todo or running:
+            while todo and free:
+                k, actor = todo.pop(), free.pop(0)
+                running[actor.run.remote(*shares[k][1:])] = (k, actor)
+            (done,), _ = self.ray.wait(list(running), num_returns=1)
+            k, actor = running.pop(done)
+            free.append(actor)
+            try:
+                results[k] = self.ray.get(done)
+            except RayActorError:  # its process or node died; Ray restarts the actor, we run the share again
+                attempts[k] += 1
+                if attempts[k] >= self.LOST_ATTEMPTS:
+                    first, vectors, _ = shares[k]
+                    raise RuntimeError(f"{self.env_id}: the Ray actor evaluating candidates "
+                                       f"{list(range(first, first + len(vectors)))} of the batch was lost "
+                                       f"{self.LOST_ATTEMPTS} times (its process or node died, and Ray could not "
+                                       "restart it: is there a free CPU left in the cluster?)") from None
+                self.retried += len(shares[k][1])
+                todo.append(k)
+                time.sleep(min(0.25 * 2 ** attempts[k], 8.0))  # give Ray time to restart it
+        return _split(self.plan.assemble(results))
 
     def close(self) -> None:
-        pass  # the Ray runtime belongs to the caller (or to ray.init's process)
+        for a in self.actors:  # the actors, not the Ray runtime: that belongs to the caller (or ray.init's process)
+            self.ray.kill(a)
 
 
 EXECUTORS = ("process", "ray")
@@ -246,7 +354,11 @@ def check_executor(workers: int | None, executor: str) -> int:
 
 def make_evaluator(env_id: str, workers: int | None = None, env_kwargs: dict | None = None,
                    executor: str = "process", address: str | None = None):
-    """Serial for one local worker, otherwise the named executor; ``workers`` None = all cores."""
+    """Serial for one local worker, otherwise the named executor; ``workers`` None = all cores
+    (on Ray: every CPU of the cluster)."""
+    if executor == "ray" and workers is None:
+        check_executor(1, executor)
+        return RayEvaluator(env_id, None, env_kwargs, address)
     workers = check_executor(workers, executor)
     if executor == "ray":
         return RayEvaluator(env_id, workers, env_kwargs, address)

@@ -108,15 +108,19 @@ class BSREnv(gym.Env):
         or one per scenario with their fitnesses combined by ``aggregate``."""
         if self.scenarios is None:
             return self._scored(vector, None, timed)
+        return combine_plays(self.play_scenarios(vector, range(len(self.scenarios)), timed), self.aggregate)
+
+    def play_scenarios(self, vector: np.ndarray, indices: Sequence[int], timed: bool = False) -> list[dict[str, Any]]:
+        """The plays of controller ``vector`` (valid) under the scenarios ``indices`` of ``scenarios``:
+        one dict each, ``fitness`` and the info of that play alone. A play does not depend on the
+        plays before it, so the scenarios of one evaluation can be played by different workers and
+        put together by :func:`combine_plays` (the evaluators of ``bsr_gym.optimizers`` do)."""
         plays = []
-        for scenario in self.scenarios:
-            fitness, info = self._scored(vector, scenario, timed)
+        for k in indices:
+            fitness, info = self._scored(vector, self.scenarios[k], timed)
             # a diverged motion has no terms: NaN, so every scenario has every key
             plays.append({"fitness": fitness, **{name: np.nan for name in self.task.terms}, **info})
-        per_scenario = {key: _stacked([play[key] for play in plays]) for key in plays[0]}
-        info = {"diverged": bool(per_scenario["diverged"].any()), "steps": int(per_scenario["steps"].sum()),
-                "scenarios": per_scenario}
-        return combine(per_scenario["fitness"], self.aggregate), info
+        return plays
 
     def _scored(self, vector: np.ndarray, scenario: Scenario | None, timed: bool) -> tuple[float, dict[str, Any]]:
         self.last_trajectory = self.play(vector, scenario, timed)
@@ -132,6 +136,16 @@ class BSREnv(gym.Env):
         infos stack in vector envs): at least ``steps``."""
         return {"steps": self.last_trajectory.steps}
 
+
+
+def combine_plays(plays: list[dict[str, Any]], aggregate: str | float) -> tuple[float, dict[str, Any]]:
+    """(fitness, info) of one evaluation from its plays, one per scenario in order
+    (:meth:`BSREnv.play_scenarios`): the fitnesses combined by ``aggregate``, ``info["scenarios"]``
+    every key of the plays stacked."""
+    per_scenario = {key: _stacked([play[key] for play in plays]) for key in plays[0]}
+    info = {"diverged": bool(per_scenario["diverged"].any()), "steps": int(per_scenario["steps"].sum()),
+            "scenarios": per_scenario}
+    return combine(per_scenario["fitness"], aggregate), info
 
 
 def validate_vector(action: Any, size: int, name: str, low: Any = -1.0, high: Any = 1.0,
