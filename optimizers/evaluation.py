@@ -101,7 +101,8 @@ class BatchPlan:
         from bsr_gym.envs.base import combine_plays
 
         k = self.scenarios
-        return [combine_plays(flat[i * k:(i + 1) * k], self.aggregate) for i in range(len(flat) // k)]
+        combined = [combine_plays(flat[i * k:(i + 1) * k], self.aggregate) for i in range(len(flat) // k)]
+        return [(float(fitness), info) for fitness, info in combined]
 
 
 def plan_for(env_id: str, env_kwargs: dict | None, parts: int) -> BatchPlan:

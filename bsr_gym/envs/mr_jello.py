@@ -140,7 +140,7 @@ class MrJelloEnv(BSREnv, EzPickle):
         self.physics, self.backend = physics, backend
         # the engine that simulates: a PyBullet body (in self.world) or the numba engine
         self.body = ENGINES[backend](self.spec_data, physics, gui)
-        self.world = getattr(self.body, "world", None)  # the numba engine has none until a frame is drawn
+        self.world = getattr(self.body, "world", None)  # the numba engine has none (frames: a world of their own)
         self._painter = None
 
     def play(self, vector: np.ndarray, scenario=None, timed: bool = False):
@@ -178,14 +178,15 @@ class MrJelloEnv(BSREnv, EzPickle):
         if self._painter is None:
             # the numba backend draws with PyBullet's renderer in a world of its own, made now
             drawn = self.body if self.world is not None else _pybullet_engine(self.spec_data, self.physics, False)
-            self.world = drawn.world
-            self._painter = MassSpringPainter(self.world, drawn)
+            self._painter = MassSpringPainter(drawn.world, drawn)
         # the numba backend's drawing world simulates nothing: move its spheres for every frame
         return self._painter.frame(positions, live and self.backend == "pybullet")
 
     def close(self) -> None:
         if self.world is not None:
             self.world.close()
+        if self._painter is not None:
+            self._painter.world.close()  # the numba backend's drawing world (for PyBullet's, closed already)
         super().close()
 
 
