@@ -63,7 +63,7 @@ def optimize(
         import bsr_gym
 
         raise ValueError(f"unknown env {env_id!r}; valid: {', '.join([*bsr_gym.ENV_SPECS, *bsr_gym.CONTROL_SPECS])}")
-    check_executor(workers, executor)  # before anything is made, so a bad start leaves nothing behind
+    check_executor(workers, executor, address)  # before anything is made, so a bad start leaves nothing behind
     if isinstance(optimizer, str) and not resume:  # a resumed run's optimizer comes from its checkpoint
         check_name(optimizer)
     probe = make_probe(env_id, env_kwargs)
@@ -108,11 +108,16 @@ def optimize(
         opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
         if folder is not None:
             folder.rewrite_history(history[:0])
-        elif out is not None:
-            folder = RunFolder.create(out, config)
     if opt.needs_infos and "record_senses" not in (env_kwargs or {}):
         env_kwargs = {**(env_kwargs or {}), "record_senses": True}  # for the relevance heuristic
+    # the workers before a new folder: a start that fails (workers, a cluster) leaves nothing behind
     evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
+    if folder is None and out is not None:
+        try:
+            folder = RunFolder.create(out, config)
+        except BaseException:
+            evaluator.close()
+            raise
     start = time.perf_counter() - elapsed_before
     since_checkpoint = 0
     resumable = opt.supports_checkpoint

@@ -262,6 +262,24 @@ class EnvWorker:
         return os.getpid()
 
 
+def check_reachable(address: str | None, timeout: float = 5.0) -> None:
+    """A ValueError, at once, for a Ray address nothing answers at (``ray.init`` would retry for
+    minutes). ``None``, ``"local"`` and ``"auto"`` are Ray's to resolve."""
+    if address in (None, "local", "auto"):
+        return
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            return
+    except ValueError:
+        raise ValueError(f"Ray address {address!r} is not HOST:PORT or ray://HOST:PORT") from None
+    except OSError as error:
+        raise ValueError(f"nothing answers at the Ray address {address!r} ({error.strerror or error}); start the "
+                         "cluster first (`ray start --head` on its head node, docs/cluster.md) or check the address") from None
+
+
 class RayEvaluator:
     """Evaluates on ``workers`` Ray actors (``pip install bsr-gym[ray]``; ``address`` as for
     ``ray.init``; ``workers`` None: one per CPU of the cluster). Each batch is cut into
@@ -332,8 +350,9 @@ class RayEvaluator:
 EXECUTORS = ("process", "ray")
 
 
-def check_executor(workers: int | None, executor: str) -> int:
-    """The number of workers (None: all cores), or a ValueError for a bad count or executor."""
+def check_executor(workers: int | None, executor: str, address: str | None = None) -> int:
+    """The number of workers (None: all cores), or a ValueError for a bad count or executor, or a
+    Ray address nothing answers at: before anything is made, so a bad start leaves nothing."""
     if isinstance(workers, bool) or not (workers is None or isinstance(workers, (int, np.integer))):
         raise ValueError(f"workers must be a positive integer or None (all cores), got {workers!r}")
     workers = os.cpu_count() or 1 if workers is None else int(workers)
@@ -346,6 +365,10 @@ def check_executor(workers: int | None, executor: str) -> int:
 
         if find_spec("ray") is None:
             raise ValueError("executor='ray' needs Ray: pip install 'bsr-gym[ray]'")
+        import ray
+
+        if not ray.is_initialized():
+            check_reachable(address)
     elif workers > 1 and (where := unguarded_call()) is not None:
         raise ValueError(f"workers={workers} starts worker processes, and each imports your script again, which "
                          f"would start the search once more ({where}): put the call under "
@@ -358,9 +381,9 @@ def make_evaluator(env_id: str, workers: int | None = None, env_kwargs: dict | N
     """Serial for one local worker, otherwise the named executor; ``workers`` None = all cores
     (on Ray: every CPU of the cluster)."""
     if executor == "ray" and workers is None:
-        check_executor(1, executor)
+        check_executor(1, executor, address)
         return RayEvaluator(env_id, None, env_kwargs, address)
-    workers = check_executor(workers, executor)
+    workers = check_executor(workers, executor, address)
     if executor == "ray":
         return RayEvaluator(env_id, workers, env_kwargs, address)
     return SerialEvaluator(env_id, env_kwargs) if workers == 1 else ProcessEvaluator(env_id, workers, env_kwargs)

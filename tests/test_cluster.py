@@ -18,6 +18,18 @@ REX_SCENARIOS = {"n_steps": 120, "scenarios": [{"horizon": 0.4}, {"start_speed":
                  "aggregate": "min"}
 
 
+def test_an_unreachable_cluster_is_refused_at_once_and_leaves_no_folder(tmp_path):
+    ray = pytest.importorskip("ray")
+    if ray.is_initialized():
+        ray.shutdown()
+    start = time.perf_counter()
+    for address, message in (("127.0.0.1:1", "nothing answers at the Ray address"), ("nonsense", "not HOST:PORT")):
+        with pytest.raises(ValueError, match=message):
+            optimizers.optimize(JUMP, "cmaes", budget=4, executor="ray", address=address, out=tmp_path / "run")
+        assert not (tmp_path / "run").exists()
+    assert time.perf_counter() - start < 30  # not ray.init's minutes of retries
+
+
 @pytest.mark.parametrize("size, parts, scenarios", [(1, 4, 0), (7, 3, 0), (20, 2, 3), (3, 16, 5), (5, 5, 24)])
 def test_a_batch_plan_covers_every_evaluation_or_play_once_in_order(size, parts, scenarios):
     plan = BatchPlan(parts, scenarios)
