@@ -230,3 +230,9 @@ def test_agreement_holds_for_other_physics(physics):
     numba = gym.make("BSR/MrJelloTumble-v0", physics=physics, backend="numba").unwrapped
     vectors = np.random.default_rng(0).uniform(-1, 1, (6, 250))
     np.testing.assert_allclose(numba.step_batch(vectors)[0], pybullet.step_batch(vectors)[0], atol=FITNESS_TOLERANCE)
+
+
+def test_an_sb3_agent_learns_on_a_numba_twin():
+    pytest.importorskip("stable_baselines3")
+    result = optimizers.optimize("BSR/MrJelloJumpControl-v0", "ppo", steps=1500, seed=0, env_kwargs={"backend": "numba"})
+    assert len(result.history) >= 2 and np.isfinite(result.best_fitness)
