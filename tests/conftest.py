@@ -19,3 +19,19 @@ def jello():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def evaluate_killing_a_worker(evaluator, batch, after: float):
+    """Warm the evaluator's workers, then evaluate ``batch`` while its first worker is killed with
+    SIGKILL ``after`` seconds in (mid-batch): (the fitnesses, the killed worker's pid)."""
+    import os
+    import signal
+    import threading
+
+    evaluator(batch[:2])  # workers up and warm
+    victim = evaluator.pids()[0]
+    killer = threading.Timer(after, os.kill, (victim, signal.SIGKILL))
+    killer.start()
+    fitness, _ = evaluator(batch)
+    killer.join()
+    return fitness, victim

@@ -63,7 +63,7 @@ MUTANTS = (
            ("tests/test_run_safety.py",), "two_processes"),
     Mutant("no-parent-damping-cap", "bsr_gym/sim/articulated.py", "0.08 * inertia / dt), parent_cap)",
            "0.08 * inertia / dt), np.inf)", ("tests/test_articulated.py",), "chatter"),
-    Mutant("alive-bonus-halved", "bsr_gym/tasks/articulated.py", "fall_penalty=1.0, alive_bonus=1.0,",
+    Mutant("alive-bonus-halved", "bsr_gym/tasks/__init__.py", "fall_penalty=1.0, alive_bonus=1.0,",
            "fall_penalty=1.0, alive_bonus=0.5,", ("tests/test_articulated.py",), "unstable"),
     Mutant("foot-up-3cm", "bsr_gym/tasks/footfalls.py", "FOOT_DOWN, FOOT_UP = 0.005, 0.02", "FOOT_DOWN, FOOT_UP = 0.005, 0.03",
            ("tests/test_metrics.py",), "footfall"),
@@ -88,11 +88,11 @@ MUTANTS = (
            "contact_and_friction or random_controllers"),
     Mutant("numba-lag-restarts-from-natural", "bsr_gym/sim/mass_spring_numba.py", "                    held[:] = rest\n",
            "                    held[:] = natural\n", ("tests/test_backends.py",), "commands_computed"),
-    Mutant("numba-kabsch-no-reflection-fix", "bsr_gym/sim/mass_spring_numba.py", "                u[:, 2] = -u[:, 2]",
+    Mutant("numba-kabsch-no-reflection-fix", "bsr_gym/sim/kabsch_numba.py", "                u[:, 2] = -u[:, 2]",
            "                pass", ("tests/test_backends.py",), "kinematics"),
     Mutant("numba-batch-shares-state", "bsr_gym/sim/mass_spring_numba.py", "        rule, run = -1, 0\n",
            "        run = 0\n", ("tests/test_backends.py",), "batches_change"),
-    Mutant("walk-drift-weight", "bsr_gym/tasks/articulated.py", '"walk", side_weight=0.5,', '"walk", side_weight=0.25,',
+    Mutant("walk-drift-weight", "bsr_gym/tasks/__init__.py", '"walk", side_weight=0.5,', '"walk", side_weight=0.25,',
            ("tests/test_articulated.py", "tests/test_scenarios.py")),
 )
 

@@ -19,8 +19,8 @@ from bsr_gym.characters import load_character
 from bsr_gym.metrics import motion_report
 from bsr_gym.pretrained import load
 from bsr_gym.sim.mass_spring import Kinematics, MassSpringBody
-from bsr_gym.sim.mass_spring_numba import (CONTACT_ERP, CONTACT_SLOP, CONTACT_THRESHOLD, CompiledKinematics,
-                                           NumbaMassSpring)
+from bsr_gym.sim.kabsch_numba import CompiledKinematics
+from bsr_gym.sim.mass_spring_numba import CONTACT_ERP, CONTACT_SLOP, CONTACT_THRESHOLD, NumbaMassSpring
 from bsr_gym.sim.world import PhysicsConfig, World
 
 ROOT = Path(__file__).resolve().parents[1]

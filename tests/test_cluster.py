@@ -1,7 +1,5 @@
 """Searches on Ray: actors that survive their process's and their node's death, batches cut into
 plays of scenarios, and the same results whatever ran them."""
-import os
-import signal
 import threading
 import time
 from pathlib import Path
@@ -11,6 +9,8 @@ import pytest
 
 from bsr_gym import optimizers
 from bsr_gym.optimizers.evaluation import BatchPlan, ProcessEvaluator, RayEvaluator, SerialEvaluator
+
+from .conftest import evaluate_killing_a_worker
 
 JUMP = "BSR/MrJelloJump-v0"
 REX_SCENARIOS = {"n_steps": 120, "scenarios": [{"horizon": 0.4}, {"start_speed": 0.3, "start_direction": 90.0},
@@ -91,12 +91,7 @@ def test_a_ray_actor_killed_mid_batch_is_restarted_and_its_share_run_again(local
     expected = SerialEvaluator(JUMP)(batch)[0]
     evaluator = RayEvaluator(JUMP, 2)
     try:
-        evaluator(batch[:2])  # actors up and warm
-        victim = evaluator.pids()[0]
-        killer = threading.Timer(0.15, os.kill, (victim, signal.SIGKILL))
-        killer.start()
-        fitness, _ = evaluator(batch)  # about 0.35 s of work per actor: the kill lands mid-batch
-        killer.join()
+        fitness, victim = evaluate_killing_a_worker(evaluator, batch, 0.15)  # 0.35 s of work per actor
         assert fitness == expected
         assert victim not in evaluator.pids()  # a new process took its place
         assert evaluator(batch[:4])[0] == expected[:4]

@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -12,6 +11,8 @@ import pytest
 
 from bsr_gym import optimizers
 from bsr_gym.optimizers.evaluation import ProcessEvaluator, SerialEvaluator
+
+from .conftest import evaluate_killing_a_worker
 
 JUMP = "BSR/MrJelloJump-v0"
 CHEAP = {"n_steps": 120}
@@ -36,12 +37,7 @@ def test_a_worker_killed_mid_evaluation_is_replaced_and_its_evaluation_rerun():
     expected = SerialEvaluator(JUMP)(batch)[0]
     evaluator = ProcessEvaluator(JUMP, 2)
     try:
-        evaluator(batch[:2])  # workers up and warm
-        victim = evaluator.pids()[0]
-        killer = threading.Timer(0.1, os.kill, (victim, signal.SIGKILL))
-        killer.start()
-        fitness, _ = evaluator(batch)  # about 0.2 s of work: the kill lands mid-batch
-        killer.join()
+        fitness, victim = evaluate_killing_a_worker(evaluator, batch, 0.1)  # 0.2 s of work: the kill lands mid-batch
         assert fitness == expected
         assert evaluator.retried >= 1
         assert victim not in evaluator.pids()
