@@ -6,7 +6,8 @@
   the pool; the pool is rebuilt and the unfinished shares run again (``retried`` counts the
   evaluations re-run).
 - :class:`RayEvaluator`: long-lived Ray actors on a local or remote Ray cluster (``address``),
-  one env each, built once from a spec sent once per actor; each batch is one task per share. Ray restarts an actor whose process or node died and re-runs its share.
+  one env each, built once from a spec sent once per actor; each batch is one task per share.
+  Ray restarts an actor whose process or node died, and its share runs again.
 
 With scenarios (``scenarios=[...]`` of an articulated env), the parallel evaluators split a batch
 into plays, one per candidate and scenario, so a batch of 20 candidates of 24 scenarios is 480

@@ -69,6 +69,21 @@ class MassSpringSpec:
     def per_spring(self, edge_value: float, cross_value: float) -> np.ndarray:
         return np.where(np.array(self.spring_kinds) == "edge", edge_value, cross_value)
 
+    @property
+    def start_positions(self) -> np.ndarray:
+        """(P, 3) where the masses start: the nodes lifted by the contact radius, resting on the ground."""
+        return np.asarray(self.nodes, float) + np.array([0.0, 0.0, self.radius])
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """(S,) each spring's stiffness, N/m (its kind's)."""
+        return self.per_spring(self.edge_stiffness, self.cross_stiffness).astype(float)
+
+    @property
+    def damping(self) -> np.ndarray:
+        """(S,) each spring's damping, N s/m (its kind's)."""
+        return self.per_spring(self.edge_damping, self.cross_damping).astype(float)
+
 
 def box_lattice(counts: tuple[int, int, int], spacing: float) -> tuple[np.ndarray, tuple, tuple]:
     """Masses on a ``counts`` grid ``spacing`` apart, edge springs between grid neighbours and

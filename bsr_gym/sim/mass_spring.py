@@ -98,7 +98,7 @@ class MassSpringBody:
         self.world, self.spec = world, spec
         client = world.client
         shape = p.createCollisionShape(p.GEOM_SPHERE, radius=spec.radius, physicsClientId=client)
-        self.start = spec.nodes + np.array([0.0, 0.0, spec.radius])
+        self.start = spec.start_positions
         self.ids = [
             p.createMultiBody(spec.mass, shape, basePosition=tuple(x), physicsClientId=client)
             for x in self.start
@@ -115,8 +115,7 @@ class MassSpringBody:
         incidence[np.arange(spec.n_springs), a] = -1.0
         incidence[np.arange(spec.n_springs), b] = 1.0
         self.incidence = incidence
-        self.stiffness = spec.per_spring(spec.edge_stiffness, spec.cross_stiffness)
-        self.damping = spec.per_spring(spec.edge_damping, spec.cross_damping)
+        self.stiffness, self.damping = spec.stiffness, spec.damping
         self.masses = np.full(len(self.ids), spec.mass)
 
     def reset(self) -> None:

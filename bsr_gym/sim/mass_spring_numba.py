@@ -18,8 +18,8 @@ mass. It reproduces what PyBullet does to these bodies, measured on PyBullet 3.2
 
 Every candidate of a batch runs through the same scalar loop, with no reordering of floating
 point (no fastmath, no threads; numpy's error model, so a division by zero gives inf or NaN, which
-the divergence check turns into the diverged penalty, instead of raising): a controller's motion is bit for bit the same whatever batch it
-is in and however the batch is split among workers. Masses do not collide with each other (in
+the divergence check turns into the diverged penalty, instead of raising): a controller's motion
+is bit for bit the same whatever batch it is in and however the batch is split among workers. Masses do not collide with each other (in
 PyBullet neither do they, at the lattice's spacing).
 """
 from __future__ import annotations
@@ -178,22 +178,17 @@ class NumbaMassSpring:
 
     def __init__(self, spec: MassSpringSpec, config: PhysicsConfig = PhysicsConfig()) -> None:
         self.spec, self.config = spec, config
-        self.start = np.asarray(spec.nodes, float) + np.array([0.0, 0.0, spec.radius])
+        self.start = spec.start_positions
         self.masses = np.full(len(self.start), spec.mass)
-        self.springs = np.array(spec.springs, dtype=np.int64)
-        self.stiffness = spec.per_spring(spec.edge_stiffness, spec.cross_stiffness).astype(float)
-        self.damping = spec.per_spring(spec.edge_damping, spec.cross_damping).astype(float)
-        self.friction = spec.friction * config.ground_friction  # PyBullet multiplies the two (tested)
+        # the lattice and world constants, in the order the compiled loops take them: made once,
+        # not at every physics step of a per-step twin
+        friction = spec.friction * config.ground_friction  # PyBullet multiplies the two (tested)
+        self.constants = (np.array(spec.springs, dtype=np.int64), spec.stiffness, spec.damping, 1.0 / self.masses,
+                          config.gravity, friction, config.time_step, spec.radius)
 
     @property
     def time_step(self) -> float:
         return self.config.time_step
-
-    def physics(self) -> tuple:
-        """The lattice and world constants, in the order the compiled loops take them."""
-        c = self.config
-        return (self.springs, self.stiffness, self.damping, 1.0 / self.masses, c.gravity, self.friction, c.time_step,
-                self.spec.radius)
 
     def simulate(self, rest_lengths: np.ndarray, timed: bool = False) -> MassSpringTrajectory:
         """One motion from the start state; ``rest_lengths[k]`` holds during step k."""
@@ -214,7 +209,7 @@ class NumbaMassSpring:
         dt, t_per = self.config.time_step, genome.t_per
         fades = np.exp(-dt / self.spec.actuation_tau) ** np.arange(1, n_steps + 1)
         _play(motion.x, motion.v, t_mid, targets, t_per, t_per < n_steps * dt, fades,
-              self.spec.natural_lengths, *self.physics(), motion.all_positions, motion.all_steps, motion.all_diverged)
+              self.spec.natural_lengths, *self.constants, motion.all_positions, motion.all_steps, motion.all_diverged)
         return motion.trajectories()
 
     def motion(self, n_steps: int, timed: bool = False) -> "NumbaMotion":
@@ -242,7 +237,7 @@ class NumbaMotion:
     def run(self, rest_lengths: np.ndarray, first: int = 0) -> None:
         """Steps ``first .. first + len`` of every candidate under ``rest_lengths`` (C, len, S)."""
         _advance(self.x, self.v, np.ascontiguousarray(rest_lengths, dtype=float), first, self.ends,
-                 *self.engine.physics(), self.all_positions, self.all_steps, self.all_diverged)
+                 *self.engine.constants, self.all_positions, self.all_steps, self.all_diverged)
 
     # the one-motion interface of MassSpringMotion (candidate 0)
     @property
