@@ -7,6 +7,7 @@ import inspect
 import json
 import reprlib
 from pathlib import Path
+from typing import Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -103,3 +104,22 @@ def pretrained_segments(source: str) -> list:
         return [pretrained.for_env(source)]
     raise ValueError(f"{source!r} is neither an env id nor a shipped controller; shipped: "
                      f"{', '.join(pretrained.names() + list(pretrained.SEQUENCES))}")
+
+
+def check_composable(labels: Sequence[str], sources: Sequence[tuple[str, np.ndarray, dict]]) -> None:
+    """A ValueError unless ``sources`` ((env id, vector, env kwargs), named by ``labels``) can play
+    one after another, each from where the one before left the figure (``bsr-gym compose``'s
+    preludes): articulated figures only, one figure and one controller kind throughout."""
+    from bsr_gym.envs import is_articulated
+
+    figures = []
+    for label, (env_id, _, env_kwargs) in zip(labels, sources):
+        if not is_articulated(env_id):
+            raise ValueError(f"{label} ({env_id}): compose plays articulated figures one after another; "
+                             "mass-spring envs take no prelude")
+        made = {**gym.spec(env_id).kwargs, **env_kwargs}
+        figures.append((made["character"], made.get("controller", "time"),
+                        {k: v for k, v in env_kwargs.items() if k not in (*EVALUATION_ONLY, "prelude", "controller")}))
+    if len({repr(f) for f in figures}) > 1:
+        listed = "; ".join(f"{label}: {c} with the {k} controller" for label, (c, k, _) in zip(labels, figures))
+        raise ValueError(f"compose needs one figure and one controller kind throughout, got {listed}")

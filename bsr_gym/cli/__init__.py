@@ -1,4 +1,4 @@
-"""The ``bsr-gym`` command: list, train, replay, plot, compose, seed, robustness, bench.
+"""The ``bsr-gym`` command: list, train, replay, plot, compose, studio, seed, robustness, bench.
 
 Each command is a function of one module here (``info``, ``train``, ``play``); this module builds
 the parser. Unknown envs, optimizers or options print the valid ones and exit with status 2.
@@ -9,7 +9,7 @@ import argparse
 
 from bsr_gym.cli.common import DEFAULT_BUDGET, usage_error
 from bsr_gym.cli.info import _bench, _list
-from bsr_gym.cli.play import _compose, _plot, _replay, _robustness
+from bsr_gym.cli.play import _compose, _plot, _replay, _robustness, _studio
 from bsr_gym.cli.train import _seed, _train
 
 
@@ -56,7 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "with its motion checks")
     replay.add_argument("--no-video", action="store_true", help="only the fitness and checks")
     replay.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
-    replay.add_argument("--out", default="motion.gif", help="a .gif or .mp4 path")
+    replay.add_argument("--out", default=None, help="a .gif or .mp4 path (default: motion.gif, none with --html)")
+    replay.add_argument("--html", default=None, metavar="HTML", help="also (or, without --out, instead) write the "
+                        "motion as a self-contained 3D viewer page that opens offline in any browser")
     replay.add_argument("--gui", action="store_true", help="play in PyBullet's window instead (needs a display)")
     replay.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     replay.set_defaults(run=_replay)
@@ -67,8 +69,14 @@ def build_parser() -> argparse.ArgumentParser:
     plot.set_defaults(run=_plot)
 
     compose = commands.add_parser("compose", help="play the best controllers of several runs as one motion")
-    compose.add_argument("runs", nargs="+", metavar="RUN", help="run folders, in order (e.g. walk, turn, walk)")
-    compose.add_argument("--out", default="composed.gif", help="a .gif or .mp4 path")
+    compose.add_argument("runs", nargs="*", metavar="RUN", help="run folders or shipped controllers, in order "
+                         "(e.g. walk, turn, walk)")
+    compose.add_argument("--composition", default=None, metavar="JSON", help="a composition saved by the studio "
+                         "(its controllers, instead of RUN ...; run folders named runs/NAME are read under --runs)")
+    compose.add_argument("--runs", dest="runs_folder", default=None, metavar="DIR", help="the folder of the run folders a composition names")
+    compose.add_argument("--out", default=None, help="a .gif or .mp4 path (default: composed.gif, none with --html)")
+    compose.add_argument("--html", default=None, metavar="HTML", help="also (or, without --out, instead) write a "
+                         "3D viewer page of the composition")
     compose.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     compose.set_defaults(run=_compose)
 
@@ -81,6 +89,14 @@ def build_parser() -> argparse.ArgumentParser:
     seed.add_argument("--out", default="seed.json", help="the seed, for train --x0")
     seed.add_argument("--quiet", action="store_true")
     seed.set_defaults(run=_seed)
+
+    studio = commands.add_parser("studio", help="a local web app: compose controllers on a timeline and watch "
+                                 "them in 3D (the studio extra)")
+    studio.add_argument("--runs", default=None, metavar="DIR", help="a folder of run folders to offer besides the "
+                        "shipped controllers")
+    studio.add_argument("--host", default="127.0.0.1", help="address to listen on (default: this machine only)")
+    studio.add_argument("--port", type=int, default=8765, help="port (0: any free one)")
+    studio.set_defaults(run=_studio)
 
     robust = commands.add_parser("robustness", help="play a controller on the held-out pushes and starts "
                                  "(20 s each): survived or fell, distance, drift, heading, footfalls")

@@ -40,12 +40,13 @@ def frames_of(env_id: str, x, **env_kwargs) -> list[np.ndarray]:
     return frames
 
 
-def check_output(path: str, overwrite: bool, suffixes: tuple[str, ...] = (".gif", ".mp4")) -> str | None:
-    """Why a video or plot path cannot be written (before anything is simulated), or None."""
+def check_output(path: str, overwrite: bool, suffixes: tuple[str, ...] = (".gif", ".mp4"),
+                 flag: str = "--out") -> str | None:
+    """Why a video, plot or page path cannot be written (before anything is simulated), or None."""
     if Path(path).suffix.lower() not in suffixes:
-        return f"--out must end in {' or '.join(suffixes)}, got {path}"
+        return f"{flag} must end in {' or '.join(suffixes)}, got {path}"
     if Path(path).exists() and not overwrite:
-        return f"{path} exists; pass --overwrite to replace it, or choose another --out"
+        return f"{path} exists; pass --overwrite to replace it, or choose another {flag}"
     return None
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 
@@ -9,7 +10,26 @@ import gymnasium as gym
 
 from bsr_gym.cli.common import check_output, frames_of, needs_viz, usage_error
 from bsr_gym.envs import is_articulated
-from bsr_gym.sources import controller_source, pretrained_segments
+from bsr_gym.sources import check_composable, controller_source, pretrained_segments
+from bsr_gym.viewer.scene import Segment
+
+
+def _outputs(args: argparse.Namespace, default_video: str) -> tuple[str | None, str | None, str | None]:
+    """(video path, page path, why not): the video is ``--out``, or the default unless ``--html``
+    or ``--no-video`` is given; both are checked before anything is simulated."""
+    video = None if getattr(args, "no_video", False) else args.out or (None if args.html else default_video)
+    problem = None
+    if video is not None:
+        problem = check_output(video, args.overwrite) or needs_viz()
+    if problem is None and args.html is not None:
+        problem = check_output(args.html, args.overwrite, (".html", ".htm"), "--html")
+    return video, args.html, problem
+
+
+def _write_page(segments: list[Segment], html: str, own_prelude: bool) -> None:
+    from bsr_gym.viewer import motion_scene, write_html
+
+    print(f"viewer: {write_html(motion_scene(segments, own_prelude=own_prelude), html)}")
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -19,10 +39,11 @@ def _replay(args: argparse.Namespace) -> int:
         source = pretrained_segments(args.source) if args.pretrained else controller_source(args.source, args.env)
     except ValueError as error:
         return usage_error(str(error))
-    if not (args.gui or args.no_video) and (problem := check_output(args.out, args.overwrite) or needs_viz()):
+    video, html, problem = (None, None, None) if args.gui else _outputs(args, "motion.gif")
+    if problem:
         return usage_error(problem)
     if args.pretrained:
-        return _replay_pretrained(args, source)
+        return _replay_pretrained(args, source, video, html)
     env_id, x, env_kwargs = source
     if args.gui:
         if not os.environ.get("DISPLAY"):
@@ -36,15 +57,17 @@ def _replay(args: argparse.Namespace) -> int:
     report = motion_report(env_id, x, env_kwargs)
     print(f"{args.source} on {env_id}: fitness {report.fitness:.4f}")
     print("\n".join(report.lines()))
-    if not args.no_video:
+    if video:
         from bsr_gym.render import write_video
 
-        print(write_video(frames_of(env_id, x, **env_kwargs), args.out))
+        print(write_video(frames_of(env_id, x, **env_kwargs), video))
+    if html:
+        _write_page([Segment(args.source, env_id, x, env_kwargs)], html, own_prelude=True)
     return 0
 
 
-def _replay_pretrained(args: argparse.Namespace, segments: list) -> int:
-    """Play shipped controllers: their fitness, motion checks and (unless --no-video) a video."""
+def _replay_pretrained(args: argparse.Namespace, segments: list, video: str | None, html: str | None) -> int:
+    """Play shipped controllers: their fitness, motion checks and a video or viewer page."""
     from bsr_gym.metrics import motion_report
 
     frames = []
@@ -55,50 +78,90 @@ def _replay_pretrained(args: argparse.Namespace, segments: list) -> int:
               f"found by {how['optimizer']} seed {how['seed']} in {how['evaluations']:,} evaluations"
               + (f", starting from a seed imitating {how['seeded_from']}" if "seeded_from" in how else ""))
         print("\n".join(report.lines()))
-        if not args.no_video:
+        if video:
             frames += frames_of(shipped.env_id, shipped.x, **shipped.env_kwargs)
     if frames:
         from bsr_gym.render import write_video
 
-        print(write_video(frames, args.out))
+        print(write_video(frames, video))
+    if html:
+        _write_page([Segment(s.name, s.env_id, s.x, s.env_kwargs) for s in segments], html, own_prelude=True)
     return 0
 
 
-def _compose(args: argparse.Namespace) -> int:
-    """Each run's best controller in turn, each starting where the previous one left the figure."""
-    from bsr_gym.sources import EVALUATION_ONLY
+def _composition(args: argparse.Namespace) -> tuple[list[str], list]:
+    """The controllers to compose (names as given, (env id, vector, kwargs) each), or a ValueError."""
+    if bool(args.runs) == bool(args.composition):
+        raise ValueError("compose needs RUN ... or --composition FILE (one of the two)")
+    if args.runs:
+        return args.runs, [controller_source(run, None) for run in args.runs]
+    from bsr_gym.viewer.studio import Library, StudioError, read_composition
 
     try:
-        segments = [controller_source(run, None) for run in args.runs]
+        names = read_composition(json.loads(Path(args.composition).read_text()))
+    except OSError as error:
+        raise ValueError(f"--composition {args.composition}: {error.strerror or error}") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"--composition {args.composition} is not JSON ({error})") from None
+    except ValueError as error:
+        raise ValueError(f"--composition {args.composition}: {error}") from None
+    library = Library(Path(args.runs_folder) if args.runs_folder else None)
+    try:
+        return names, [library.resolve(name) for name in names]
+    except StudioError as error:
+        raise ValueError(f"--composition {args.composition}: {error}") from None
+
+
+def _compose(args: argparse.Namespace) -> int:
+    """Each controller in turn, each starting where the previous one left the figure."""
+    try:
+        names, segments = _composition(args)
     except ValueError as error:
         return usage_error(str(error))
-    if problem := check_output(args.out, args.overwrite) or needs_viz():
+    video, html, problem = _outputs(args, "composed.gif")
+    if problem:
         return usage_error(problem)
-    from bsr_gym.render import write_video
-    # a prelude is a controller of the same figure and kind: compare what makes each env's figure
-    figures = []
-    for run, (env_id, _, env_kwargs) in zip(args.runs, segments):
-        spec = gym.spec(env_id)
-        if not is_articulated(env_id):
-            return usage_error(f"{run} ({env_id}): compose plays articulated figures one after another; "
-                                "mass-spring envs take no prelude")
-        made = {**spec.kwargs, **env_kwargs}
-        figures.append((made["character"], made.get("controller", "time"),
-                        {k: v for k, v in env_kwargs.items() if k not in (*EVALUATION_ONLY, "prelude", "controller")}))
-    if len({repr(f) for f in figures}) > 1:
-        listed = "; ".join(f"{run}: {c} with the {k} controller" for run, (c, k, _) in zip(args.runs, figures))
-        return usage_error(f"compose needs one figure and one controller kind throughout, got {listed}")
-    frames, prelude = [], []
+    try:
+        check_composable(names, segments)
+    except ValueError as error:
+        return usage_error(str(error))
+    prelude = []
+    frames = []
     for env_id, x, env_kwargs in segments:
         kwargs = {k: v for k, v in env_kwargs.items() if k != "prelude"}
-        env = gym.make(env_id, render_mode="rgb_array_list", prelude=list(prelude), **kwargs)
+        env = gym.make(env_id, render_mode="rgb_array_list" if video else None, prelude=list(prelude), **kwargs)
         env.reset(seed=0)
         _, fitness, _, _, info = env.step(x)
-        frames += env.render()
-        print(f"{env_id}: fitness {fitness:.3f}")
+        if video:
+            frames += env.render()
+        print(f"{env_id}: fitness {fitness:.6f}")
         prelude.append(x)
         env.close()
-    print(write_video(frames, args.out))
+    if video:
+        from bsr_gym.render import write_video
+
+        print(write_video(frames, video))
+    if html:
+        _write_page([Segment(n, *s) for n, s in zip(names, segments)], html, own_prelude=False)
+    return 0
+
+
+def _studio(args: argparse.Namespace) -> int:
+    """Serve the studio (bsr_gym.viewer.studio) until Ctrl-C."""
+    from importlib.util import find_spec
+
+    if find_spec("flask") is None:
+        return usage_error("the studio needs the studio extra (flask missing): pip install 'bsr-gym[studio]'")
+    if args.runs is not None and not Path(args.runs).is_dir():
+        return usage_error(f"--runs {args.runs} is not a folder")
+    if not 0 <= args.port <= 65535:
+        return usage_error(f"--port must be in 0-65535, got {args.port}")
+    from bsr_gym.viewer.studio import serve
+
+    try:
+        serve(Path(args.runs) if args.runs else None, args.host, args.port)
+    except OSError as error:
+        return usage_error(f"cannot listen on {args.host}:{args.port} ({error.strerror or error})")
     return 0
 
 
