@@ -1,7 +1,7 @@
 """Can Bob walk through pushes at all? A foot-placement walker with 12 gains, tuned by CMA-ES.
 
-    python examples/bob_feedback_walker.py                      # 6 s, then 10 s of training scenarios
-    python examples/bob_feedback_walker.py --held-out walker.json   # its held-out robustness
+    python examples/bob_feedback_walker.py     # 6 s, 10 s, then pushed training scenarios
+    python examples/bob_feedback_walker.py --held-out runs/bob-walker/walker.json   # its held-out robustness
 
 Not a BSR controller: an existence proof for the body, against which the BSR searches of
 examples/robust_gaits.py can be read. A state machine in the manner of SIMBICON swaps the stance
@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import time
+from pathlib import Path
 
 import bsr_gym  # noqa: F401  (first: it imports PyBullet without its banner)
 import cma
@@ -26,6 +28,7 @@ from scipy.spatial.transform import Rotation
 
 from bsr_gym.robustness import held_out, training_scenarios
 from bsr_gym.scenarios import as_scenarios
+from bsr_gym.optimizers.run_folder import write_atomic
 
 GAINS = ("theta0", "cd", "cv", "psi0", "cd_side", "cv_side", "swing_knee", "swing_time", "k_pitch", "k_roll",
          "lean", "kd_pitch")
@@ -80,40 +83,55 @@ def fitness(env, gains, scenarios) -> float:
     return float(np.mean(scores))
 
 
-def search(env, start, horizon: float, budget: int, sigma: float, seed: int):
-    # like Bob's robust curriculum: pushed on roughly forward at the start, nothing later
-    scenarios = as_scenarios(training_scenarios(4, 11, horizon=horizon, start=(0.1, 0.3), directions=(-20, 20),
-                                                pushes=0))
-    es = cma.CMAEvolutionStrategy(list(start), sigma, {"seed": seed, "popsize": 12, "verbose": -9})
-    best, started = (-np.inf, None), time.perf_counter()
+# The curriculum: (name, horizon, CMA-ES budget, sigma0, training-scenario keywords). The first two
+# push him on roughly forward at the start and not later; the third is held-out-like (any direction,
+# one push mid-walk), from another seed than the held-out set's.
+FORWARD = {"start": (0.1, 0.3), "directions": (-20, 20), "pushes": 0}
+STAGES = (("6s-forward", 6.0, 1200, 0.2, {**FORWARD, "n": 4, "seed": 11}),
+          ("10s-forward", 10.0, 3000, 0.05, {**FORWARD, "n": 4, "seed": 11}),
+          ("10s-pushed", 10.0, 4000, 0.05, {"n": 8, "seed": 12}))
+
+
+def search(env, start, stage, folder: Path, seed: int):
+    """One stage of CMA-ES, checkpointed every generation in ``folder`` (a kill resumes there)."""
+    name, horizon, budget, sigma, options = stage
+    options = dict(options)
+    scenarios = as_scenarios(training_scenarios(options.pop("n"), options.pop("seed"), horizon=horizon, **options))
+    checkpoint = folder / f"{name}.pkl"
+    if checkpoint.exists():
+        es, best, spent = pickle.loads(checkpoint.read_bytes())
+    else:
+        es = cma.CMAEvolutionStrategy(list(start), sigma, {"seed": seed, "popsize": 12, "verbose": -9})
+        best, spent = (-np.inf, None), 0.0
+    started = time.perf_counter() - spent
     while es.countevals < budget:
         candidates = es.ask()
         scores = [fitness(env, x, scenarios) for x in candidates]
         es.tell(candidates, [-s for s in scores])
         if max(scores) > best[0]:
             best = (max(scores), [float(v) for v in candidates[int(np.argmax(scores))]])
-        print(f"{horizon:g} s: {es.countevals} evaluations, best {best[0]:.3f}, {time.perf_counter() - started:.0f} s",
+        write_atomic(checkpoint, pickle.dumps((es, best, time.perf_counter() - started)))
+        print(f"{name}: {es.countevals} evaluations, best {best[0]:.3f}, {time.perf_counter() - started:.0f} s",
               flush=True)
-    return best
+    return best, time.perf_counter() - started
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="walker.json")
+    parser.add_argument("--out", default="runs/bob-walker", help="a run folder (a kill resumes there)")
     parser.add_argument("--held-out", dest="held", default=None, metavar="GAINS_JSON", help="only test these gains")
     args = parser.parse_args()
     env = gym.make("BSR/BobBiped-v0", controller="time").unwrapped
     if args.held is None:
-        fit6, gains = search(env, START, 6.0, 1200, 0.2, 1)
-        fit10, gains = search(env, gains, 10.0, 3000, 0.05, 1)
-        with open(args.out, "w") as handle:
-            json.dump({"gains": dict(zip(GAINS, gains)), "fitness_6s": fit6, "fitness_10s": fit10}, handle, indent=1)
-        print(f"gains: {args.out}")
-    else:
-        try:
-            gains = [json.load(open(args.held))["gains"][name] for name in GAINS]
-        except (OSError, ValueError, KeyError, TypeError) as error:
-            parser.error(f"--held-out needs a gains file written by this script ({error})")
+        folder = Path(args.out)
+        folder.mkdir(parents=True, exist_ok=True)
+        gains, record = START, {}
+        for stage in STAGES:
+            (score, gains), seconds = search(env, gains, stage, folder, 1)
+            record[stage[0]] = {"fitness": score, "evaluations": stage[2], "seconds": round(seconds, 1)}
+        write_atomic(folder / "walker.json", json.dumps({"gains": dict(zip(GAINS, gains)), "stages": record},
+                                                        indent=1))
+        print(f"gains: {folder / 'walker.json'}")
     survived = 0
     for scenario in held_out("flat"):
         trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names), scenario)
