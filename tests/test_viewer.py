@@ -138,6 +138,17 @@ def test_replay_and_compose_write_pages_and_refuse_bad_input_in_one_line(tmp_pat
         assert done.returncode == 2 and says in done.stderr and len(done.stderr.strip().splitlines()) == 1, (args, done)
 
 
+def test_the_studio_listens_on_this_machine_only_unless_told_and_refuses_a_taken_port(tmp_path):
+    import socket
+
+    from bsr_gym.cli import build_parser
+
+    assert build_parser().parse_args(["studio"]).host == "127.0.0.1"
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        done = cli("studio", "--port", str(taken.getsockname()[1]), cwd=tmp_path)
+    assert done.returncode == 2 and "cannot listen" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
 def test_read_composition_names_the_expected_form():
     assert read_composition({"composition": ["a", "b"]}) == ["a", "b"]
     for bad in ([], {"composition": []}, {"composition": "rex-walk"}, {"composition": [1]}, None,

@@ -156,12 +156,16 @@ def _studio(args: argparse.Namespace) -> int:
         return usage_error(f"--runs {args.runs} is not a folder")
     if not 0 <= args.port <= 65535:
         return usage_error(f"--port must be in 0-65535, got {args.port}")
+    import socket
+
     from bsr_gym.viewer.studio import serve
 
-    try:
-        serve(Path(args.runs) if args.runs else None, args.host, args.port)
+    try:  # werkzeug would print its own lines and exit 1: ask the system first
+        with socket.create_server((args.host, args.port)):
+            pass
     except OSError as error:
         return usage_error(f"cannot listen on {args.host}:{args.port} ({error.strerror or error})")
+    serve(Path(args.runs) if args.runs else None, args.host, args.port)
     return 0
 
 
