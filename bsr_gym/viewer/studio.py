@@ -201,6 +201,7 @@ def create_app(runs: Path | None = None):
     from werkzeug.exceptions import HTTPException
 
     app = Flask("bsr_gym.viewer.studio", static_folder=None)  # its files are served below, from the package
+    app.json.sort_keys = False  # a scene's keys in the order the viewer shows them
     library = Library(runs)
     composer = Composer(library)
     app.config["composer"] = composer

@@ -42,9 +42,7 @@
       const ground = new T.Mesh(new T.PlaneGeometry(200, 200), new T.MeshStandardMaterial({ color: 0xdfe5ea }));
       ground.position.z = -0.003;
       this.world.add(ground);
-      const grid = new T.GridHelper(40, 80, 0x5d6b78, 0x98a6b3);
-      grid.rotation.x = Math.PI / 2; // three.js lays grids in x-z; ours lies in x-y
-      this.world.add(grid);
+      this.world.add(this.grid(20, 0.5, 0x8d9aa6));
       this.content = new T.Group();
       this.world.add(this.content);
       this.buildControls();
@@ -58,6 +56,22 @@
       new ResizeObserver(() => this.resize()).observe(this.stage);
       this.resize();
       requestAnimationFrame((t) => this.tick(t));
+    }
+
+    // Lines every `step` m from -half to half in x and in y, on the ground (z = 0), drawn as
+    // segments a cell long: software WebGL (SwiftShader) drops long lines that reach far outside the view.
+    grid(half, step, color) {
+      const points = [];
+      const n = Math.round(2 * half / step);
+      for (let i = 0; i <= n; i++) {
+        for (let j = 0; j < n; j++) {
+          const v = -half + i * step, a = -half + j * step, b = a + step;
+          points.push(v, a, 0, v, b, 0, a, v, 0, b, v, 0);
+        }
+      }
+      const geometry = new T.BufferGeometry();
+      geometry.setAttribute("position", new T.BufferAttribute(new Float32Array(points), 3));
+      return new T.LineSegments(geometry, new T.LineBasicMaterial({ color }));
     }
 
     buildControls() {
