@@ -27,6 +27,7 @@ import pybullet as p
 from scipy.spatial.transform import Rotation
 
 from bsr_gym.robustness import held_out, training_scenarios
+from bsr_gym.controllers.sensor_bsr import COMMAND_TAU
 from bsr_gym.scenarios import as_scenarios
 from bsr_gym.optimizers.run_folder import write_atomic
 
@@ -39,13 +40,27 @@ EVERY = 5  # physics steps between decisions: 48 Hz, the sensor controller's rat
 class FootPlacement:
     """The walker's policy for one motion (``policy(i, q, body)`` of ``play_policy``)."""
 
-    def __init__(self, gains, angle_names: list[str]) -> None:
+    def __init__(self, gains, angle_names: list[str], lag: bool = False) -> None:
         self.g = dict(zip(GAINS, gains))
+        # with ``lag`` its targets are followed with the sensor BSR's first-order lag (COMMAND_TAU),
+        # as a sensor controller imitating it would follow them
+        self.alpha = 1.0 - np.exp(-(1 / 240) / COMMAND_TAU) if lag else 1.0
+        self.command = None
         self.g["swing_time"] = float(np.clip(self.g["swing_time"], 0.15, 0.8))
         self.index = {name: k for k, name in enumerate(angle_names)}
         self.stance, self.since, self.target = 1, 0, np.zeros(len(angle_names))
 
     def __call__(self, i: int, q: np.ndarray, body) -> np.ndarray:
+        target = self.decide(i, q, body)
+        if self.alpha == 1.0:
+            return target
+        if self.command is None:
+            self.command = np.zeros_like(target)  # Bob's rest pose: every angle 0
+        self.command += (target - self.command) * self.alpha
+        return self.command
+
+    def decide(self, i: int, q: np.ndarray, body) -> np.ndarray:
+        """The joint targets now (every EVERY steps; held in between)."""
         if i % EVERY:
             return self.target
         g, k, c = self.g, self.index, body.world.client
@@ -75,26 +90,42 @@ class FootPlacement:
         return t
 
 
-def fitness(env, gains, scenarios) -> float:
+_WORKER: dict = {}
+
+
+def _make_env():
+    return gym.make("BSR/BobBiped-v0", controller="time").unwrapped
+
+
+def _worker_fitness(task) -> float:
+    """In a worker process: one candidate's fitness (each process has an env of its own)."""
+    if "env" not in _WORKER:
+        _WORKER["env"] = _make_env()
+    return fitness(_WORKER["env"], *task)
+
+
+def fitness(env, gains, scenarios, lag: bool = False) -> float:
     scores = []
     for scenario in scenarios:
-        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names), scenario)
+        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names, lag), scenario)
         scores.append(env.task.diverged_fitness if trajectory.diverged else env.task.score(trajectory)[0])
     return float(np.mean(scores))
 
 
-# The curriculum: (name, horizon, CMA-ES budget, sigma0, training-scenario keywords). The first two
-# push him on roughly forward at the start and not later; the third is held-out-like (any direction,
+# The curriculum: (name, horizon, CMA-ES budget, sigma0, training-scenario keywords, lag). The first
+# two push him on roughly forward at the start and not later; then the same with the sensor BSR's
+# command lag (an imitating sensor controller has it); the last is held-out-like (any direction,
 # one push mid-walk), from another seed than the held-out set's.
 FORWARD = {"start": (0.1, 0.3), "directions": (-20, 20), "pushes": 0}
-STAGES = (("6s-forward", 6.0, 1200, 0.2, {**FORWARD, "n": 4, "seed": 11}),
-          ("10s-forward", 10.0, 3000, 0.05, {**FORWARD, "n": 4, "seed": 11}),
-          ("10s-pushed", 10.0, 4000, 0.05, {"n": 8, "seed": 12}))
+STAGES = (("6s-forward", 6.0, 1200, 0.2, {**FORWARD, "n": 4, "seed": 11}, False),
+          ("10s-forward", 10.0, 3000, 0.05, {**FORWARD, "n": 4, "seed": 11}, False),
+          ("10s-forward-lag", 10.0, 2000, 0.1, {**FORWARD, "n": 4, "seed": 11}, True),
+          ("10s-pushed-lag", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, True))
 
 
-def search(env, start, stage, folder: Path, seed: int):
+def search(env, start, stage, folder: Path, seed: int, pool=None):
     """One stage of CMA-ES, checkpointed every generation in ``folder`` (a kill resumes there)."""
-    name, horizon, budget, sigma, options = stage
+    name, horizon, budget, sigma, options, lag = stage
     options = dict(options)
     scenarios = as_scenarios(training_scenarios(options.pop("n"), options.pop("seed"), horizon=horizon, **options))
     checkpoint = folder / f"{name}.pkl"
@@ -106,7 +137,8 @@ def search(env, start, stage, folder: Path, seed: int):
     started = time.perf_counter() - spent
     while es.countevals < budget:
         candidates = es.ask()
-        scores = [fitness(env, x, scenarios) for x in candidates]
+        scores = (pool.map(_worker_fitness, [(x, scenarios, lag) for x in candidates]) if pool is not None
+                  else [fitness(env, x, scenarios, lag) for x in candidates])  # the same numbers either way
         es.tell(candidates, [-s for s in scores])
         if max(scores) > best[0]:
             best = (max(scores), [float(v) for v in candidates[int(np.argmax(scores))]])
@@ -119,22 +151,28 @@ def search(env, start, stage, folder: Path, seed: int):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="runs/bob-walker", help="a run folder (a kill resumes there)")
+    parser.add_argument("--workers", type=int, default=1, help="processes evaluating candidates")
     parser.add_argument("--held-out", dest="held", default=None, metavar="GAINS_JSON", help="only test these gains")
     args = parser.parse_args()
-    env = gym.make("BSR/BobBiped-v0", controller="time").unwrapped
+    env = _make_env()
     if args.held is None:
         folder = Path(args.out)
         folder.mkdir(parents=True, exist_ok=True)
         gains, record = START, {}
+        import multiprocessing
+
+        pool = multiprocessing.get_context("fork").Pool(args.workers) if args.workers > 1 else None
         for stage in STAGES:
-            (score, gains), seconds = search(env, gains, stage, folder, 1)
+            (score, gains), seconds = search(env, gains, stage, folder, 1, pool)
             record[stage[0]] = {"fitness": score, "evaluations": stage[2], "seconds": round(seconds, 1)}
-        write_atomic(folder / "walker.json", json.dumps({"gains": dict(zip(GAINS, gains)), "stages": record},
+        write_atomic(folder / "walker.json", json.dumps({"gains": dict(zip(GAINS, gains)), "lag": STAGES[-1][5],
+                                                         "stages": record},
                                                         indent=1))
         print(f"gains: {folder / 'walker.json'}")
+        lag = STAGES[-1][5]
     survived = 0
     for scenario in held_out("flat"):
-        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names), scenario)
+        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names, lag), scenario)
         ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240)
         survived += ok
         print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "
