@@ -9,6 +9,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import bsr_gym
+import bsr_gym.envs
 from tests.conftest import ENV_IDS
 
 
@@ -82,6 +83,36 @@ def test_determinism_same_env_fresh_env_and_other_process(env_id, rng):
     )
     out = subprocess.run([sys.executable, "-c", code, env_id, action.tobytes().hex()], capture_output=True, text=True, check=True)
     assert float(out.stdout.strip().splitlines()[-1]) == first
+
+
+ARTICULATED = [e for e in ENV_IDS if bsr_gym.envs.is_articulated(e)]
+
+
+@pytest.mark.parametrize("env_id, kwargs", [(e, {}) for e in ARTICULATED] + [("BSR/BobBiped-v0", {"controller": "time"})])
+def test_a_motion_does_not_depend_on_where_the_one_before_ended(env_id, kwargs):
+    """Short motions end with the feet where the next one starts them: PyBullet's remembered contacts
+    (warm-start impulses) must not carry over. Every evaluation equals a fresh env's, and so does
+    every episode of the twin."""
+    env = gym.make(env_id, horizon=0.6, **kwargs)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.3, 0.3, (4, env.action_space.shape[0]))
+    for action in actions:
+        again = [env.step(action)[1] for _ in range(2)]
+        fresh = gym.make(env_id, horizon=0.6, **kwargs)
+        fresh.reset(seed=0)
+        assert again == [fresh.step(action)[1]] * 2
+    twin = gym.make(bsr_gym.control_twin(env_id), horizon=0.6, **kwargs)
+    moves = rng.uniform(-1, 1, (4, twin.action_space.shape[0])).astype(np.float32)
+    returns = []
+    for _ in range(3):
+        twin.reset(seed=0)
+        total, done, k = 0.0, False, 0
+        while not done:
+            _, reward, terminated, truncated, _ = twin.step(moves[k % 4])
+            total, done, k = total + reward, terminated or truncated, k + 1
+        returns.append(total)
+    assert len(set(returns)) == 1
 
 
 @pytest.mark.parametrize(

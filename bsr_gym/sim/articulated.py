@@ -125,6 +125,22 @@ class Figure:
     and defines ``actuate`` and ``foot_positions``."""
 
     drawable = True  # has the shapes a frame shows
+
+    def restore(self, state: FigureState) -> None:
+        """Put the figure in ``state``, with no contact remembered from the motion before: what
+        every motion starts with.
+
+        PyBullet keeps each contact's last impulse to warm-start its solver, and a figure reset so
+        that its feet touch where they touched before inherits them: the same controller then gave
+        another motion on a second evaluation (Bob, time-based, 0.6 s: 4 of 6 random controllers;
+        saveState/restoreState keeps the contacts too). Lifting the figure clear and running
+        collision detection drops them first.
+        """
+        c = self.world.client
+        p.resetBasePositionAndOrientation(self.id, (0.0, 0.0, 100.0), (0, 0, 0, 1), physicsClientId=c)
+        p.performCollisionDetection(physicsClientId=c)
+        self.set_state(state)
+
     def set_state(self, state: FigureState) -> None:
         c = self.world.client
         p.resetBasePositionAndOrientation(self.id, state.base_position, state.base_orientation, physicsClientId=c)
@@ -328,7 +344,7 @@ class ArticulatedMotion:
 
     def __init__(self, body: ArticulatedBody, start: FigureState, n_steps: int, stop_on_fall: bool = True,
                  timed: bool = False, record_every: int = 0, track_feet: bool = False, kicks: dict | None = None) -> None:
-        body.set_state(start)
+        body.restore(start)
         self.kicks = kicks or {}
         self.body, self.n_steps, self.stop_on_fall, self.record_every = body, n_steps, stop_on_fall, record_every
         self.track_feet = track_feet

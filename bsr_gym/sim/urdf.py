@@ -61,19 +61,6 @@ class UrdfBody(Figure):
         p.setJointMotorControlArray(self.id, self.joints, p.POSITION_CONTROL, targetPositions=target.tolist(),
                                     forces=self.max_torque, physicsClientId=self.world.client, **self._gains)
 
-    def set_state(self, state: FigureState) -> None:
-        """Put the robot in ``state``, with no contact remembered from the motion before.
-
-        PyBullet keeps each contact's last impulse to warm-start its solver, and a reset robot
-        whose feet land where they were (a short episode) inherits them: the same start then
-        gave different motions (measured in the per-step twin's determinism check). Lifting the
-        robot clear and running collision detection drops those contacts first.
-        """
-        c = self.world.client
-        p.resetBasePositionAndOrientation(self.id, (0.0, 0.0, 100.0), (0, 0, 0, 1), physicsClientId=c)
-        p.performCollisionDetection(physicsClientId=c)
-        super().set_state(state)
-
     def foot_positions(self) -> np.ndarray:
         """World positions (feet, 3) of the soles: under each foot link's centre, at the lowest
         point of its collision shapes (z: height above the ground), as the last step left them."""
