@@ -90,7 +90,9 @@ def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, ba
     report = MotionReport(env_id, float(fitness), metrics)
     if bars not in BAR_SETS:
         raise ValueError(f"unknown bar set {bars!r}; valid: {', '.join(BAR_SETS)}")
-    chosen = list(getattr(task_entry(env.unwrapped.task.name), BAR_SETS[bars]))  # the task played, as overridden
+    # the task played, as overridden; a neural policy's motion (a policy-search env) has no bars here
+    chosen = [] if getattr(env.unwrapped, "policy_kind", None) else list(
+        getattr(task_entry(env.unwrapped.task.name), BAR_SETS[bars]))
     if any(bar.metric == "held_out_survival" for bar in chosen):
         from bsr_gym.robustness import robustness_report
 

@@ -116,7 +116,7 @@ def check_composable(labels: Sequence[str], sources: Sequence[tuple[str, np.ndar
     for label, (env_id, _, env_kwargs) in zip(labels, sources):
         if not is_articulated(env_id):
             raise ValueError(f"{label} ({env_id}): compose plays articulated figures one after another; "
-                             "mass-spring envs take no prelude")
+                             "mass-spring envs and neural policies take no prelude")
         made = {**gym.spec(env_id).kwargs, **env_kwargs}
         figures.append((made["character"], made.get("controller", "time"),
                         {k: v for k, v in env_kwargs.items() if k not in (*EVALUATION_ONLY, "prelude", "controller")}))

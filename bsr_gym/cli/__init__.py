@@ -15,11 +15,12 @@ from bsr_gym.cli.train import _seed, _train
 
 def build_parser() -> argparse.ArgumentParser:
     import bsr_gym
+    import bsr_gym.envs
     from bsr_gym import optimizers
     from bsr_gym.optimizers.evaluation import EXECUTORS
 
     envs = list(bsr_gym.ENV_SPECS)
-    trainable = envs + list(bsr_gym.CONTROL_SPECS)
+    trainable = envs + list(bsr_gym.CONTROL_SPECS) + list(bsr_gym.envs.POLICY_SPECS)
     parser = argparse.ArgumentParser(prog="bsr-gym", description="Motion synthesis with BSR controllers.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands.add_parser("list", help="every env with its character, task and parameter counts").set_defaults(run=_list)
@@ -42,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--checkpoint-every", type=int, default=500, help="evaluations between checkpoints")
     train.add_argument("--x0", default=None, metavar="CONTROLLER", help="start from this controller (warm start): "
                        "a shipped controller's name, a run folder (its best) or a .json/.npy vector")
+    train.add_argument("--policy", default=None, choices=("linear", "mlp"), help="search the weights of a neural "
+                       "policy acting at every step of ENV's twin, instead of a BSR controller (neuroevolution: "
+                       "on BSR/RexWalkPolicy-v0; twin keywords go in --env-kwarg twin_kwargs=...)")
     train.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help="optimizer hyperparameter")
     train.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gym.make keyword")
     train.add_argument("--no-media", action="store_true", help="skip the learning-curve PNG and GIF")

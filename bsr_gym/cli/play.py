@@ -40,6 +40,11 @@ def _replay(args: argparse.Namespace) -> int:
     except ValueError as error:
         return usage_error(str(error))
     video, html, problem = (None, None, None) if args.gui else _outputs(args, "motion.gif")
+    if problem is None and html is not None:
+        from bsr_gym.viewer.scene import unviewable
+
+        problem = next(filter(None, (unviewable(s.env_id) for s in source)), None) if args.pretrained else \
+            unviewable(source[0])
     if problem:
         return usage_error(problem)
     if args.pretrained:
@@ -56,7 +61,8 @@ def _replay(args: argparse.Namespace) -> int:
 
     report = motion_report(env_id, x, env_kwargs)
     print(f"{args.source} on {env_id}: fitness {report.fitness:.4f}")
-    print("\n".join(report.lines()))
+    if report.checks:
+        print("\n".join(report.lines()))
     if video:
         from bsr_gym.render import write_video
 

@@ -17,6 +17,7 @@ def _train(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import bsr_gym
+    import bsr_gym.envs
     from bsr_gym import optimizers
     out = Path(args.out) if args.out else None
     hp, env_kwargs = key_values(args.hp, "--hp"), key_values(args.env_kwarg, "--env-kwarg")
@@ -34,6 +35,14 @@ def _train(args: argparse.Namespace) -> int:
         args.steps = config.get("steps")
         hp, env_kwargs = config["hyperparameters"], config["env_kwargs"]
     else:
+        if args.policy is not None:  # neuroevolution: the policy's weights, searched on the policy-search env
+            if args.optimizer in ("ppo", "sac", "td3"):
+                return usage_error(f"--policy is for searches; {args.optimizer} brings its own policy network")
+            try:
+                args.env = bsr_gym.envs.policy_env(args.env)
+            except ValueError as error:
+                return usage_error(str(error))
+            env_kwargs = {"policy": args.policy, **env_kwargs}
         if args.steps is not None and args.budget is not None:
             return usage_error("give --budget (evaluations) or --steps (simulation steps), not both")
         if args.steps is None and args.budget is None:

@@ -33,6 +33,14 @@ CONTROL_SPECS: dict[str, tuple[str, dict]] = {
     for env_id, (entry_point, kwargs) in ENV_SPECS.items()
 }
 
+# ... and a policy-search env (bsr_gym.envs.policy_search): BSR/RexWalkPolicy-v0, whose action is
+# the weights of a neural policy for BSR/RexWalkControl-v0 (neuroevolution through every optimizer).
+POLICY_SPECS: dict[str, tuple[str, dict]] = {
+    env_id.replace("-v0", "Policy-v0"): ("bsr_gym.envs.policy_search:PolicySearchEnv",
+                                         {"twin": env_id.replace("-v0", "Control-v0")})
+    for env_id in ENV_SPECS
+}
+
 
 def is_articulated(env_id: str) -> bool:
     """Whether an id's env is of an articulated figure (rods or a URDF robot: preludes, scenarios,
@@ -41,6 +49,14 @@ def is_articulated(env_id: str) -> bool:
 
     return gym.spec(env_id).entry_point in ("bsr_gym.envs.articulated:ArticulatedEnv",
                                             "bsr_gym.envs.per_step:ArticulatedControlEnv")
+
+
+def policy_env(env_id: str) -> str:
+    """The id of the policy-search env of a one-step env or of its twin (BSR/RexWalkPolicy-v0)."""
+    one_step = env_id.replace("Control-v0", "-v0")
+    if one_step not in ENV_SPECS:
+        raise ValueError(f"{env_id!r} has no policy-search env; twins: {', '.join(CONTROL_SPECS)}")
+    return one_step.replace("-v0", "Policy-v0")
 
 
 def control_twin(env_id: str) -> str:
@@ -52,6 +68,6 @@ def control_twin(env_id: str) -> str:
 
 
 def register_all() -> None:
-    for env_id, (entry_point, kwargs) in {**ENV_SPECS, **CONTROL_SPECS}.items():
+    for env_id, (entry_point, kwargs) in {**ENV_SPECS, **CONTROL_SPECS, **POLICY_SPECS}.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point, kwargs=kwargs, disable_env_checker=False)

@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from bsr_gym.controllers.genome import from_unit
+from bsr_gym.controllers.genome import from_unit, to_unit
 from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.envs.base import BSREnv, validate_vector
 from bsr_gym.envs.mr_jello import MrJelloEnv
@@ -55,6 +55,11 @@ class PerStepEnv(gym.Env):
 
     def _command(self, action: np.ndarray) -> np.ndarray:
         return from_unit(action, self.low, self.high) if self.normalize_actions else action
+
+    def hold_action(self) -> np.ndarray:
+        """The action that commands the start posture (a policy's zero point)."""
+        command = np.asarray(self._start_command(), float)
+        return to_unit(command, self.low, self.high) if self.normalize_actions else command
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Back to the starting state (deterministic: ``seed`` only seeds ``self.np_random``)."""
@@ -156,6 +161,9 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
         limits = env.character.angle_limits
         self._spaces(limits[:, 0], limits[:, 1], self.senses.size)
 
+    def _start_command(self) -> np.ndarray:
+        return self.motion_env.start_state.command
+
     def _start(self) -> ArticulatedMotion:
         self.senses.reset()
         return ArticulatedMotion(self.motion_env.body, self.motion_env.start_state, self.n_steps, timed=self.timed,
@@ -230,6 +238,9 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
         natural, rest_range = env.spec_data.natural_lengths, env.spec_data.rest_range
         self.senses = MassSpringSenses(env.body)
         self._spaces(natural * (1 - rest_range), natural * (1 + rest_range), self.senses.size)
+
+    def _start_command(self) -> np.ndarray:
+        return self.motion_env.spec_data.natural_lengths
 
     def _start(self) -> MassSpringMotion:
         return self.motion_env.body.motion(self.n_steps, self.timed)

@@ -50,6 +50,8 @@ def motion_scene(segments: Sequence[Segment], title: str = "", fps: int = RENDER
     if not segments:
         raise ValueError("a scene needs at least one controller")
     for segment in segments:
+        if problem := unviewable(segment.env_id):
+            raise ValueError(f"{segment.label}: {problem}")
         if "scenarios" in segment.env_kwargs:
             raise ValueError(f"{segment.label}: the viewer shows one motion; play it without scenarios=")
     if not is_articulated(segments[0].env_id):
@@ -57,6 +59,16 @@ def motion_scene(segments: Sequence[Segment], title: str = "", fps: int = RENDER
             raise ValueError(f"{segments[0].env_id}: a mass-spring lattice plays one controller, not a sequence")
         return _mass_spring_scene(segments[0], title, fps)
     return _articulated_scene(segments, title, fps, own_prelude)
+
+
+def unviewable(env_id: str) -> str | None:
+    """Why the viewer cannot show controllers of ``env_id``, or None."""
+    entry = gym.spec(env_id).entry_point
+    if entry.startswith("bsr_gym.envs.policy_search"):
+        return f"the viewer plays BSR controllers, not neural policies ({env_id})"
+    if entry.startswith("bsr_gym.envs.per_step"):
+        return f"{env_id} is a per-step twin; the viewer plays controller vectors"
+    return None
 
 
 def _rounded(values) -> list:

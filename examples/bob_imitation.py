@@ -1,0 +1,165 @@
+"""A sensor BSR controller for Bob that imitates the foot-placement walker: DAgger with a tree.
+
+    python examples/bob_imitation.py --teacher runs/bob-walker/walker.json --out runs/bob-imitation
+    python examples/bob_imitation.py ... --rules 24 --iterations 8
+
+The walker of examples/bob_feedback_walker.py balances Bob by foot placement, a continuous
+function of his state; a sensor BSR controller is a bank of hyperrectangles over his filtered
+senses, each with one posture. A regression tree over the senses is exactly such a bank: its
+leaves are disjoint boxes that cover the sense space, each with a constant response. So:
+
+1. **Record** the teacher walking the training scenarios (held-out-like pushes, another seed),
+   reading the senses exactly as the sensor controller reads them (48 Hz, filtered, normalized),
+   and its joint targets at each reading.
+2. **Fit** a tree with ``--rules`` leaves (scikit-learn's CART) from senses to targets, and turn
+   each leaf into a rule: its box (the splits on the path to it, [-1, 1] elsewhere) and the mean
+   target of its samples.
+3. **DAgger**: play the tree as the sensor controller, mixed with the teacher (the teacher's
+   target with probability beta at each reading, falling to 0), label every sense point the
+   student visits with what the teacher would do there, add them and fit again. Behaviour
+   cloning alone learns only the teacher's own states; the student's mistakes take it elsewhere.
+
+The seed (``seed.json``: the vector for ``BSR/BobBiped-v0`` with ``n_rules=--rules``) starts a
+search (``bsr-gym train BSR/BobBiped-v0 --x0 runs/bob-imitation/seed.json --env-kwarg n_rules=24``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the teacher's module, beside this one
+import bob_feedback_walker as walker  # noqa: E402
+
+import bsr_gym  # noqa: E402,F401
+from bsr_gym.controllers.genome import from_unit, to_unit  # noqa: E402
+from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_control  # noqa: E402
+from bsr_gym.optimizers.run_folder import write_atomic  # noqa: E402
+from bsr_gym.robustness import training_scenarios  # noqa: E402
+from bsr_gym.scenarios import Ground, as_scenarios  # noqa: E402
+
+
+def tree_rules(tree, n_senses: int, limits: np.ndarray) -> list[SensorRule]:
+    """One rule per leaf of a fitted regression tree over normalized senses (targets in unit form)."""
+    t = tree.tree_
+    rules = []
+
+    def leaf_boxes(node: int, low: np.ndarray, high: np.ndarray) -> None:
+        if t.children_left[node] == -1:
+            unit = np.clip(t.value[node][:, 0], -1.0, 1.0)
+            rules.append(SensorRule(tuple(map(float, low)), tuple(map(float, high)),
+                                    tuple(map(float, from_unit(unit, limits[:, 0], limits[:, 1])))))
+            return
+        f, threshold = t.feature[node], float(t.threshold[node])
+        left_high = high.copy()
+        left_high[f] = min(high[f], threshold)
+        leaf_boxes(t.children_left[node], low, left_high)
+        right_low = low.copy()
+        right_low[f] = max(low[f], threshold)
+        leaf_boxes(t.children_right[node], right_low, high)
+
+    leaf_boxes(0, np.full(n_senses, -1.0), np.full(n_senses, 1.0))
+    return rules
+
+
+class Lesson:
+    """One motion played by the student (``rules``; without them, by the teacher alone), mixed with
+    the teacher at rate ``beta``; every sense point read is labelled with the teacher's target.
+
+    The loop is the sensor controller's own (:class:`bsr_gym.controllers.sensor_bsr.SensorPolicy`):
+    senses read every control period, a rule chosen, its posture followed with the command lag;
+    a reading that is the teacher's takes the teacher's target instead. With ``beta=0`` it plays
+    exactly what the env plays for the student's vector (the script checks it)."""
+
+    def __init__(self, env, gains, rules: list[SensorRule] | None, beta: float, rng: np.random.Generator) -> None:
+        senses = env._stage(Ground()).senses
+        self.teacher = walker.FootPlacement(gains, env.character.angle_names)
+        self.limits = env.character.angle_limits
+        dt, start = env.world.config.time_step, env.start_state.command
+        full = SensorRule((-1.0,) * senses.size, (1.0,) * senses.size, tuple(start))
+        self.student = SensorBSR(tuple(rules or [full])).policy(senses, start, dt)  # resets the senses' filter
+        self.alone, self.beta, self.rng = rules is None, beta, rng
+        self.senses, self.every = senses, steps_per_control(dt)
+        self.command, self.target = np.array(start, float), np.array(start, float)
+        self.points: list[np.ndarray] = []
+        self.labels: list[np.ndarray] = []
+
+    def __call__(self, i: int, q: np.ndarray, body) -> np.ndarray:
+        teacher = self.teacher.decide(i, q, body)
+        if i % self.every == 0:
+            s = self.senses.read(q)
+            self.points.append(s)
+            self.labels.append(to_unit(teacher, self.limits[:, 0], self.limits[:, 1]))
+            if self.alone or self.rng.random() < self.beta:
+                self.target = teacher
+            elif (rule := self.student.choose(s)) >= 0:
+                self.target = self.student.targets[rule]
+        self.command += (self.target - self.command) * self.student.alpha
+        return self.command
+
+
+def lessons(env, gains, rules, beta: float, scenarios, seed: int) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """Sense points, labels, and how long each scenario lasted (s), over ``scenarios``."""
+    rng = np.random.default_rng(seed)
+    points, labels, lasted = [], [], []
+    for scenario in scenarios:
+        lesson = Lesson(env, gains, rules, beta, rng)
+        trajectory = env.play_policy(lesson, scenario)
+        points += lesson.points
+        labels += lesson.labels
+        lasted.append(float(trajectory.times[-1]))
+    return np.array(points), np.array(labels), lasted
+
+
+def main() -> None:
+    from sklearn.tree import DecisionTreeRegressor
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--teacher", required=True, help="walker.json of examples/bob_feedback_walker.py")
+    parser.add_argument("--out", required=True, help="a folder for seed.json and the log")
+    parser.add_argument("--rules", type=int, default=24)
+    parser.add_argument("--iterations", type=int, default=8)
+    parser.add_argument("--scenarios", type=int, default=12, help="training scenarios per iteration")
+    parser.add_argument("--horizon", type=float, default=10.0)
+    parser.add_argument("--min-leaf", type=int, default=20, help="fewest sense points in a leaf")
+    args = parser.parse_args()
+    teacher = json.loads(Path(args.teacher).read_text())
+    gains = [teacher["gains"][name] for name in walker.GAINS]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    env = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon).unwrapped
+    scenarios = as_scenarios(training_scenarios(args.scenarios, 12, horizon=args.horizon))
+    points, labels, lasted = lessons(env, gains, None, 1.0, scenarios, 0)
+    log = [{"iteration": "teacher", "lasted": lasted}]
+    print(f"teacher: lasted {np.round(lasted, 1).tolist()} s", flush=True)
+    best = (-np.inf, None)
+    for iteration in range(args.iterations):
+        tree = DecisionTreeRegressor(max_leaf_nodes=args.rules, min_samples_leaf=args.min_leaf, random_state=0)
+        rules = tree_rules(tree.fit(points, labels), points.shape[1], env.character.angle_limits)
+        rules += [rules[-1]] * (args.rules - len(rules))  # a tree with fewer leaves: repeat one (it never wins a tie)
+        vector = env.genome.encode(SensorBSR(tuple(rules)))
+        _, _, alone = lessons(env, gains, rules, 0.0, scenarios, 0)
+        score = float(np.mean(alone))
+        if score > best[0]:
+            best = (score, vector)
+        beta = max(0.0, 0.5 * (1 - iteration / max(1, args.iterations - 2)))
+        new_points, new_labels, _ = lessons(env, gains, rules, beta, scenarios, iteration + 1)
+        points, labels = np.concatenate([points, new_points]), np.concatenate([labels, new_labels])
+        log.append({"iteration": iteration, "beta": beta, "points": len(points), "student_lasted": alone})
+        print(f"{iteration}: student alone lasted {np.round(alone, 1).tolist()} s (mean {score:.2f}); "
+              f"then beta {beta:.2f}, {len(points)} points", flush=True)
+    made = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon)
+    made.reset(seed=0)
+    fitness = made.step(best[1])[1]
+    write_atomic(out / "seed.json", json.dumps({"env_id": "BSR/BobBiped-v0", "env_kwargs": {"n_rules": args.rules},
+                                                "x": best[1].tolist(), "fitness": fitness,
+                                                "mean_seconds_lasted": best[0], "log": log}, indent=1))
+    print(f"seed: {out / 'seed.json'} (fitness {fitness:.3f} on the nominal {args.horizon:g} s)")
+
+
+if __name__ == "__main__":
+    main()
