@@ -121,6 +121,11 @@ STAGES = (("6s-forward", 6.0, 1200, 0.2, {**FORWARD, "n": 4, "seed": 11}, False)
           ("10s-forward", 10.0, 3000, 0.05, {**FORWARD, "n": 4, "seed": 11}, False),
           ("10s-forward-lag", 10.0, 2000, 0.1, {**FORWARD, "n": 4, "seed": 11}, True),
           ("10s-pushed-lag", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, True))
+# --lag: the lag from the first stage on (the walker found without it falls within 2 s with even a
+# 5 ms lag, and 2,000 evaluations with the lag from there found no walk)
+LAG_STAGES = (("6s-forward-lag", 6.0, 3000, 0.2, {**FORWARD, "n": 4, "seed": 11}, True),
+              ("10s-forward-lag", 10.0, 3000, 0.05, {**FORWARD, "n": 4, "seed": 11}, True),
+              ("10s-pushed-lag", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, True))
 
 
 def search(env, start, stage, folder: Path, seed: int, pool=None):
@@ -152,6 +157,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="runs/bob-walker", help="a run folder (a kill resumes there)")
     parser.add_argument("--workers", type=int, default=1, help="processes evaluating candidates")
+    parser.add_argument("--lag", action="store_true", help="the sensor BSR's command lag in every stage")
     parser.add_argument("--held-out", dest="held", default=None, metavar="GAINS_JSON", help="only test these gains")
     args = parser.parse_args()
     env = _make_env()
@@ -162,14 +168,15 @@ def main() -> None:
         import multiprocessing
 
         pool = multiprocessing.get_context("fork").Pool(args.workers) if args.workers > 1 else None
-        for stage in STAGES:
+        stages = LAG_STAGES if args.lag else STAGES
+        for stage in stages:
             (score, gains), seconds = search(env, gains, stage, folder, 1, pool)
             record[stage[0]] = {"fitness": score, "evaluations": stage[2], "seconds": round(seconds, 1)}
-        write_atomic(folder / "walker.json", json.dumps({"gains": dict(zip(GAINS, gains)), "lag": STAGES[-1][5],
+        write_atomic(folder / "walker.json", json.dumps({"gains": dict(zip(GAINS, gains)), "lag": stages[-1][5],
                                                          "stages": record},
                                                         indent=1))
         print(f"gains: {folder / 'walker.json'}")
-        lag = STAGES[-1][5]
+        lag = stages[-1][5]
     survived = 0
     for scenario in held_out("flat"):
         trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names, lag), scenario)
