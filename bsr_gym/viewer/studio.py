@@ -129,12 +129,11 @@ class Composer:
     def compose(self, names: list[str]) -> dict[str, Any]:
         """The scene of ``names`` played one after another, with ``timing``: seconds spent and
         how many segments had to be simulated (the others came from the cache)."""
+        from bsr_gym.envs import is_articulated
         from bsr_gym.sources import check_composable
 
         sources = [self.library.resolve(name) for name in names]
         started = time.perf_counter()
-        from bsr_gym.envs import is_articulated
-
         if len(names) == 1 and not is_articulated(sources[0][0]):
             env_id, x, kwargs = sources[0]
             with self._lock:
@@ -196,8 +195,9 @@ _TYPES = {".js": "text/javascript", ".css": "text/css"}
 
 def create_app(runs: Path | None = None):
     """The studio's Flask app (``runs``: a folder of run folders to offer besides the shipped controllers)."""
-    from flask import Flask, Response, jsonify, request
     from importlib import resources
+
+    from flask import Flask, Response, jsonify, request
     from werkzeug.exceptions import HTTPException
 
     app = Flask("bsr_gym.viewer.studio", static_folder=None)  # its files are served below, from the package
