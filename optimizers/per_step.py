@@ -60,11 +60,13 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    from bsr_gym.envs import policy_env
+
     agents = sb3_agents()
     if not isinstance(optimizer, str) or optimizer not in agents:
         raise ValueError(f"a per-step twin ({env_id}) is learned by an SB3 agent; optimizer must be one of "
                          f"{sorted(agents)}, got {optimizer!r} (searches use the one-step env, or with --policy "
-                         f"linear|mlp a neural policy's weights: {env_id.replace('Control-v0', 'Policy-v0')})")
+                         f"linear|mlp a neural policy's weights: {policy_env(env_id)})")
     if resume:
         raise ValueError("per-step agents cannot resume (the learner is live mid-rollout); start the run again")
     algorithm, defaults = agents[optimizer].algorithm, agents[optimizer].per_step_defaults

@@ -127,15 +127,11 @@ class Figure:
     drawable = True  # has the shapes a frame shows
 
     def restore(self, state: FigureState) -> None:
-        """Put the figure in ``state``, with no contact remembered from the motion before: what
-        every motion starts with.
-
-        PyBullet keeps each contact's last impulse to warm-start its solver, and a figure reset so
-        that its feet touch where they touched before inherits them: the same controller then gave
-        another motion on a second evaluation (Bob, time-based, 0.6 s: 4 of 6 random controllers;
-        saveState/restoreState keeps the contacts too). Lifting the figure clear and running
-        collision detection drops them first.
-        """
+        """Put the figure in ``state`` with no contact remembered from the motion before (every
+        motion starts so): PyBullet warm-starts its solver from kept contact impulses, so a figure
+        whose feet touch where they last touched would inherit them and the same controller give
+        another motion (saveState/restoreState keeps them too). Lifting it clear and running
+        collision detection drops them."""
         c = self.world.client
         p.resetBasePositionAndOrientation(self.id, (0.0, 0.0, 100.0), (0, 0, 0, 1), physicsClientId=c)
         p.performCollisionDetection(physicsClientId=c)

@@ -21,8 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from bsr_gym.envs import is_articulated
 from bsr_gym.viewer.html import STATIC, static_text
 from bsr_gym.viewer.scene import Segment, articulated_play, assemble, motion_scene
 
@@ -74,25 +76,22 @@ class Library:
         self.runs = None if runs is None else Path(runs)
 
     def entries(self) -> list[Entry]:
-        import gymnasium as gym
-
         from bsr_gym import pretrained
-        from bsr_gym.envs import is_articulated
 
         out = []
         for name in pretrained.names():
             shipped = pretrained.load(name)
-            out.append(self._entry(name, "shipped", shipped.env_id, shipped.env_kwargs, gym, is_articulated))
+            out.append(self._entry(name, "shipped", shipped.env_id, shipped.env_kwargs))
         for folder in self._run_folders():
             try:
                 env_id, _, kwargs = self.resolve(f"runs/{folder.name}")
             except (ValueError, StudioError):
                 continue  # a folder without a finished controller vector (a per-step agent, a broken run)
-            out.append(self._entry(f"runs/{folder.name}", "run", env_id, kwargs, gym, is_articulated))
+            out.append(self._entry(f"runs/{folder.name}", "run", env_id, kwargs))
         return out
 
     @staticmethod
-    def _entry(name, source, env_id, kwargs, gym, is_articulated) -> Entry:
+    def _entry(name: str, source: str, env_id: str, kwargs: dict) -> Entry:
         made = {**gym.spec(env_id).kwargs, **kwargs}
         character = made.get("character", "mr_jello")
         return Entry(name, source, env_id, character if isinstance(character, str) else "custom",
@@ -129,7 +128,6 @@ class Composer:
     def compose(self, names: list[str]) -> dict[str, Any]:
         """The scene of ``names`` played one after another, with ``timing``: seconds spent and
         how many segments had to be simulated (the others came from the cache)."""
-        from bsr_gym.envs import is_articulated
         from bsr_gym.sources import check_composable
 
         sources = [self.library.resolve(name) for name in names]
