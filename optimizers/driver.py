@@ -73,7 +73,7 @@ def optimize(
         from bsr_gym.optimizers.per_step import learn_per_step
 
         return learn_per_step(env_id, optimizer, steps or (budget or 1000) * episode_steps, seed, callback,
-                              env_kwargs, out, resume, **hyperparameters)
+                              env_kwargs, out, resume, checkpoint_every=checkpoint_every, **hyperparameters)
     genome = probe.unwrapped.genome
     probe.close()
     if budget is None:

@@ -9,7 +9,16 @@ best episode's info goes to ``best.json``; the final policy to ``policy.zip``.
 
 Determinism: SB3's seed seeds torch, numpy and the envs, and torch runs on one thread during
 learning (multi-threaded CPU kernels may sum in a different order), so a seed gives the same run.
-Per-step agents do not use worker processes and cannot resume (a live learner mid-rollout).
+Per-step agents do not use worker processes.
+
+Checkpoints and resume: every ``checkpoint_every`` finished episodes the agent (``agent.zip``),
+its replay buffer (off-policy agents, ``replay_buffer.pkl``) and observation statistics
+(``normalize=True``: SB3's ``VecNormalize``, ``vecnormalize.pkl``) are written, each file
+atomically and named by the episode count, then ``checkpoint.pkl`` (history, best, steps used)
+naming them, so a kill at any moment leaves a consistent checkpoint. ``resume=True`` loads it
+and learns on for the steps left. A learner is live mid-episode, so the episodes in flight at
+the checkpoint are dropped and the envs start new ones, reseeded by the episode count: a resumed
+run is deterministic given its checkpoint, but it is not bit for bit the run that was not killed.
 """
 from __future__ import annotations
 
@@ -50,42 +59,88 @@ class EpisodeLog(gym.Wrapper):
 
 def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callback: Callable | None = None,
                    env_kwargs: dict | None = None, out: str | os.PathLike | None = None, resume: bool = False,
-                   n_envs: int = 1, **hyperparameters: Any):
+                   n_envs: int = 1, checkpoint_every: int = 500, normalize: bool = False, **hyperparameters: Any):
     """Train an SB3 agent on the twin ``env_id`` for ``steps`` simulation steps; a driver :class:`Result`.
 
     ``callback(model, history)`` runs after every finished episode; returning False stops.
+    ``normalize``: observations and rewards through SB3's ``VecNormalize`` (as rl-baselines3-zoo's
+    ``normalize: true``); its statistics are saved with the policy (``vecnormalize.pkl``).
     """
     import stable_baselines3
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from bsr_gym.envs import policy_env
+    from bsr_gym.optimizers.driver import _check_same_run
 
     agents = sb3_agents()
     if not isinstance(optimizer, str) or optimizer not in agents:
         raise ValueError(f"a per-step twin ({env_id}) is learned by an SB3 agent; optimizer must be one of "
                          f"{sorted(agents)}, got {optimizer!r} (searches use the one-step env, or with --policy "
                          f"linear|mlp a neural policy's weights: {policy_env(env_id)})")
-    if resume:
-        raise ValueError("per-step agents cannot resume (the learner is live mid-rollout); start the run again")
+    if int(checkpoint_every) < 1:
+        raise ValueError(f"checkpoint_every must be a positive number of episodes, got {checkpoint_every}")
     algorithm, defaults = agents[optimizer].algorithm, agents[optimizer].per_step_defaults
     settings = copy.deepcopy({**defaults, **hyperparameters})  # SB3 edits policy_kwargs in place
+    shown = {"n_envs": n_envs, **({"normalize": True} if normalize else {}), **hyperparameters}
     config = {"env_id": env_id, "optimizer": optimizer, "seed": seed, "budget": None, "steps": steps,
-              "hyperparameters": {"n_envs": n_envs, **hyperparameters}, "env_kwargs": env_kwargs or {}}
-    folder = RunFolder.create(out, config) if out is not None else None
+              "hyperparameters": shown, "env_kwargs": env_kwargs or {}}
+    state = None
+    if resume:
+        if out is None:
+            raise ValueError("resume=True needs the run folder as out=")
+        folder = RunFolder(out)
+        _check_same_run(folder.config, config)
+        folder.lock()
+        if folder.status().get("finished"):
+            raise ValueError(f"cannot resume {out}: it learned its {steps} simulation steps (its policy: policy.zip)")
+        state = folder.checkpoint() if folder.has_checkpoint else None  # none: killed before the first, start again
+    else:
+        folder = RunFolder.create(out, config) if out is not None else None
     logs = [EpisodeLog(gym.make(env_id, **(env_kwargs or {}))) for _ in range(int(n_envs))]
     frame_skip = logs[0].unwrapped.frame_skip
     vec_env = DummyVecEnv([lambda log=log: log for log in logs])
-    rows: list[tuple] = []
-    best = {"fitness": -np.inf, "info": {}}
-    started = time.perf_counter()
+    if normalize:
+        vec_env = VecNormalize(vec_env)
+    rows: list[tuple] = [] if state is None else list(state["rows"])
+    best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
+    used_before = 0 if state is None else int(state["used"])
+    started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
+    if folder is not None:
+        folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
+        if state is not None and rows:
+            folder.write_best(best["fitness"], None, best["info"], {"algorithm": algorithm, "policy": "policy.zip"})
+
+    def save_checkpoint(model) -> None:
+        """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
+        tag, files = len(rows), {}
+        writers = {"agent.zip": model.save}
+        if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
+            writers["replay_buffer.pkl"] = model.save_replay_buffer
+        if normalize:
+            writers["vecnormalize.pkl"] = vec_env.save
+        for kind, write in writers.items():
+            stem, suffix = kind.split(".")
+            path = folder.path / f"{stem}-{tag}.{suffix}"
+            write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
+            os.replace(f"{path}.tmp", path)
+            files[stem] = path.name
+        previous = folder.checkpoint().get("files", {}) if folder.has_checkpoint else {}
+        folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best,
+                                 "used": sum(log.steps for log in logs) + used_before,
+                                 "elapsed": time.perf_counter() - started, "files": files, "resumable": True})
+        for name in previous.values():  # the checkpoint before is not needed any more
+            if name not in files.values():
+                (folder.path / name).unlink(missing_ok=True)
 
     class Recorder(BaseCallback):
-        """Turns finished episodes into history rows; stops learning when the budget is spent."""
+        """Turns finished episodes into history rows, checkpoints, and stops learning when the budget is spent."""
+
+        since_checkpoint = 0
 
         def _on_step(self) -> bool:
-            used = sum(log.steps for log in logs)
+            used = sum(log.steps for log in logs) + used_before
             for log in logs:
                 for episode_return, info, _ in log.finished:
                     first = len(rows)
@@ -93,6 +148,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                     if improved:
                         best.update(fitness=episode_return, info=info)
                     rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, used))
+                    self.since_checkpoint += 1
                     if folder is not None:
                         folder.append_history(np.array(rows[first:], dtype=HISTORY_DTYPE))
                         if improved:
@@ -100,21 +156,39 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                     if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
                         return False
                 log.finished.clear()
+            if folder is not None and self.since_checkpoint >= checkpoint_every and used < steps:
+                save_checkpoint(self.model)
+                self.since_checkpoint = 0
             return used < steps
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        model = getattr(stable_baselines3, algorithm)("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **settings)
-        model.learn(total_timesteps=-(-int(steps) // frame_skip), callback=Recorder())
+        cls = getattr(stable_baselines3, algorithm)
+        if state is None:
+            model = cls("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **settings)
+        else:
+            files = state["files"]
+            if normalize:
+                vec_env = VecNormalize.load(str(folder.path / files["vecnormalize"]), vec_env.venv)
+            model = cls.load(folder.path / files["agent"], env=vec_env, device="cpu")
+            if "replay_buffer" in files:
+                model.load_replay_buffer(folder.path / files["replay_buffer"])
+            model.set_random_seed(seed + len(rows))  # new episodes from here, the same for every resume
+        left = -(-(int(steps) - used_before) // frame_skip)
+        model.learn(total_timesteps=max(left, 1), callback=Recorder(), reset_num_timesteps=state is None)
+        used = sum(log.steps for log in logs) + used_before
+        if folder is not None:
+            model.save(folder.path / "policy.zip")
+            if normalize:
+                vec_env.save(str(folder.path / "vecnormalize.pkl"))
+            folder.write_status(done=len(rows), steps=used, retried=0, finished=used >= steps)
     finally:
         torch.set_num_threads(threads)
         vec_env.close()
-    used = sum(log.steps for log in logs)
-    if folder is not None:
-        model.save(folder.path / "policy.zip")
-        folder.write_status(done=len(rows), steps=used, retried=0, finished=used >= steps)
+        if folder is not None:
+            folder.unlock()
     return Result(env_id=env_id, optimizer=optimizer, seed=seed, budget=len(rows), best_x=None,
                   best_fitness=float(best["fitness"]), best_info=best["info"], controller=model,
                   history=np.array(rows, dtype=HISTORY_DTYPE), seconds=time.perf_counter() - started,
-                  hyperparameters={"n_envs": n_envs, **hyperparameters})
+                  hyperparameters=shown)

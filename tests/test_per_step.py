@@ -166,3 +166,37 @@ def test_one_step_searches_take_a_budget_in_simulation_steps():
     steps = result.history["steps"]
     assert steps[-1] >= 5000 and steps[-2] < 5000  # stops with the evaluation that used the budget up
     assert np.all(np.diff(steps) <= 200) and np.all(np.diff(steps) > 0)
+
+
+def test_a_killed_agent_resumes_from_its_checkpoint(tmp_path):
+    """SIGKILL after a checkpoint; resume learns on to the budget, its history picks up at the
+    checkpoint, and two resumes of the same checkpoint give the same run."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out, steps = tmp_path / "ppo", 670 * 16
+    code = ("from bsr_gym import optimizers\n"
+            f"optimizers.optimize('BSR/MrJelloJumpControl-v0', 'ppo', steps={steps}, seed=2, out={str(out)!r}, "
+            "checkpoint_every=3, n_steps=64, batch_size=32, normalize=True)\n")
+    child = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.time() + 240
+    while not (out / "checkpoint.pkl").exists() and time.time() < deadline and child.poll() is None:
+        time.sleep(0.1)
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    checkpoint = optimizers.RunFolder(out).checkpoint()
+    kept = len(checkpoint["rows"])
+    assert 3 <= kept < 16 and set(checkpoint["files"]) == {"agent", "vecnormalize"}
+    shutil.copytree(out, tmp_path / "copy")
+    results = [optimizers.optimize("BSR/MrJelloJumpControl-v0", "ppo", steps=steps, seed=2, out=folder, resume=True,
+                                   checkpoint_every=3, n_steps=64, batch_size=32, normalize=True)
+               for folder in (out, tmp_path / "copy")]
+    history = results[0].history
+    assert list(history["index"]) == list(range(len(history))) and history["steps"][-1] >= steps
+    np.testing.assert_array_equal(history["fitness"][:kept], [row[1] for row in checkpoint["rows"]])
+    np.testing.assert_array_equal(history["fitness"], results[1].history["fitness"])
+    np.testing.assert_array_equal(optimizers.load_history(out)["fitness"], history["fitness"])
+    assert (out / "policy.zip").is_file() and (out / "vecnormalize.pkl").is_file()
