@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -49,11 +48,10 @@ def run(job: tuple) -> dict:
     folder = folder_of(Path(out), env_id, label, seed)
     status = folder / "status.json"
     if not (status.exists() and json.loads(status.read_text()).get("finished")):
-        shutil.rmtree(folder, ignore_errors=True)  # unfinished: per-step agents cannot resume, so all restart
         optimizer, per_step = METHODS[label]
         started = time.perf_counter()
         result = optimizers.optimize(bsr_gym.control_twin(env_id) if per_step else env_id, optimizer, steps=steps,
-                                     seed=seed, workers=1, out=folder)
+                                     seed=seed, workers=1, out=folder, resume=(folder / "config.json").exists())
         (folder / "wall.json").write_text(json.dumps({"seconds": time.perf_counter() - started}))
         print(f"{env_id} {label} seed {seed}: best {result.best_fitness:.3f} in {time.perf_counter() - started:.0f} s",
               flush=True)
@@ -79,33 +77,14 @@ def main() -> None:
     report(runs, out, steps, seeds)
 
 
-def policy_return(folder: Path, twin_id: str, algorithm: str) -> float:
-    """Return of one episode of a per-step run's final policy, acting deterministically."""
-    import gymnasium as gym
-    import stable_baselines3
-
-    model = getattr(stable_baselines3, algorithm.upper()).load(folder / "policy.zip", device="cpu")
-    env = gym.make(twin_id)
-    observation, _ = env.reset(seed=0)
-    total, done = 0.0, False
-    while not done:
-        action, _ = model.predict(observation, deterministic=True)
-        observation, reward, terminated, truncated, _ = env.step(action)
-        total, done = total + reward, terminated or truncated
-    env.close()
-    return total
-
-
 def replayable(folder: Path, env_id: str, label: str) -> float:
     """What the run leaves you to replay: a search's best controller (its best fitness, exactly),
     or a per-step agent's final policy acting deterministically (its best episode was a sample)."""
-    import bsr_gym
     from bsr_gym.optimizers import load_history
+    from bsr_gym.optimizers.per_step import policy_return
 
-    optimizer, per_step = METHODS[label]
-    if not per_step:
-        return float(load_history(folder)["best"][-1])
-    return policy_return(folder, bsr_gym.control_twin(env_id), optimizer)
+    _, per_step = METHODS[label]
+    return policy_return(folder) if per_step else float(load_history(folder)["best"][-1])
 
 
 def report(runs: list[dict], out: Path, steps: int, seeds: int) -> None:

@@ -192,3 +192,27 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                   best_fitness=float(best["fitness"]), best_info=best["info"], controller=model,
                   history=np.array(rows, dtype=HISTORY_DTYPE), seconds=time.perf_counter() - started,
                   hyperparameters=shown)
+
+
+def policy_return(folder: str | os.PathLike) -> float:
+    """The return of one episode of a per-step run's final policy (``policy.zip``, and its
+    ``vecnormalize.pkl`` statistics if it learned with ``normalize=True``) acting deterministically
+    on the run's twin: what the run leaves to replay (its best episode was a sample)."""
+    import stable_baselines3
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    folder = RunFolder(folder)
+    config = folder.config
+    algorithm = sb3_agents()[config["optimizer"]].algorithm
+    model = getattr(stable_baselines3, algorithm).load(folder.path / "policy.zip", device="cpu")
+    env = DummyVecEnv([lambda: EpisodeLog(gym.make(config["env_id"], **config.get("env_kwargs", {})))])
+    if (folder.path / "vecnormalize.pkl").is_file():
+        env = VecNormalize.load(str(folder.path / "vecnormalize.pkl"), env)
+        env.training, env.norm_reward = False, False  # statistics frozen; the reward as the task gives it
+    env.seed(0)
+    observation, log = env.reset(), env.envs[0] if hasattr(env, "envs") else env.venv.envs[0]
+    while not log.finished:
+        action, _ = model.predict(observation, deterministic=True)
+        observation, _, _, _ = env.step(action)
+    env.close()
+    return float(log.finished[0][0])

@@ -64,19 +64,23 @@ def best_so_far(runs: Mapping[str, History | str], path: str | os.PathLike, titl
 
 
 def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLike, title: str = "",
-           per_evaluation: int | None = None) -> Path:
+           per_evaluation: int | None = None, wall_time: bool = False) -> Path:
     """Figure 4: per optimizer, the median best-so-far over seeds with the min-max band.
 
     ``per_evaluation`` (simulation steps of one full evaluation) puts every run on the axis of
-    simulation steps, in evaluation-equivalents, so per-step agents and searches share a plot.
+    simulation steps, in evaluation-equivalents, so per-step agents and searches share a plot;
+    ``wall_time`` on the axis of seconds since the run began instead.
     """
-    with _figure(path, title, "best fitness so far", _xlabel(per_evaluation)) as ax:
+    def x_of(h: History) -> np.ndarray:
+        return h["elapsed"] if wall_time else _x(h, per_evaluation)
+
+    with _figure(path, title, "best fitness so far", "wall time (s)" if wall_time else _xlabel(per_evaluation)) as ax:
         for label, runs in groups.items():
             histories = [_as_history(r) for r in runs]
-            end = min(_x(h, per_evaluation)[-1] for h in histories)
+            end = min(x_of(h)[-1] for h in histories)
             x = np.linspace(end / 200, end, 200)
             # best so far at each x: that of the last row at or before it (nan before the first)
-            curves = np.array([np.r_[np.nan, h["best"]][np.searchsorted(_x(h, per_evaluation), x, side="right")]
+            curves = np.array([np.r_[np.nan, h["best"]][np.searchsorted(x_of(h), x, side="right")]
                                for h in histories])
             (line,) = ax.plot(x, np.median(curves, axis=0), label=f"{label} (median of {len(curves)})")
             ax.fill_between(x, np.min(curves, axis=0), np.max(curves, axis=0), color=line.get_color(), alpha=0.2)

@@ -1,0 +1,187 @@
+"""RL against evolution at budgets where both learn: representation x optimizer, 2,000,000 steps a run.
+
+    python examples/rl_study.py                      # the study: 3 figures x 9 methods x 3 seeds, resumable
+    python examples/rl_study.py --steps 20000 --seeds 1 --out runs/rl-study-smoke   # a smoke-sized run
+    python examples/rl_study.py --report             # the table and the curves of what has finished
+
+The two questions the small comparison (examples/rl_vs_evolution.py) mixed are separated:
+**representation** (a BSR controller, the whole motion in one vector; or a neural policy acting at
+every 48 Hz control step of the per-step twin) by **optimizer** (evolution or gradient RL):
+
+| | evolution | RL |
+|---|---|---|
+| BSR controller | ``cmaes`` on the one-step env; the paper's ``sphc``, ``shc``, ``sa`` | ``ppo`` on the one-step env (a learned search distribution over controllers) |
+| neural policy | ``cmaes`` on the policy-search env, ``linear`` and ``mlp`` | ``ppo`` and ``sac`` acting per step on the twin |
+
+Every run gets the same budget of simulation steps (an evaluation or episode ended by a fall costs
+only the steps it simulated), seeds 0..N-1, one core, and a run folder under ``--out``. Killed, it
+resumes from its last checkpoint on the next start (searches exactly; SB3 agents from their saved
+agent, replay buffer and normalization statistics, see bsr_gym/optimizers/per_step.py).
+
+Hyperparameters of PPO and SAC on the twins: rl-baselines3-zoo's tuned PyBullet locomotion
+settings (hyperparams/ppo.yml and sac.yml, ``AntBulletEnv-v0``: a quadruped in PyBullet, the
+closest published task to these figures), with ``n_envs`` and normalization as there. The
+searches keep their defaults (the paper's settings; CMA-ES pycma's).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ENVS = ("BSR/RexWalk-v0", "BSR/MrJelloJump-v0", "BSR/BobBiped-v0")
+STEPS = 2_000_000
+SEEDS = 3
+
+# rl-baselines3-zoo, hyperparams/ppo.yml, AntBulletEnv-v0 (<<: *pybullet-defaults, log_std_init=-1)
+ZOO_PPO = {"normalize": True, "n_envs": 16, "batch_size": 128, "n_steps": 512, "gamma": 0.99, "gae_lambda": 0.9,
+           "n_epochs": 20, "ent_coef": 0.0, "sde_sample_freq": 4, "max_grad_norm": 0.5, "vf_coef": 0.5,
+           "learning_rate": 3e-5, "use_sde": True, "clip_range": 0.4,
+           "policy_kwargs": {"log_std_init": -1, "ortho_init": False, "activation_fn": "relu",
+                             "net_arch": {"pi": [256, 256], "vf": [256, 256]}}}
+# rl-baselines3-zoo, hyperparams/sac.yml, AntBulletEnv-v0 (<<: *pybullet-defaults)
+ZOO_SAC = {"learning_rate": 7.3e-4, "buffer_size": 300_000, "batch_size": 256, "ent_coef": "auto", "gamma": 0.98,
+           "tau": 0.02, "train_freq": 8, "gradient_steps": 8, "learning_starts": 10_000, "use_sde": True,
+           "policy_kwargs": {"log_std_init": -3, "net_arch": [400, 300]}}
+
+# label -> (representation, optimizer family, optimizer, where it runs, hyperparameters)
+METHODS = {
+    "BSR cmaes": ("BSR", "evolution", "cmaes", "one-step", {}),
+    "BSR sphc": ("BSR", "evolution", "sphc", "one-step", {}),
+    "BSR shc": ("BSR", "evolution", "shc", "one-step", {}),
+    "BSR sa": ("BSR", "evolution", "sa", "one-step", {}),
+    "BSR ppo": ("BSR", "RL", "ppo", "one-step", {}),
+    "linear cmaes": ("neural", "evolution", "cmaes", "linear", {}),
+    "mlp cmaes": ("neural", "evolution", "cmaes", "mlp", {}),
+    "mlp ppo": ("neural", "RL", "ppo", "twin", ZOO_PPO),
+    "mlp sac": ("neural", "RL", "sac", "twin", ZOO_SAC),
+}
+
+
+def made(hyperparameters: dict) -> dict:
+    """The zoo's settings as SB3 takes them (the activation named, as JSON keeps it, becomes the class)."""
+    import torch
+
+    settings = json.loads(json.dumps(hyperparameters))
+    kwargs = settings.get("policy_kwargs", {})
+    if kwargs.get("activation_fn") == "relu":
+        kwargs["activation_fn"] = torch.nn.ReLU
+    return settings
+
+
+def target(env_id: str, where: str) -> tuple[str, dict]:
+    """(env id, env kwargs) a method runs on."""
+    import bsr_gym
+    import bsr_gym.envs
+
+    if where == "one-step":
+        return env_id, {}
+    if where == "twin":
+        return bsr_gym.control_twin(env_id), {}
+    return bsr_gym.envs.policy_env(env_id), {"policy": where}
+
+
+def folder_of(out: Path, env_id: str, label: str, seed: int) -> Path:
+    return out / env_id.split("/")[1] / f"{label.replace(' ', '-')}-{seed}"
+
+
+def run(job: tuple) -> str:
+    """One run on one core: new, resumed after a kill, or skipped when finished."""
+    from bsr_gym import optimizers
+
+    env_id, label, seed, steps, out = job
+    folder = folder_of(Path(out), env_id, label, seed)
+    status = folder / "status.json"
+    if status.exists() and json.loads(status.read_text()).get("finished"):
+        return str(folder)
+    _, _, optimizer, where, hyperparameters = METHODS[label]
+    run_on, env_kwargs = target(env_id, where)
+    started = time.perf_counter()
+    result = optimizers.optimize(run_on, optimizer, steps=steps, seed=seed, workers=1, out=folder,
+                                 resume=(folder / "config.json").exists(), env_kwargs=env_kwargs or None,
+                                 checkpoint_every=100, **made(hyperparameters))
+    print(f"{env_id} {label} seed {seed}: best {result.best_fitness:.3f} in {time.perf_counter() - started:.0f} s",
+          flush=True)
+    return str(folder)
+
+
+def replayable(folder: Path, where: str) -> float:
+    """A search's best controller (its best fitness, exactly), or a per-step agent's final policy
+    acting deterministically for one episode (its best episode was a sample)."""
+    from bsr_gym.optimizers import load_history
+    from bsr_gym.optimizers.per_step import policy_return
+
+    return policy_return(folder) if where == "twin" else float(load_history(folder)["best"][-1])
+
+
+def report(out: Path, steps: int, seeds: int) -> None:
+    import gymnasium as gym
+
+    import bsr_gym  # noqa: F401
+    from bsr_gym.optimizers import load_history, plots
+
+    lines = [f"Budget: {steps:,} simulation steps per run; fitness over the finished seeds: mean [min, max].", ""]
+    for env_id in ENVS:
+        env = gym.make(env_id)
+        per_evaluation = env.unwrapped.n_steps
+        env.close()
+        lines += [f"### {env_id} (a full evaluation: {per_evaluation} steps)", "",
+                  "| method | representation | optimizer | seeds done | best | replayable | wall (s) |",
+                  "|---|---|---|---|---|---|---|"]
+        groups = {}
+        for label, (representation, family, _, where, _) in METHODS.items():
+            folders = [folder_of(out, env_id, label, s) for s in range(seeds)]
+            done = [f for f in folders if (f / "status.json").exists()
+                    and json.loads((f / "status.json").read_text()).get("finished")]
+            if not done:
+                lines.append(f"| {label} | {representation} | {family} | 0 | | | |")
+                continue
+            histories = [load_history(f) for f in done]
+            groups[label] = histories
+            best = np.array([h["best"][-1] for h in histories])
+            kept = np.array([replayable(f, where) for f in done])
+            wall = np.mean([h["elapsed"][-1] for h in histories])
+            lines.append(f"| {label} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
+                         f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
+                         f"{kept.max():.3f}] | {wall:.0f} |")
+        lines.append("")
+        if groups:
+            name = env_id.split("/")[1]
+            plots.spread(groups, out / f"steps_{name}.png", title=f"{env_id}: best so far against steps",
+                         per_evaluation=per_evaluation)
+            plots.spread(groups, out / f"wall_{name}.png", title=f"{env_id}: best so far against wall time",
+                         wall_time=True)
+    (out / "table.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=STEPS)
+    parser.add_argument("--seeds", type=int, default=SEEDS)
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel, one core each")
+    parser.add_argument("--only", nargs="*", choices=sorted(METHODS), default=list(METHODS))
+    parser.add_argument("--envs", nargs="*", choices=ENVS, default=list(ENVS))
+    parser.add_argument("--out", default="runs/rl-study")
+    parser.add_argument("--report", action="store_true", help="only report what has finished")
+    args = parser.parse_args()
+    out = Path(args.out)
+    if not args.report:
+        # the cheap runs first, so the table fills in early; SAC (gradient steps) last
+        jobs = [(env_id, label, seed, args.steps, str(out)) for label in args.only for seed in range(args.seeds)
+                for env_id in args.envs]
+        jobs.sort(key=lambda job: METHODS[job[1]][3] == "twin")
+        started = time.perf_counter()
+        with ProcessPoolExecutor(args.jobs) as pool:
+            list(pool.map(run, jobs))
+        print(f"{len(jobs)} runs in {time.perf_counter() - started:.0f} s")
+    report(out, args.steps, args.seeds)
+
+
+if __name__ == "__main__":
+    main()
