@@ -166,11 +166,14 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
 
     def _start(self) -> ArticulatedMotion:
         self.senses.reset()
+        self._read = None
         return ArticulatedMotion(self.motion_env.body, self.motion_env.start_state, self.n_steps, timed=self.timed,
                                  track_feet=self.motion_env.task.needs_feet)
 
     def _advance(self, target: np.ndarray) -> bool:
-        q, qd = self.motion.read()
+        # the joints the observation read, if nothing has stepped since (one PyBullet call a control step less)
+        q, qd = self._read if self._read is not None else self.motion.read()
+        self._read = None
         return self.motion.advance(target, q, qd)
 
     def _samples(self) -> int:
@@ -180,8 +183,8 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
         return self.motion.trajectory(with_final=False)
 
     def _observe(self) -> np.ndarray:
-        q, _ = self.motion.read()
-        return np.nan_to_num(self.senses.read(q)).astype(np.float32)
+        self._read = self.motion.read()
+        return np.nan_to_num(self.senses.read(self._read[0])).astype(np.float32)
 
     def _frame(self) -> np.ndarray:
         body = self.motion_env.body

@@ -18,7 +18,11 @@ from bsr_gym.tasks.footfalls import alternating_forward_steps, footfalls
 
 def headings(orientations: np.ndarray) -> np.ndarray:
     """Unwrapped yaw (rad) of the root's forward (x) axis at each sample."""
-    forward = Rotation.from_quat(orientations).as_matrix()[:, :, 0]
+    return _headings(Rotation.from_quat(orientations).as_matrix())
+
+
+def _headings(matrices: np.ndarray) -> np.ndarray:
+    forward = matrices[:, :, 0]
     return np.unwrap(np.arctan2(forward[:, 1], forward[:, 0]))
 
 
@@ -27,10 +31,11 @@ MOTION_TERMS = ("forward", "sideways", "turn_deg", "min_up", "fell", "seconds")
 
 def motion_terms(trajectory: ArticulatedTrajectory) -> dict[str, float]:
     """Forward and sideways travel of the centre of mass, net turn and uprightness."""
-    yaw = headings(trajectory.root_orientation)
+    matrices = Rotation.from_quat(trajectory.root_orientation).as_matrix()  # once: heading and uprightness
+    yaw = _headings(matrices)
     ahead = np.array([np.cos(yaw[0]), np.sin(yaw[0])])
     travel = trajectory.com[-1, :2] - trajectory.com[0, :2]
-    up_z = Rotation.from_quat(trajectory.root_orientation).as_matrix()[:, 2, 2]
+    up_z = matrices[:, 2, 2]
     return {
         "forward": float(travel @ ahead),
         "sideways": float(abs(travel @ np.array([-ahead[1], ahead[0]]))),
