@@ -138,6 +138,7 @@ def report(out: Path, steps: int, seeds: int) -> None:
             folders = [folder_of(out, env_id, label, s) for s in range(seeds)]
             done = [f for f in folders if (f / "status.json").exists()
                     and json.loads((f / "status.json").read_text()).get("finished")]
+            done = [f for f in done if len(load_history(f))]  # a budget under one episode per env records none
             if not done:
                 lines.append(f"| {label} | {representation} | {family} | 0 | | | |")
                 continue
