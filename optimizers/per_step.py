@@ -112,6 +112,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         if state is not None and rows:
             folder.write_best(best["fitness"], None, best["info"], {"algorithm": algorithm, "policy": "policy.zip"})
 
+    checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
+
     def save_checkpoint(model) -> None:
         """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
         tag, files = len(rows), {}
@@ -126,13 +128,14 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
             os.replace(f"{path}.tmp", path)
             files[stem] = path.name
-        previous = folder.checkpoint().get("files", {}) if folder.has_checkpoint else {}
         folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best,
                                  "used": sum(log.steps for log in logs) + used_before,
-                                 "elapsed": time.perf_counter() - started, "files": files, "resumable": True})
-        for name in previous.values():  # the checkpoint before is not needed any more
+                                 "elapsed": time.perf_counter() - started, "files": files})
+        for name in checkpointed.values():  # the checkpoint before is not needed any more
             if name not in files.values():
                 (folder.path / name).unlink(missing_ok=True)
+        checkpointed.clear()
+        checkpointed.update(files)
 
     class Recorder(BaseCallback):
         """Turns finished episodes into history rows, checkpoints, and stops learning when the budget is spent."""
