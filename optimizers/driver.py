@@ -13,7 +13,7 @@ import numpy as np
 from bsr_gym.optimizers.base import Optimizer, check_name, make
 from bsr_gym.optimizers.evaluation import check_executor, make_evaluator
 from bsr_gym.optimizers.result import Result
-from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, current_history
+from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run, current_history
 
 
 def load_history(folder: str | os.PathLike) -> np.ndarray:
@@ -93,7 +93,7 @@ def optimize(
         if folder.status().get("resumable") is False:
             raise ValueError(f"{out} cannot be resumed: its optimizer {saved.get('optimizer')!r} could not be pickled "
                              "for checkpoints (its history and best.json are complete as far as it ran)")
-        _check_same_run(saved, config)
+        check_same_run(saved, config)
         folder.lock()
     if folder is not None and folder.has_checkpoint:
         state = folder.checkpoint()
@@ -193,16 +193,3 @@ def _room(history: np.ndarray, n: int) -> np.ndarray:
     grown = np.zeros(max(n, 2 * len(history)), dtype=history.dtype)
     grown[: len(history)] = history
     return grown
-
-
-def _check_same_run(saved: dict, asked: dict) -> None:
-    import json
-
-    from bsr_gym.optimizers.run_folder import jsonable
-
-    normal = json.loads(json.dumps(asked, default=jsonable))
-    different = [k for k in ("env_id", "optimizer", "seed", "budget", "steps", "hyperparameters", "env_kwargs")
-                 if saved.get(k) != normal.get(k)]
-    if different:
-        raise ValueError("cannot resume: the run folder was started with different "
-                         + ", ".join(f"{k} ({saved.get(k)!r}, now {normal.get(k)!r})" for k in different))

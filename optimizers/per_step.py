@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 from bsr_gym.optimizers.result import Result
-from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder
+from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run
 from bsr_gym.optimizers.sb3 import sb3_agents
 
 class EpisodeLog(gym.Wrapper):
@@ -72,7 +72,6 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from bsr_gym.envs import policy_env
-    from bsr_gym.optimizers.driver import _check_same_run
 
     agents = sb3_agents()
     if not isinstance(optimizer, str) or optimizer not in agents:
@@ -91,7 +90,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         if out is None:
             raise ValueError("resume=True needs the run folder as out=")
         folder = RunFolder(out)
-        _check_same_run(folder.config, config)
+        check_same_run(folder.config, config)
         folder.lock()
         if folder.status().get("finished"):
             raise ValueError(f"cannot resume {out}: it learned its {steps} simulation steps (its policy: policy.zip)")

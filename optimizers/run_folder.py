@@ -74,6 +74,17 @@ def write_atomic(path: Path, data: bytes | str) -> None:
         raise
 
 
+def check_same_run(saved: dict, asked: dict) -> None:
+    """A ValueError unless a run folder's configuration (``saved``) is the run now asked for: a
+    resume must continue the same search (the one-step driver and the per-step agents both ask)."""
+    normal = json.loads(json.dumps(asked, default=jsonable))
+    different = [k for k in ("env_id", "optimizer", "seed", "budget", "steps", "hyperparameters", "env_kwargs")
+                 if saved.get(k) != normal.get(k)]
+    if different:
+        raise ValueError("cannot resume: the run folder was started with different "
+                         + ", ".join(f"{k} ({saved.get(k)!r}, now {normal.get(k)!r})" for k in different))
+
+
 def _rows(history: np.ndarray) -> str:
     return "".join(",".join(repr(v.item()) for v in row) + "\n" for row in history)
 
