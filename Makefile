@@ -17,7 +17,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH)"
-	$(BIN)/python -m pip install --quiet -e ".[rl,viz,ray,studio,test]"
+	$(BIN)/python -m pip install --quiet -e ".[rl,viz,ray,studio,mujoco,test]"
 	touch $@
 
 # A few minutes on all cores; writes history, best controller, learning curve and a GIF of the jump.

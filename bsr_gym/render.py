@@ -10,7 +10,6 @@ from typing import Sequence
 
 import numpy as np
 import pybullet as p
-from scipy.spatial.transform import Rotation
 
 RENDER_FPS = 30
 WIDTH, HEIGHT = 320, 240
@@ -38,12 +37,6 @@ def capsule_between(client: int, radius: float, length: float, color: Sequence[f
     """A visual-only capsule body (no mass, no collision) to be placed with :func:`place_between`."""
     shape = p.createVisualShape(p.GEOM_CAPSULE, radius=radius, length=length, rgbaColor=list(color), physicsClientId=client)
     return p.createMultiBody(0.0, -1, shape, physicsClientId=client)
-
-
-def orientation_along(vector: np.ndarray) -> tuple[float, float, float, float]:
-    """Quaternion turning the z axis onto ``vector`` (capsules, and rods' inertial frames)."""
-    vector = np.asarray(vector, float)
-    return tuple(Rotation.align_vectors([vector / np.linalg.norm(vector)], [[0.0, 0.0, 1.0]])[0].as_quat())
 
 
 def steps_per_frame(time_step: float, fps: int = RENDER_FPS) -> int:

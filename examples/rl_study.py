@@ -102,9 +102,14 @@ def run(job: tuple) -> str:
     _, _, optimizer, where, hyperparameters = METHODS[label]
     run_on, env_kwargs = target(env_id, where)
     started = time.perf_counter()
-    result = optimizers.optimize(run_on, optimizer, steps=steps, seed=seed, workers=1, out=folder,
-                                 resume=(folder / "config.json").exists(), env_kwargs=env_kwargs or None,
-                                 checkpoint_every=100, **made(hyperparameters))
+    try:
+        result = optimizers.optimize(run_on, optimizer, steps=steps, seed=seed, workers=1, out=folder,
+                                     resume=(folder / "config.json").exists(), env_kwargs=env_kwargs or None,
+                                     checkpoint_every=100, **made(hyperparameters))
+    except Exception as error:  # one run's fault stops that run, not the study; its folder stays resumable
+        print(f"{env_id} {label} seed {seed}: FAILED after {time.perf_counter() - started:.0f} s: {error!r}",
+              flush=True)
+        return str(folder)
     print(f"{env_id} {label} seed {seed}: best {result.best_fitness:.3f} in {time.perf_counter() - started:.0f} s",
           flush=True)
     return str(folder)

@@ -2,7 +2,7 @@
 
     opt = optimizers.make("sphc", env.unwrapped.genome, seed=0)
     while not done:
-        x = opt.ask(opt.batch_size)         # (n, D) in [-1, 1]
+        x = opt.ask(opt.batch_size)         # (n, D) in [-1, 1], 1 <= n <= what was asked
         opt.tell(x, fitness_of(x), infos)   # optimizers MAXIMIZE fitness
 
 External packages add optimizers through the entry-point group ``bsr_gym.optimizers``; each entry
@@ -71,7 +71,12 @@ class Optimizer(ABC):
 
     @abstractmethod
     def ask(self, n: int) -> np.ndarray:
-        """n candidates to evaluate, as an (n, D) array in [-1, 1]."""
+        """Up to n (at least one) candidates to evaluate, as an (m, D) array in [-1, 1].
+
+        A generational optimizer returns at most the rest of its current generation: it cannot
+        sample the next one before this one is told (CMA-ES's step-size rule needs the generation
+        whole). Callers evaluate and tell what they got; asking ``batch_size`` always gets it all.
+        """
 
     def tell(self, x: np.ndarray, fitness: Sequence[float], infos: Sequence[dict] | None = None) -> None:
         """Report the fitness (and env infos) of candidates returned by :meth:`ask`, in order."""

@@ -23,8 +23,10 @@ class CMAES(Optimizer):
     the box is enforced by pycma's bound handling and candidates are clipped to it.
 
     ``batch_size`` is the population size lambda, so the driver asks one generation at a time.
-    Asking other sizes works too: candidates are served from sampled generations in order, and a
-    generation is told to pycma once lambda results are in.
+    Asking other sizes works too: candidates are served from the current generation in order (at
+    most what is left of it), and it is told to pycma once its lambda results are in; only then is
+    the next one sampled. pycma's step-size rule for D >= 300 (TPA) fails on a second ``ask``
+    before the ``tell``, and every rule assumes a generation is sampled from the updated mean.
 
     Hyperparameters: ``sigma0`` (0.3), ``popsize`` (pycma's default 4 + 3 ln D), ``options``
     (a dict passed to pycma as is), ``x0`` (the first mean, a warm start; default the centre).
@@ -49,13 +51,20 @@ class CMAES(Optimizer):
         self._told_x: list[np.ndarray] = []
         self._told_f: list[float] = []
 
+    _untold = 0  # candidates served and not yet told (a class default: checkpoints from before it resume)
+
     def ask(self, n: int) -> np.ndarray:
-        while len(self._queue) < n:
-            self._queue.extend(np.clip(np.asarray(c, float), -1.0, 1.0) for c in self.es.ask())
-        batch, self._queue = self._queue[:n], self._queue[n:]
+        if not self._queue:
+            if self._untold:
+                raise RuntimeError(f"cmaes: all {self.batch_size} candidates of this generation were asked for and "
+                                   f"{self._untold} are not told yet; tell their fitness before asking again")
+            self._queue = [np.clip(np.asarray(c, float), -1.0, 1.0) for c in self.es.ask()]
+        batch, self._queue = self._queue[:max(n, 1)], self._queue[max(n, 1):]
+        self._untold += len(batch)
         return np.array(batch)
 
     def update(self, x: np.ndarray, fitness: np.ndarray, infos: list[dict]) -> None:
+        self._untold -= len(x)
         self._told_x.extend(x)
         self._told_f.extend(-fitness)  # pycma minimizes
         while len(self._told_f) >= self.batch_size:

@@ -103,6 +103,9 @@ class SB3Agent(Optimizer):
         self._total = int(budget) if budget else 10**9
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
+        self._proposed: list[np.ndarray] = []  # of the agent's current step, not yet asked for
+        self._told_f: list[float] = []  # and the fitness told of it so far
+        self._told_infos: list[dict] = []
 
     def algorithm_settings(self, settings: dict, budget: int | None) -> dict:
         """Settings derived from the budget (e.g. the replay buffer size)."""
@@ -119,8 +122,17 @@ class SB3Agent(Optimizer):
             self._requests.put(_FINISHED)
 
     def ask(self, n: int) -> np.ndarray:
-        if n != self.batch_size:
-            raise ValueError(f"{self.name} proposes {self.batch_size} candidates per ask (n_envs); got n={n}")
+        # the agent proposes n_envs actions at a time; smaller asks are served from them in order
+        if not self._proposed:
+            if self._told_f:
+                raise RuntimeError(f"{self.name}: all {self.batch_size} actions the agent proposed were asked for and "
+                                   f"{self.batch_size - len(self._told_f)} of them are not told yet; tell them "
+                                   "before asking again")
+            self._proposed = list(self._propose())
+        batch, self._proposed = self._proposed[:max(n, 1)], self._proposed[max(n, 1):]
+        return np.array(batch)
+
+    def _propose(self) -> np.ndarray:
         if self._thread is None:
             self._thread = threading.Thread(target=self._learn, name=f"{self.name}-learner", daemon=True)
             self._thread.start()
@@ -129,14 +141,19 @@ class SB3Agent(Optimizer):
             if self._error is not None:
                 raise RuntimeError(f"{self.name} learner failed: {self._error!r}") from self._error
             # learning is over (budget reached): keep sampling the final policy
-            zeros = np.zeros((n, 1), np.float32)
+            zeros = np.zeros((self.batch_size, 1), np.float32)
             self._requests.put(_FINISHED)
             return np.clip(self.model.predict(zeros, deterministic=False)[0], -1, 1).astype(float)
         return actions
 
     def update(self, x: np.ndarray, fitness: np.ndarray, infos: list[dict]) -> None:
+        self._told_f.extend(fitness)
+        self._told_infos.extend(infos)
+        if len(self._told_f) < self.batch_size:
+            return  # the agent's step waits for all its n_envs rewards
         if self._thread is not None and self._thread.is_alive():
-            self._results.put((fitness, infos))
+            self._results.put((np.array(self._told_f), self._told_infos))
+        self._told_f, self._told_infos = [], []
 
     def close(self) -> None:
         if self._thread is not None and self._thread.is_alive():

@@ -203,3 +203,31 @@ def test_rule_mutation_creeps_one_rule_and_resets_one_a_fifth_of_the_time(genome
     two = np.mean(np.array(rules_touched) == 2)
     assert set(rules_touched) <= {1, 2}
     assert 0.2 * 0.9 - 0.03 < two < 0.2 + 0.03  # a reset lands on the crept rule 1 time in 10
+
+
+@pytest.mark.parametrize("name", optimizers.available())
+def test_asking_any_number_of_candidates_works_at_every_dimension(name):
+    """The driver asks fewer than a generation when a steps budget nears its end and evaluations
+    end early (falls); callers ask what suits their workers. Every optimizer serves 1..n candidates
+    in the box, told or not, at the dimension of Bob's sensor controller (pycma's TPA from D=300
+    once failed on the second ask of a generation: the study of issue 19 died on it)."""
+    space = gym.spaces.Box(-1.0, 1.0, (320,))
+    opt = optimizers.make(name, space, seed=0, budget=400, **{**SMALL, "ppo": {"n_envs": 4}}.get(name, {}))
+    rng = np.random.default_rng(0)
+    asked = 0
+    for n in [1, 5, opt.batch_size + 3, 2, 1, opt.batch_size, 7, 3] * 4:
+        x = opt.ask(n)
+        assert 1 <= len(x) <= n and x.shape[1:] == (320,) and np.abs(x).max() <= 1
+        opt.tell(x, rng.normal(size=len(x)))
+        asked += len(x)
+    opt.close()
+    assert opt.evaluations == asked and np.isfinite(opt.best_fitness)
+
+
+def test_cmaes_says_when_a_generation_is_asked_for_again_before_it_is_told():
+    opt = optimizers.make("cmaes", gym.spaces.Box(-1.0, 1.0, (4,)), seed=0)
+    x = opt.ask(opt.batch_size)
+    with pytest.raises(RuntimeError, match="tell their fitness before asking again"):
+        opt.ask(1)
+    opt.tell(x, np.zeros(len(x)))
+    assert len(opt.ask(opt.batch_size)) == opt.batch_size

@@ -40,8 +40,10 @@ def test_twins_pass_gymnasium_and_sb3_env_checkers(twin_id):
 
 def _one_step_commands(monkeypatch, env_id, x, **kwargs):
     """The one-step env's fitness for ``x`` and the command its motion applied at every physics step."""
+    from bsr_gym.sim.mujoco_body import MujocoMotion
+
     commands = []
-    for cls, name in ((ArticulatedMotion, "advance"), (MassSpringMotion, "advance")):
+    for cls, name in ((ArticulatedMotion, "advance"), (MassSpringMotion, "advance"), (MujocoMotion, "advance")):
         original = getattr(cls, name)
 
         def logged(self, target, *state, original=original):
@@ -57,7 +59,8 @@ def _one_step_commands(monkeypatch, env_id, x, **kwargs):
     return fitness, info, commands
 
 
-@pytest.mark.parametrize("env_id, kwargs", [(e, {}) for e in ENV_IDS] + [("BSR/BobBiped-v0", {"controller": "time"})])
+@pytest.mark.parametrize("env_id, kwargs", [(e, {}) for e in ENV_IDS] + [("BSR/BobBiped-v0", {"controller": "time"})]
+                         + [("BSR/RexWalk-v0", {"backend": "mujoco"}), ("BSR/BobBiped-v0", {"backend": "mujoco"})])
 def test_playing_a_bsr_controller_through_the_twin_returns_its_fitness(monkeypatch, env_id, kwargs):
     rng = np.random.default_rng(7)
     probe = gym.make(env_id, **kwargs)
@@ -80,10 +83,11 @@ def test_playing_a_bsr_controller_through_the_twin_returns_its_fitness(monkeypat
     twin.close()
 
 
-@pytest.mark.parametrize("twin_id", ["BSR/RexWalkControl-v0", "BSR/MrJelloTumbleControl-v0"])
-def test_a_policy_episode_at_48_hz_is_a_one_step_motion_with_the_same_fitness(twin_id):
+@pytest.mark.parametrize("twin_id, kwargs", [("BSR/RexWalkControl-v0", {}), ("BSR/MrJelloTumbleControl-v0", {}),
+                                             ("BSR/RexWalkControl-v0", {"backend": "mujoco"})])
+def test_a_policy_episode_at_48_hz_is_a_one_step_motion_with_the_same_fitness(twin_id, kwargs):
     """The other direction: random normalized actions at the default rate, replayed by the one-step simulator."""
-    twin = gym.make(twin_id)
+    twin = gym.make(twin_id, **kwargs)
     env = twin.unwrapped
     twin.reset(seed=0)
     twin.action_space.seed(3)

@@ -22,8 +22,18 @@ from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.tasks import make_task
 from bsr_gym.tasks.articulated import headings
 
-# spec class -> the body that simulates it
+# spec class -> the body that simulates it (PyBullet)
 BODIES = {ArticulatedSpec: ArticulatedBody, UrdfSpec: UrdfBody}
+
+
+def _mujoco() -> tuple[type, dict[type, type]]:
+    from bsr_gym.sim.mujoco_body import MujocoBody, MujocoWorld  # imported only when asked for
+
+    return MujocoWorld, {ArticulatedSpec: MujocoBody}
+
+
+# backend -> (the world, spec class -> the body that simulates it); docs/backends.md
+ENGINES = {"pybullet": lambda: (World, BODIES), "mujoco": _mujoco}
 PAPER_STEPS = 1000  # physics steps of the paper's episode (4.17 s at 1/240 s); the period is a fifth of it
 
 
@@ -125,7 +135,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
     ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors),
     ``task_options`` (keyword overrides of the task's weights, e.g. ``{"step_bonus": 0.0}`` for
     Bob; the names are those of :class:`bsr_gym.tasks.articulated.Locomotion` or ``Turn``),
-    ``backend`` ("pybullet", the one engine of the articulated figures).
+    ``backend`` ("pybullet", the default and the reference; or "mujoco", the rod figures only: the
+    same character as an MJCF model, docs/backends.md).
 
     ## Version History
     - v0: initial release.
@@ -156,12 +167,19 @@ class ArticulatedEnv(BSREnv, EzPickle):
         # pickled and copied as Gymnasium's envs are: rebuilt from these arguments, a PyBullet client of its own
         EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
                           record_senses, record_poses, task_options, horizon, scenarios, aggregate, backend)
-        if backend != "pybullet":
-            raise ValueError(f"unknown backend {backend!r} for an articulated figure; valid: pybullet "
+        if backend not in ENGINES:
+            raise ValueError(f"unknown backend {backend!r} for an articulated figure; valid: {', '.join(ENGINES)} "
                              "(backend='numba' simulates the mass-spring lattices only)")
+        self.backend = backend
+        self._world_class, bodies = ENGINES[backend]()
+        self._bodies = bodies
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; valid: {sorted(CONTROLLERS)}")
         self.character = load_character(character, kinds=tuple(BODIES))
+        if type(self.character) not in bodies:
+            raise ValueError(f"{self.character.name} ({type(self.character).__name__}) runs on "
+                             f"{', '.join(b for b in ENGINES if type(self.character) in ENGINES[b]()[1])} only, "
+                             f"not on backend={backend!r}")
         self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
         super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, physics.time_step), render_mode,
                          scenarios, aggregate)
@@ -186,10 +204,10 @@ class ArticulatedEnv(BSREnv, EzPickle):
     def _stage(self, ground: Ground) -> _Stage:
         """The world of this ground (made once; each ground has its own PyBullet client)."""
         if ground not in self._stages:
-            world = World(self.physics, gui=self._gui and ground.flat, ground=ground,
-                          visuals=self.render_mode is not None)
-            body = BODIES[type(self.character)](world, self.character)
-            self._stages[ground] = _Stage(world, body, Senses(body) if self.controller_kind == "sensor" else None)
+            world = self._world_class(self.physics, gui=self._gui and ground.flat, ground=ground,
+                                      visuals=self.render_mode is not None)
+            body = self._bodies[type(self.character)](world, self.character)
+            self._stages[ground] = _Stage(world, body, body.senses() if self.controller_kind == "sensor" else None)
         return self._stages[ground]
 
     def _start(self, scenario: Scenario | None) -> FigureState:

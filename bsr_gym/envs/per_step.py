@@ -19,7 +19,7 @@ from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.envs.base import BSREnv, validate_vector
 from bsr_gym.envs.mr_jello import MrJelloEnv
 from bsr_gym.sim.articulated import ArticulatedMotion
-from bsr_gym.sim.senses import MassSpringSenses, Senses
+from bsr_gym.sim.senses import MassSpringSenses
 
 DEFAULT_FRAME_SKIP = 5  # physics steps per control step: 48 Hz at 240 Hz, the sensor controller's rate
 
@@ -156,7 +156,7 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
         EzPickle.__init__(self, character, task, controller, frame_skip, normalize_actions, render_mode, **one_step)
         env = ArticulatedEnv(character, task, controller, render_mode=render_mode, **one_step)  # its meshes, if drawn
         super().__init__(env, frame_skip, render_mode, normalize_actions)
-        self.senses = Senses(env.body)
+        self.senses = env.body.senses()
         self.senses.set_period(self.frame_skip * env.world.config.time_step)
         limits = env.character.angle_limits
         self._spaces(limits[:, 0], limits[:, 1], self.senses.size)
@@ -167,8 +167,8 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     def _start(self) -> ArticulatedMotion:
         self.senses.reset()
         self._read = None
-        return ArticulatedMotion(self.motion_env.body, self.motion_env.start_state, self.n_steps, timed=self.timed,
-                                 track_feet=self.motion_env.task.needs_feet)
+        return self.motion_env.body.motion(self.motion_env.start_state, self.n_steps, timed=self.timed,
+                                           track_feet=self.motion_env.task.needs_feet)
 
     def _advance(self, target: np.ndarray) -> bool:
         # the joints the observation read, if nothing has stepped since (one PyBullet call a control step less)

@@ -12,92 +12,15 @@ stepSimulation, measured 2-4 times slower (benchmarks/bench_articulated.py).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import pybullet as p
 
 from bsr_gym.characters.articulated import ArticulatedSpec
-from bsr_gym.render import orientation_along
+from bsr_gym.sim.rods import (  # noqa: F401  (the state and trajectory are imported from here too)
+    AXES, CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates, depth_first,
+    orientation_along, pd_gains, rod_inertia)
+from bsr_gym.sim.senses import PybulletSenses
 from bsr_gym.sim.world import World
-
-_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
-DIVERGENCE_JOINT_SPEED = 95.0  # rad/s: no limb turns that fast physically; PyBullet clamps joints at 100 (maxJointVelocity)
-_CHECK_EVERY = 10  # steps between fall/divergence checks and recorded samples
-
-
-@dataclass
-class FigureState:
-    """Everything needed to continue a motion exactly: body state and commanded angles."""
-
-    base_position: tuple
-    base_orientation: tuple
-    base_linear: tuple
-    base_angular: tuple
-    angles: np.ndarray
-    rates: np.ndarray
-    command: np.ndarray
-
-
-@dataclass
-class ArticulatedTrajectory:
-    """Samples every ``_CHECK_EVERY`` steps (and at the start and end) of one motion."""
-
-    times: np.ndarray  # (m,) s
-    com: np.ndarray  # (m, 3) centre of mass
-    root_position: np.ndarray  # (m, 3)
-    root_orientation: np.ndarray  # (m, 4) quaternions x, y, z, w
-    steps: int
-    fell: bool
-    diverged: bool
-    final: FigureState | None
-    poses: list = field(default_factory=list)  # (base position, base orientation, angles) for rendering
-    feet: np.ndarray | None = None  # (m, feet, 3) soles (lowest points) of the feet at the samples, when tracked
-
-
-def _rod_inertia(rod) -> tuple[float, float, float]:
-    """Principal inertia of a solid cylinder; the inertial frame's z runs along the rod."""
-    m, r, length = rod.mass, rod.radius, rod.length
-    across = m * (3 * r * r + length * length) / 12
-    return (across, across, m * r * r / 2)
-
-
-def _inertia_about(rod, pivot: np.ndarray, axis: np.ndarray) -> float:
-    """Inertia of one rod about the line through ``pivot`` along the unit ``axis``."""
-    u = rod.vector / rod.length
-    across, _, along = _rod_inertia(rod)
-    cos2 = float(u @ axis) ** 2
-    arm = (np.array(rod.start) + rod.vector / 2) - pivot
-    return along * cos2 + across * (1 - cos2) + rod.mass * float(arm @ arm - (arm @ axis) ** 2)
-
-
-def _subtree_inertia(rods, joint_rod: int, axis) -> float:
-    """Rest-pose inertia of rod ``joint_rod`` and its descendants about its joint's ``axis``."""
-    names = {rods[joint_rod].name}
-    for rod in rods[joint_rod + 1:]:  # parents come first, so one pass collects the subtree
-        if rod.parent in names:
-            names.add(rod.name)
-    pivot, a = np.array(rods[joint_rod].start, float), np.array(axis, float)
-    total = 0.0
-    for rod in rods:
-        if rod.name in names:
-            total += _inertia_about(rod, pivot, a)
-    return total
-
-
-def _parent_damping_cap(rods, joint_rod: int, axis, dt: float) -> float:
-    """Largest explicit damping gain of one joint axis that its parent rod alone can take.
-
-    An explicit damper pulls on both rods it joins. A light parent that holds several joints (Bob's
-    pelvis: the waist and both hips, 0.04 kg m^2 about the pitch axis) is kicked by all of them at
-    once, and their dampers diverge into step-to-step chatter when their sum exceeds 2 I / dt for
-    that rod's own inertia I (measured: the hip torque alternated +-150 N m every step). Each joint
-    gets an equal share of I / dt, half the bound.
-    """
-    rod = rods[joint_rod]
-    parent = next(r for r in rods if r.name == rod.parent)
-    attached = sum(r.parent == parent.name for r in rods) + (parent.parent is not None)
-    return _inertia_about(parent, np.array(rod.start, float), np.array(axis, float)) / dt / attached
 
 
 def _in_world(origin, orientation, offset: np.ndarray) -> np.ndarray:
@@ -105,20 +28,7 @@ def _in_world(origin, orientation, offset: np.ndarray) -> np.ndarray:
     return np.asarray(origin) + np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3)) @ offset
 
 
-def _depth_first(rods, index) -> list[int]:
-    """Non-root rod indices in depth-first order, children in spec order."""
-    children: dict[int, list[int]] = {i: [] for i in range(len(rods))}
-    for i, rod in enumerate(rods[1:], 1):
-        children[index[rod.parent]].append(i)
-    order, stack = [], list(reversed(children[0]))
-    while stack:
-        i = stack.pop()
-        order.append(i)
-        stack.extend(reversed(children[i]))
-    return order
-
-
-class Figure:
+class Figure(Simulates):
     """What every simulated figure shares (rods or a URDF robot): state, centre of mass, poses and
     the motion loop. A subclass sets ``world``, ``spec``, ``id``, ``joints`` (the driven joints in
     the controller's order), ``rod_links``, ``masses`` (root first), ``start_position``, ``rest``,
@@ -158,25 +68,26 @@ class Figure:
         points += [s[0] for s in p.getLinkStates(self.id, self.rod_links, physicsClientId=c)]
         return self.masses @ np.array(points) / self.masses.sum()
 
-    def simulate(self, commands: np.ndarray | None, start: FigureState, stop_on_fall: bool = True,
-                 timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None,
-                 track_feet: bool = False, kicks: dict | None = None) -> ArticulatedTrajectory:
-        """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
+    def motion(self, start: FigureState, n_steps: int, stop_on_fall: bool = True, timed: bool = False,
+               record_every: int = 0, track_feet: bool = False, kicks: dict | None = None) -> ArticulatedMotion:
+        """A motion of this figure from ``start``, to drive a physics step at a time."""
+        return ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet, kicks)
 
-        A closed-loop controller instead passes ``commands=None``, ``n_steps`` and ``policy``, a
-        callable ``policy(k, joint_angles) -> target angles`` called every step.
-        ``record_every`` > 0 also keeps the pose every that many steps (for rendering);
-        ``track_feet`` the feet's positions at every sample (for a task that counts steps);
-        ``kicks`` the pushes of a scenario (:func:`bsr_gym.sim.pushes.push_schedule`).
-        """
-        n_steps = len(commands) if commands is not None else int(n_steps)
-        motion = ArticulatedMotion(self, start, n_steps, stop_on_fall, timed, record_every, track_feet, kicks)
-        read, advance = motion.read, motion.advance
-        for i in range(n_steps):
-            q, qd = read()
-            if advance(commands[i] if policy is None else policy(i, q), q, qd):
-                break
-        return motion.trajectory()
+    def senses(self) -> PybulletSenses:
+        """The physical senses of this figure, for the sensor controller and the per-step twin."""
+        return PybulletSenses(self)
+
+    def change_velocity(self, dv) -> None:
+        """Add ``dv`` to the root's linear velocity (a push; the links follow through the joints)."""
+        c = self.world.client
+        linear, angular = p.getBaseVelocity(self.id, physicsClientId=c)
+        p.resetBaseVelocity(self.id, np.add(linear, dv).tolist(), angular, physicsClientId=c)
+
+    def apply_force(self, force) -> None:
+        """Apply ``force`` (N, world frame) at the root's centre of mass during the next step."""
+        c = self.world.client
+        at = p.getBasePositionAndOrientation(self.id, physicsClientId=c)[0]
+        p.applyExternalForce(self.id, -1, force, at, p.WORLD_FRAME, physicsClientId=c)
 
     def link_frame(self, link: int) -> tuple[tuple, tuple]:
         """World position and orientation of a link's frame now (-1: the root)."""
@@ -237,7 +148,7 @@ class ArticulatedBody(Figure):
         masses, shapes, visuals, positions, parents, axes, inertial_pos, inertial_orn = [], [], [], [], [], [], [], []
         rod_link: dict[int, int] = {}  # spec rod index -> its (0-based) link index
         # PyBullet stores links depth first, so build them in that order to keep our indices.
-        for i in _depth_first(rods, index):
+        for i in depth_first(rods, index):
             rod = rods[i]
             parent = index[rod.parent]
             parent_link = 0 if parent == 0 else rod_link[parent] + 1  # 1-based, 0 = base
@@ -249,7 +160,7 @@ class ArticulatedBody(Figure):
             visuals += [-1, visual_shape(i)]
             positions += [tuple(frame_origin(i) - frame_origin(parent)), (0.0, 0.0, 0.0)]
             parents += [parent_link, len(masses) - 1]
-            axes += [_AXES[rod.axes[0]], _AXES[rod.axes[1]]]
+            axes += [AXES[rod.axes[0]], AXES[rod.axes[1]]]
             inertial_pos += [(0.0, 0.0, 0.0), tuple(center)]
             inertial_orn += [(0.0, 0.0, 0.0, 1.0), tuple(along)]
             rod_link[i] = len(masses) - 1
@@ -276,14 +187,7 @@ class ArticulatedBody(Figure):
         built = [p.getJointInfo(self.id, j, physicsClientId=c)[16] + 1 for j in range(n)]
         if built != parents:
             raise RuntimeError(f"{spec.name}: PyBullet reordered the links ({built} != {parents})")
-        torque = np.repeat([r.max_torque for r in rods[1:]], 2).astype(float)
-        self.max_torque = torque
-        inertia = np.array([_subtree_inertia(rods, i, _AXES[axis]) for i, rod in enumerate(rods[1:], 1) for axis in rod.axes])
-        dt = world.config.time_step
-        self.kp = np.minimum(torque / spec.saturation, 0.1 * inertia / dt**2)
-        parent_cap = np.array([_parent_damping_cap(rods, i, _AXES[axis], dt) for i, rod in enumerate(rods[1:], 1)
-                               for axis in rod.axes])
-        self.kd = np.minimum(np.minimum(self.kp * spec.damping_time, 0.08 * inertia / dt), parent_cap)
+        self.kp, self.kd, self.max_torque = pd_gains(spec, world.config.time_step)
         self.masses = np.array([r.mass for r in rods])
         centers = np.array([np.array(r.start) + r.vector / 2 for r in rods])
         self.rest_com_height = float(self.masses @ centers[:, 2] / self.masses.sum())
@@ -295,10 +199,10 @@ class ArticulatedBody(Figure):
         """The PyBullet multibody of the figure, in the rest pose, its velocity motors off."""
         c, spec = self.world.client, self.spec
         body = p.createMultiBody(**self._multibody)
-        p.changeDynamics(body, -1, localInertiaDiagonal=_rod_inertia(spec.rods[0]), lateralFriction=spec.friction,
+        p.changeDynamics(body, -1, localInertiaDiagonal=rod_inertia(spec.rods[0]), lateralFriction=spec.friction,
                          linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
         for rod, link in zip(spec.rods[1:], self.rod_links):
-            p.changeDynamics(body, link, localInertiaDiagonal=_rod_inertia(rod), lateralFriction=spec.friction,
+            p.changeDynamics(body, link, localInertiaDiagonal=rod_inertia(rod), lateralFriction=spec.friction,
                              linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
         p.setJointMotorControlArray(body, self.joints, p.VELOCITY_CONTROL, forces=[0.0] * len(self.joints),
                                     physicsClientId=c)
@@ -329,7 +233,7 @@ class ArticulatedBody(Figure):
             points.append(_in_world(origin, orientation, offset))
         return np.array(points)
 
-class ArticulatedMotion:
+class ArticulatedMotion(Records):
     """One motion of an :class:`ArticulatedBody`, a physics step at a time.
 
     The one-step envs (:meth:`ArticulatedBody.simulate`) and the per-step twins drive the same
@@ -374,7 +278,7 @@ class ArticulatedMotion:
         if self.record_every and i % self.record_every == 0:
             self.poses.append((*p.getBasePositionAndOrientation(body.id, physicsClientId=c),
                                np.array([s[0] for s in p.getJointStates(body.id, body.joints, physicsClientId=c)])))
-        if i % _CHECK_EVERY == 0 or i == self.n_steps:
+        if i % CHECK_EVERY == 0 or i == self.n_steps:
             position, orientation = p.getBasePositionAndOrientation(body.id, physicsClientId=c)
             self.samples.append((i, body.center_of_mass(), position, orientation))
             if self.track_feet:
@@ -388,14 +292,3 @@ class ArticulatedMotion:
                 self.ended = self.stop_on_fall
         self.ended = self.ended or i == self.n_steps
         return self.ended
-
-    def trajectory(self, with_final: bool = True) -> ArticulatedTrajectory:
-        """The samples so far (every ``_CHECK_EVERY`` steps, the start and the last step), and
-        the state to continue from (``with_final``, unless diverged)."""
-        samples = self.samples
-        final = self.body.get_state(self.target) if with_final and not self.diverged else None
-        return ArticulatedTrajectory(
-            times=np.array([s[0] for s in samples]) * self.dt, com=np.array([s[1] for s in samples]),
-            root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),
-            steps=samples[-1][0], fell=self.fell, diverged=self.diverged, final=final, poses=self.poses,
-            feet=np.array(self.feet) if self.track_feet else None)

@@ -235,7 +235,7 @@ class MassSpringPainter:
     def frame(self, positions: np.ndarray, live: bool = False) -> np.ndarray:
         """A frame of the body at ``positions``. ``live=True``: the body is there now, mid-motion
         (a per-step env), so draw it without moving or resetting anything."""
-        from bsr_gym.render import orientation_along
+        from bsr_gym.sim.rods import orientation_along
 
         c = self.world.client
         if not live:

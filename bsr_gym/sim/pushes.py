@@ -1,34 +1,26 @@
 """Pushes of a scenario as what to do to an articulated figure before given physics steps.
 
-The simulation loop (:class:`bsr_gym.sim.articulated.ArticulatedMotion`) looks up the step it is
-about to take in the dict :func:`push_schedule` returns; steps without a push cost one dict lookup.
+The simulation loop (:class:`bsr_gym.sim.articulated.ArticulatedMotion`, or MuJoCo's) looks up
+the step it is about to take in the dict :func:`push_schedule` returns; steps without a push cost
+one dict lookup. What a push does to the figure is the body's own (``change_velocity``,
+``apply_force``), so the schedule serves every engine.
 """
 from __future__ import annotations
 
 from typing import Callable
-
-import numpy as np
-import pybullet as p
 
 
 def push_schedule(body, pushes, dt: float) -> dict[int, Callable[[], None]]:
     """Physics step -> what to do to the figure just before that step, for a scenario's pushes:
     a velocity change of the whole figure (the root's velocity; the links follow through the
     joint tree), or a force on the root's centre of mass at every step of its duration."""
-    c = body.world.client
     actions: dict[int, list[Callable[[], None]]] = {}
 
     def change_velocity(dv: tuple) -> Callable[[], None]:
-        def kick() -> None:
-            linear, angular = p.getBaseVelocity(body.id, physicsClientId=c)
-            p.resetBaseVelocity(body.id, np.add(linear, dv).tolist(), angular, physicsClientId=c)
-        return kick
+        return lambda: body.change_velocity(dv)
 
     def apply_force(force: tuple) -> Callable[[], None]:
-        def kick() -> None:
-            at = p.getBasePositionAndOrientation(body.id, physicsClientId=c)[0]
-            p.applyExternalForce(body.id, -1, force, at, p.WORLD_FRAME, physicsClientId=c)
-        return kick
+        return lambda: body.apply_force(force)
 
     for push in pushes:
         first = int(round(push.time / dt))

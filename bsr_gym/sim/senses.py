@@ -29,12 +29,12 @@ def sense_count(spec) -> int:
 
 
 class Senses:
-    """Reads, filters and normalizes the senses of one :class:`ArticulatedBody` each step."""
+    """Reads, filters and normalizes the senses of one figure each step; what an engine reports
+    (the state, the contact forces) is read by its subclass's :meth:`_measure`."""
 
     def __init__(self, body) -> None:
         spec, world = body.spec, body.world
-        self.body, self.client, self.ground = body, world.client, world.ground
-        self.on_bumps = not world.terrain.flat
+        self.body = body
         self.set_period(world.config.time_step)  # the controller sets its own reading period
         self.rest_height = float(body.rest_com_height)
         weight = spec.total_mass * world.config.gravity
@@ -50,14 +50,7 @@ class Senses:
         self.low, self.high = low, high
         self.center, self.scale = (low + high) / 2, 2.0 / (high - low)
         self.size = sense_count(spec)
-        # link index -> (contact indices, their offsets in the link frame) to tell spheres apart
-        self._contact_of: dict[int, list[tuple[int, np.ndarray]]] = {}
-        for k, (link, offset) in enumerate(body.contacts):
-            self._contact_of.setdefault(link, []).append((k, offset))
         self._raw = np.empty(self.size)
-        self._rod_links = body.rod_links
-        self._root_mass, self._link_masses = float(body.masses[0]), [float(m) for m in body.masses[1:]]
-        self._mass = float(body.masses.sum())
         self.reset()
 
     def reset(self) -> None:
@@ -68,25 +61,65 @@ class Senses:
         """How often :meth:`read` is called (s): the filter and the impulse use it."""
         self.dt, self.keep = period, np.exp(-period / FILTER_TAU)
 
-    def read(self, q: np.ndarray) -> np.ndarray:
-        """The filtered, normalized senses now (``q``: the joint angles just read).
+    def _measure(self, raw: np.ndarray, first: bool) -> None:
+        """Fill ``raw[:10 + n_contacts]``: the centre of mass's height, the root's velocity, angular
+        velocity and up vector in its own frame, each contact sphere's normal force (none on the
+        ``first`` reading of a motion)."""
+        raise NotImplementedError
 
-        This runs at the controller's rate inside the simulation loop, so it makes five PyBullet
-        calls and a dozen numpy operations on preallocated arrays, and the centre-of-mass height
-        is summed in plain Python over the links' z coordinates.
-        """
+    def read(self, q: np.ndarray) -> np.ndarray:
+        """The filtered, normalized senses now (``q``: the joint angles just read)."""
+        raw, n = self._raw, self.n_contacts
+        self._measure(raw, self.filtered is None)
+        force = raw[10 : 10 + n]
+        impulse = raw[10 + n : 10 + 2 * n]
+        np.subtract(force, self.last_force, out=impulse)
+        np.maximum(impulse, 0.0, out=impulse)
+        impulse *= self.dt
+        self.last_force[:] = force
+        raw[10 + 2 * n :] = q
+        normalized = (raw - self.center) * self.scale  # affine, so filtering before or after is the same
+        if self.filtered is None:
+            self.filtered = normalized
+        else:
+            self.filtered = normalized + (self.filtered - normalized) * self.keep
+        return np.clip(self.filtered, -1.0, 1.0)
+
+
+class PybulletSenses(Senses):
+    """The senses of a PyBullet figure (:class:`ArticulatedBody` or :class:`UrdfBody`).
+
+    This runs at the controller's rate inside the simulation loop, so it makes five PyBullet
+    calls and a dozen numpy operations on preallocated arrays, and the centre-of-mass height
+    is summed in plain Python over the links' z coordinates.
+    """
+
+    def __init__(self, body) -> None:
+        super().__init__(body)
+        world = body.world
+        self.client, self.ground = world.client, world.ground
+        self.on_bumps = not world.terrain.flat
+        # link index -> (contact indices, their offsets in the link frame) to tell spheres apart
+        self._contact_of: dict[int, list[tuple[int, np.ndarray]]] = {}
+        for k, (link, offset) in enumerate(body.contacts):
+            self._contact_of.setdefault(link, []).append((k, offset))
+        self._rod_links = body.rod_links
+        self._root_mass, self._link_masses = float(body.masses[0]), [float(m) for m in body.masses[1:]]
+        self._mass = float(body.masses.sum())
+
+    def _measure(self, raw: np.ndarray, first: bool) -> None:
         c, body = self.client, self.body.id
         position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=c)
         linear, angular = p.getBaseVelocity(body, physicsClientId=c)
         rotation = np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3))
         links = p.getLinkStates(body, self._rod_links, physicsClientId=c)
-        raw, n = self._raw, self.n_contacts
+        n = self.n_contacts
         raw[0] = (self._root_mass * position[2] + sum(m * s[0][2] for m, s in zip(self._link_masses, links))) / self._mass
         raw[1:7] = (np.array((linear, angular)) @ rotation).ravel()  # both velocities in the root's frame
         raw[7:10] = rotation[2]  # the world's up axis in the root's frame
         force = raw[10 : 10 + n]
         force[:] = 0.0
-        if self.filtered is None:
+        if first:
             contacts = ()
         elif self.on_bumps:  # the plane and the bumps' blocks: every contact of the figure (it has no others)
             contacts = p.getContactPoints(bodyA=body, physicsClientId=c)
@@ -101,18 +134,6 @@ class Senses:
             elif spheres:  # several spheres on one rod: the nearest to the contact point
                 local = rotation.T @ (np.array(contact[5]) - self._link_origin(contact[3], position))
                 force[min(spheres, key=lambda sphere: float(np.sum((sphere[1] - local) ** 2)))[0]] += contact[9]
-        impulse = raw[10 + n : 10 + 2 * n]
-        np.subtract(force, self.last_force, out=impulse)
-        np.maximum(impulse, 0.0, out=impulse)
-        impulse *= self.dt
-        self.last_force[:] = force
-        raw[10 + 2 * n :] = q
-        normalized = (raw - self.center) * self.scale  # affine, so filtering before or after is the same
-        if self.filtered is None:
-            self.filtered = normalized
-        else:
-            self.filtered = normalized + (self.filtered - normalized) * self.keep
-        return np.clip(self.filtered, -1.0, 1.0)
 
     def _link_origin(self, link: int, position) -> np.ndarray:
         return np.asarray(position if link == -1 else self.body.link_frame(link)[0])

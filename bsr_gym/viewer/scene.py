@@ -19,7 +19,8 @@ import pybullet as p
 
 from bsr_gym.envs import is_articulated
 from bsr_gym.envs.base import BSREnv
-from bsr_gym.render import RENDER_FPS, orientation_along, steps_per_frame
+from bsr_gym.render import RENDER_FPS, steps_per_frame
+from bsr_gym.sim.rods import orientation_along
 from bsr_gym.sim.articulated import ArticulatedBody
 
 SCENE_VERSION = 1

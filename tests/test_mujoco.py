@@ -1,0 +1,139 @@
+"""backend="mujoco": the same rod figures as PyBullet's, number for number, and the env contract on it."""
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import bsr_gym  # noqa: F401
+from bsr_gym.characters import load_character
+from bsr_gym.sim.articulated import ArticulatedBody
+from bsr_gym.sim.rods import pd_gains
+from bsr_gym.sim.world import PhysicsConfig, World
+
+mujoco = pytest.importorskip("mujoco")
+from bsr_gym.sim.mujoco_body import MujocoBody, MujocoWorld  # noqa: E402
+
+FIGURES = ("rex", "cujo", "bob")
+
+
+@pytest.fixture(scope="module", params=FIGURES)
+def bodies(request):
+    spec = load_character(request.param)
+    world = World(PhysicsConfig())
+    yield ArticulatedBody(world, spec), MujocoBody(MujocoWorld(PhysicsConfig()), spec)
+    world.close()
+
+
+def test_the_mjcf_figure_is_the_pybullet_figure(bodies):
+    """Masses, rest centre of mass, the place of every contact sphere in any pose (so the joints
+    turn about the same axes in the same order) and the PD gains are PyBullet's (positions to 1e-6
+    m: PyBullet composes link transforms in single precision, measured 3e-8 m apart)."""
+    pybullet_body, mujoco_body = bodies
+    spec = pybullet_body.spec
+    np.testing.assert_allclose(mujoco_body.masses, pybullet_body.masses, rtol=1e-12)
+    assert mujoco_body.start_position == pytest.approx(pybullet_body.start_position, abs=1e-12)
+    assert mujoco_body.rest_com_height == pytest.approx(pybullet_body.rest_com_height, abs=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        limits = spec.angle_limits
+        angles = rng.uniform(limits[:, 0], limits[:, 1])
+        orientation = tuple(rng.normal(size=4) / 2)
+        orientation = tuple(np.array(orientation) / np.linalg.norm(orientation))
+        pose = ((0.1, -0.2, 0.7), orientation, angles)
+        np.testing.assert_allclose(mujoco_body.contact_positions(*pose), pybullet_body.contact_positions(*pose), atol=1e-6)
+        mujoco_body.show_pose(*pose)
+        pybullet_body.show_pose(*pose)
+        np.testing.assert_allclose(mujoco_body.center_of_mass(), pybullet_body.center_of_mass(), atol=1e-6)
+    kp, kd, torque = pd_gains(spec, PhysicsConfig().time_step)
+    model = mujoco_body.model
+    np.testing.assert_allclose(model.actuator_gainprm[mujoco_body.actuators, 0], kp)
+    np.testing.assert_allclose(-model.actuator_biasprm[mujoco_body.actuators, 2], kd)
+    np.testing.assert_allclose(model.actuator_forcerange[mujoco_body.actuators, 1], torque)
+    np.testing.assert_allclose(pybullet_body.kp, kp)
+
+
+def test_a_state_survives_the_round_trip_and_the_figure_stands(bodies):
+    _, body = bodies
+    rng = np.random.default_rng(1)
+    n = body.spec.n_angles
+    q = rng.normal(size=4)
+    state = dataclasses.replace(body.rest, base_orientation=tuple(q / np.linalg.norm(q)), base_linear=(0.3, -0.1, 0.2),
+                                base_angular=(0.5, 1.0, -2.0), angles=rng.normal(size=n) * 0.1,
+                                rates=rng.normal(size=n), command=rng.normal(size=n))
+    body.restore(state)
+    back = body.get_state(state.command)
+    for field in ("base_position", "base_orientation", "base_linear", "base_angular", "angles", "rates", "command"):
+        np.testing.assert_allclose(np.asarray(getattr(back, field)), np.asarray(getattr(state, field)), atol=1e-12)
+    still = dataclasses.replace(body.rest, base_linear=(0.0, 0.0, 0.0))
+    trajectory = body.simulate(np.zeros((480, n)), still)  # 2 s holding the rest pose
+    assert not trajectory.fell and np.abs(trajectory.com[-1] - trajectory.com[0]).max() < 2e-3
+
+
+@pytest.mark.parametrize("env_id, kwargs", [("BSR/RexWalk-v0", {}), ("BSR/CujoBound-v0", {}), ("BSR/RexTurn-v0", {}),
+                                            ("BSR/BobBiped-v0", {}), ("BSR/BobBiped-v0", {"controller": "time"}),
+                                            ("BSR/RexWalk-v0", {"controller": "time-symmetric"})])
+def test_every_task_and_controller_runs_on_mujoco_with_the_contract(env_id, kwargs):
+    """Same action space, same info keys as on PyBullet; deterministic, also after other motions."""
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id, backend="mujoco", **kwargs)
+    reference = gym.make(env_id, **kwargs)
+    assert env.action_space == reference.action_space
+    check_env(env.unwrapped, skip_render_check=True)
+    rng = np.random.default_rng(2)
+    x, other = rng.uniform(-1, 1, (2, *env.action_space.shape))
+    env.reset(seed=0)
+    reference.reset(seed=0)
+    _, fitness, terminated, truncated, info = env.step(x)
+    assert terminated and not truncated and np.isfinite(fitness) and not info["diverged"]
+    assert set(info) == set(reference.step(x)[4])
+    env.step(other)  # a motion that ends elsewhere changes nothing of the next
+    again = env.step(x)
+    assert again[1] == fitness and np.array_equal(again[4]["com_path"], info["com_path"])
+    env.close()
+    reference.close()
+
+
+def test_scenarios_pushes_and_bumps_work_on_mujoco():
+    """Pushes act on MuJoCo's figure as on PyBullet's: Rex standing, pushed sideways by a velocity
+    change or a force, moves the same way on both engines (measured: the centre of mass 0.479 and
+    0.489 m aside after a 2 m/s push, 0.422 and 0.432 m after 200 N for 0.1 s); a start push moves
+    him at once; bumps are under his feet from the start."""
+    from bsr_gym.scenarios import Ground, Push, Scenario
+
+    envs = {b: gym.make("BSR/RexWalk-v0", backend=b).unwrapped for b in ("pybullet", "mujoco")}
+    x = np.zeros(envs["mujoco"].action_space.shape)
+    pushes = {"velocity": (Push(time=1.0, velocity=(0.0, -2.0, 0.0)),),
+              "force": (Push(time=1.0, force=(0.0, -200.0, 0.0), duration=0.1),)}
+    for kind, push in pushes.items():
+        moved = {b: env.play(x, Scenario(horizon=2.0, pushes=push)).com[-1, 1] for b, env in envs.items()}
+        assert moved["pybullet"] < -0.3 and moved["mujoco"] == pytest.approx(moved["pybullet"], rel=0.1), (kind, moved)
+    env = envs["mujoco"]
+    still = env.play(x, Scenario(horizon=2.0))
+    pushed = env.play(x, Scenario(horizon=2.0, start_speed=0.3, start_direction=90.0))  # 0.3 m/s to the left
+    assert pushed.com[1, 1] - still.com[1, 1] > 0.3 * 0.04 * 0.8  # the first sample is 10 steps in
+    bumpy = env.play(x, Scenario(horizon=2.0, ground=Ground(bumps=0.3, flat_radius=0.0, coverage=1.0)))
+    assert not np.allclose(bumpy.com[:5], still.com[:5])
+    for env in envs.values():
+        env.close()
+
+
+def test_a_blown_up_mujoco_motion_gets_the_divergence_penalty():
+    """MuJoCo resets a state that turns non-finite and warns; the motion reports a divergence and the
+    env its documented penalty, never NaN."""
+    env = gym.make("BSR/RexWalk-v0", backend="mujoco").unwrapped
+    rest = env.body.rest
+    env.start_state = dataclasses.replace(rest, rates=np.full_like(rest.rates, np.nan))
+    fitness, info = env.evaluate(np.zeros(env.action_space.shape))
+    assert info["diverged"] and fitness == env.task.diverged_fitness
+    env.close()
+
+
+def test_what_mujoco_does_not_run_says_so():
+    with pytest.raises(ValueError, match="runs on pybullet only, not on backend='mujoco'"):
+        gym.make("BSR/A1Walk-v0", backend="mujoco")
+    with pytest.raises(ValueError, match="unknown backend 'bullet'.*valid: pybullet, mujoco"):
+        gym.make("BSR/RexWalk-v0", backend="bullet")
+    with pytest.raises(ValueError, match="gui=True is PyBullet's window"):
+        gym.make("BSR/RexWalk-v0", backend="mujoco", gui=True)
