@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-import pybullet as p
+
+from bsr_gym.engines import pybullet as p
 
 RENDER_FPS = 30
 WIDTH, HEIGHT = 320, 240

@@ -4,6 +4,7 @@
     python examples/reproduce.py --only jello-jump    # one task
     python examples/reproduce.py --report             # no searching: report the run folders
     python examples/reproduce.py --ship               # also copy the winners into bsr_gym/pretrained
+    python examples/reproduce.py --backend mujoco --ship   # the same searches on MuJoCo (names end in -mujoco)
 
 Each task is searched once per optimizer (the paper's stochastic population hill climber,
 ``sphc``, and CMA-ES) with the same budget and seed. Runs are folders under ``--out`` and resume
@@ -79,28 +80,41 @@ def read_improvements(folder: Path) -> list[dict]:
     return [rows[i] for i in sorted(rows)]
 
 
-def sensor_seed(name: str, out: Path) -> dict:
-    """The seed of a seeded task, made once and kept in ``out/name/seed.json`` (it is deterministic)."""
+def shipped_name(name: str, backend: str) -> str:
+    """A shipped controller's name on ``backend``: found on PyBullet, ``name``; elsewhere ``name-backend``."""
+    return name if backend == "pybullet" else f"{name}-{backend}"
+
+
+def engine_kwargs(backend: str) -> dict:
+    return {} if backend == "pybullet" else {"backend": backend}
+
+
+def sensor_seed(name: str, out: Path, backend: str = "pybullet") -> dict:
+    """The seed of a seeded task, made once and kept in ``out/name/seed.json`` (it is deterministic);
+    its teacher is the time-based controller found on the same engine."""
     from bsr_gym import pretrained
     from bsr_gym.optimizers.seeding import seed_from_time
 
     path = out / name / "seed.json"
     if not path.exists():
-        search, teacher = SEARCHES[name], pretrained.load(SEARCHES[name].seeded_from)
+        search, teacher = SEARCHES[name], pretrained.load(shipped_name(SEARCHES[name].seeded_from, backend))
         seed = seed_from_time(search.segments[0], teacher.x, {**search.env_kwargs, **teacher.env_kwargs})
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({"from": teacher.name, **seed.as_dict()}, indent=1))
     return json.loads(path.read_text())
 
 
-def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, start: bool = True) -> list[dict]:
-    """Search (or resume; with ``start=False`` only read) every segment of one task; one summary per segment."""
+def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, start: bool = True,
+               backend: str = "pybullet") -> list[dict]:
+    """Search (or resume; with ``start=False`` only read) every segment of one task on ``backend``;
+    one summary per segment."""
     search, prelude, summaries = SEARCHES[name], [], []
     hyperparameters = dict(search.hyperparameters.get(optimizer, {}))
     for segment, env_id in enumerate(search.segments):
         runs = optimizer if seed == 0 else f"{optimizer}-seed{seed}"  # further seeds beside the first
         folder = out / name / runs / f"{segment}-{env_id.split('/')[1]}"
-        kwargs = {**search.env_kwargs, **({"prelude": [x.tolist() for x in prelude]} if prelude else {})}
+        kwargs = {**search.env_kwargs, **engine_kwargs(backend),
+                  **({"prelude": [x.tolist() for x in prelude]} if prelude else {})}
         status = folder / "status.json"
         finished = status.exists() and json.loads(status.read_text()).get("finished")
         if not finished and not start:
@@ -110,7 +124,7 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, st
             if not resume and folder.exists():
                 shutil.rmtree(folder)  # killed before its first checkpoint: start it again
             if search.seeded_from:
-                x0 = sensor_seed(name, out)
+                x0 = sensor_seed(name, out, backend)
                 print(f"{name}: seeded from {x0['from']}: fitness {x0['fitness']:.4f} after "
                       f"{x0['evaluations']} evaluations, {x0['seconds']:.0f} s", flush=True)
                 hyperparameters["x0"] = x0["x"]
@@ -152,7 +166,8 @@ def fittest_passing(segment: dict) -> dict | None:
     return first_passing(segment, reversed(read_improvements(Path(segment["folder"]))))
 
 
-def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, ship: bool) -> None:
+def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, ship: bool,
+           backend: str = "pybullet") -> None:
     """Motion metrics of every finished search, the table for docs/reproduction.md, GIFs, curves."""
     from bsr_gym import pretrained
     from bsr_gym.metrics import motion_report
@@ -165,7 +180,7 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
         chains = {}
         for optimizer in optimizer_names:
             try:
-                chains[optimizer] = run_search(name, optimizer, out, 1, seed, start=False)
+                chains[optimizer] = run_search(name, optimizer, out, 1, seed, start=False, backend=backend)
             except FileNotFoundError:
                 continue  # not run (yet)
         if not chains:
@@ -220,16 +235,17 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
                               "evaluations": len(history), "seconds": round(float(history["elapsed"][-1]), 1),
                               "found_at_evaluation": segment.get("found_at", int(np.argmax(history["fitness"]))) + 1,
                               "search": f"python examples/reproduce.py --only {name} --optimizers {winner}"
-                                        + (f" --seed {seed}" if seed else ""),
-                              "segment": segment_index}
+                                        + (f" --seed {seed}" if seed else "")
+                                        + (f" --backend {backend}" if backend != "pybullet" else ""),
+                              "segment": segment_index, "engine": backend}
                 if SEARCHES[name].seeded_from:  # the search started from a seed: say which and what it cost
-                    x0 = sensor_seed(name, out)
+                    x0 = sensor_seed(name, out, backend)
                     provenance.update(seeded_from=x0["from"], seed_evaluations=x0["evaluations"],
                                       seed_seconds=x0["seconds"], seed_fitness=x0["fitness"])
-                print("shipped", pretrained.save(shipped, segment["env_id"], segment["env_kwargs"], np.array(segment["x"]),
+                print("shipped", pretrained.save(shipped_name(shipped, backend), segment["env_id"], segment["env_kwargs"], np.array(segment["x"]),
                                                  r.fitness, provenance, r,
                                                  # an env's default is its own controller kind, first in a sequence
-                                                 default=segment["env_id"] not in earlier
+                                                 default=segment["env_id"] not in earlier and backend == "pybullet"
                                                  and "controller" not in segment["env_kwargs"]))
                 earlier.append(segment["env_id"])
     (out / "report.md").write_text("\n".join(lines) + "\n")
@@ -242,16 +258,18 @@ def main() -> None:
     parser.add_argument("--optimizers", nargs="*", default=list(OPTIMIZERS))
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="runs/reproduce")
+    parser.add_argument("--backend", choices=("pybullet", "mujoco"), default="pybullet",
+                        help="the engine the searches run on (mujoco: the rod figures and their tasks)")
+    parser.add_argument("--out", help="run folders (default runs/reproduce, runs/reproduce-mujoco on MuJoCo)")
     parser.add_argument("--report", action="store_true", help="only report the finished run folders")
     parser.add_argument("--ship", action="store_true", help="copy each task's winner into bsr_gym/pretrained")
     args = parser.parse_args()
-    out = Path(args.out)
+    out = Path(args.out or ("runs/reproduce" if args.backend == "pybullet" else f"runs/reproduce-{args.backend}"))
     if not args.report:
         for name in args.only:
             for optimizer in args.optimizers:
-                run_search(name, optimizer, out, args.workers, args.seed)
-    report(out, args.only, args.optimizers, args.seed, args.ship)
+                run_search(name, optimizer, out, args.workers, args.seed, backend=args.backend)
+    report(out, args.only, args.optimizers, args.seed, args.ship, args.backend)
 
 
 if __name__ == "__main__":

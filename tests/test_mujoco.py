@@ -119,14 +119,19 @@ def test_scenarios_pushes_and_bumps_work_on_mujoco():
         env.close()
 
 
-def test_a_blown_up_mujoco_motion_gets_the_divergence_penalty():
+def test_a_blown_up_mujoco_motion_gets_the_divergence_penalty(tmp_path, monkeypatch):
     """MuJoCo resets a state that turns non-finite and warns; the motion reports a divergence and the
-    env its documented penalty, never NaN."""
+    env its documented penalty, never NaN; the warning is not written into the working folder
+    (MuJoCo's own handler appends to MUJOCO_LOG.TXT there)."""
+    monkeypatch.chdir(tmp_path)
     env = gym.make("BSR/RexWalk-v0", backend="mujoco").unwrapped
     rest = env.body.rest
     env.start_state = dataclasses.replace(rest, rates=np.full_like(rest.rates, np.nan))
     fitness, info = env.evaluate(np.zeros(env.action_space.shape))
     assert info["diverged"] and fitness == env.task.diverged_fitness
+    fitnesses, _ = env.step_batch(np.zeros((2, *env.action_space.shape)))  # the rollout path sees it too
+    assert (fitnesses == env.task.diverged_fitness).all()
+    assert list(tmp_path.iterdir()) == []
     env.close()
 
 
@@ -137,3 +142,24 @@ def test_what_mujoco_does_not_run_says_so():
         gym.make("BSR/RexWalk-v0", backend="bullet")
     with pytest.raises(ValueError, match="gui=True is PyBullet's window"):
         gym.make("BSR/RexWalk-v0", backend="mujoco", gui=True)
+
+
+@pytest.mark.parametrize("name, threads", [("rex-walk", 1), ("bob-biped-time", 2), ("rex-turn", 2), ("cujo-bound", 1)])
+def test_a_rollout_batch_is_the_step_loop_bit_for_bit(name, threads):
+    """step_batch of time-based controllers on MuJoCo runs in mujoco.rollout's C loop (threads
+    included) and gives what step gives for each alone: fitness and every info entry, falls and
+    a prelude's start (rex-turn starts where rex-walk left Rex) included."""
+    from bsr_gym import pretrained
+
+    shipped = pretrained.load(name)
+    env = shipped.make(backend="mujoco", threads=threads).unwrapped
+    rng = np.random.default_rng(3)
+    batch = np.vstack([shipped.x, rng.uniform(-1, 1, (5, shipped.x.size)) * 0.5])
+    alone = [env.evaluate(x) for x in batch]
+    fitnesses, infos = env.step_batch(batch)
+    assert not all(info["steps"] == env.n_steps for _, info in alone)  # some fall: the cut is tested
+    for (fitness, info), batched, batched_info in zip(alone, fitnesses, infos):
+        assert batched == fitness and batched_info.keys() == info.keys()
+        for key, value in info.items():
+            np.testing.assert_array_equal(batched_info[key], value, err_msg=key)
+    env.close()

@@ -230,10 +230,16 @@ def _is_points(value: Any) -> bool:
 
 def _resolve_urdf(name: str, base: Path | None, where: str) -> str:
     """A URDF path as written in a file: relative to the file's folder, else inside pybullet_data."""
-    import pybullet_data
+    from bsr_gym.engines import require_pybullet
 
-    for folder in ([base] if base is not None else []) + [Path(pybullet_data.getDataPath())]:
+    for folder in [base] if base is not None else []:
         candidate = Path(folder) / name
         if candidate.is_file():
             return str(candidate.resolve())
+    require_pybullet(f"{where}: the URDF robot {name!r}")  # it is simulated by PyBullet, and its data ships with it
+    import pybullet_data
+
+    candidate = Path(pybullet_data.getDataPath()) / name
+    if candidate.is_file():
+        return str(candidate.resolve())
     raise CharacterFileError(f"{where}: field 'urdf': no file {name!r} beside the character file or in pybullet_data")

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 
 from bsr_gym.cli.common import DEFAULT_BUDGET, usage_error
+from bsr_gym.engines import MissingEngine
 from bsr_gym.cli.info import _bench, _list
 from bsr_gym.cli.play import _compose, _plot, _replay, _robustness, _studio
 from bsr_gym.cli.train import _seed, _train
@@ -124,6 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "train" and args.env is None and not args.resume:
         return usage_error("train needs ENV (or --resume --out RUN_FOLDER)")
-    return args.run(args)
+    try:
+        return args.run(args)
+    except MissingEngine as error:  # a feature of an engine this installation lacks: one line, as bad input
+        return usage_error(str(error))
 
 

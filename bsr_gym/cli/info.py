@@ -7,13 +7,19 @@ import numpy as np
 
 import gymnasium as gym
 
+from bsr_gym.engines import MissingEngine
+
 
 def _list(args: argparse.Namespace) -> int:
     import bsr_gym
 
     print(f"{'env id':26s} {'character':16s} {'task':11s} {'controllers':12s} parameters")
     for env_id in bsr_gym.ENV_SPECS:
-        env = gym.make(env_id).unwrapped
+        try:
+            env = gym.make(env_id).unwrapped
+        except MissingEngine:  # a URDF robot without PyBullet
+            print(f"{env_id:26s} (needs PyBullet, not installed)")
+            continue
         counts = {}
         for kind in getattr(env, "controller_kinds", ()):
             try:
@@ -28,7 +34,11 @@ def _list(args: argparse.Namespace) -> int:
         env.close()
     print(f"\n{'per-step twin':33s} {'observation':>11s} {'action':>6s} {'control rate':>12s}")
     for env_id in bsr_gym.CONTROL_SPECS:
-        env = gym.make(env_id).unwrapped
+        try:
+            env = gym.make(env_id).unwrapped
+        except MissingEngine:
+            print(f"{env_id:33s} (needs PyBullet, not installed)")
+            continue
         print(f"{env_id:33s} {env.observation_space.shape[0]:11d} {env.action_space.shape[0]:6d} {env.control_rate:9.0f} Hz")
         env.close()
     _characters()
@@ -41,7 +51,11 @@ def _characters() -> None:
 
     print(f"\n{'character file':16s} {'kind':12s} {'name':18s} size")
     for name in character_names():
-        spec = load_character(name)
+        try:
+            spec = load_character(name)
+        except MissingEngine:
+            print(f"{name:16s} (a URDF robot: needs PyBullet, not installed)")
+            continue
         kind = next(k for k, cls in KINDS.items() if isinstance(spec, cls))
         size = (f"{len(spec.nodes)} masses, {spec.n_springs} springs" if hasattr(spec, "springs")
                 else f"{spec.n_angles} joint angles, {len(spec.foot_indices)} feet")

@@ -10,6 +10,7 @@ from pathlib import Path
 import gymnasium as gym
 
 from bsr_gym.cli.common import DEFAULT_BUDGET, frames_of, key_values, usage_error
+from bsr_gym.engines import MissingEngine
 from bsr_gym.sources import start_vector
 
 
@@ -107,6 +108,8 @@ def _media(out: Path, result) -> None:
         from bsr_gym import optimizers
         frames = frames_of(result.env_id, result.best_x, **optimizers.RunFolder(out).config.get("env_kwargs", {}))
         print(f"learning curve: {out / 'learning_curve.png'}\nbest motion: {write_video(frames, out / 'best.gif')}")
+    except MissingEngine as error:
+        print(f"(no GIF: {error})")
     except ImportError as error:
         print(f"(no plot or GIF: {error}; pip install 'bsr-gym[viz]')")
 

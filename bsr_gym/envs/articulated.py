@@ -11,6 +11,7 @@ from gymnasium.utils import EzPickle
 from bsr_gym.characters import ArticulatedSpec, UrdfSpec, load_character
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
+from bsr_gym.engines import HAS_PYBULLET, default_backend
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
@@ -135,8 +136,10 @@ class ArticulatedEnv(BSREnv, EzPickle):
     ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors),
     ``task_options`` (keyword overrides of the task's weights, e.g. ``{"step_bonus": 0.0}`` for
     Bob; the names are those of :class:`bsr_gym.tasks.articulated.Locomotion` or ``Turn``),
-    ``backend`` ("pybullet", the default and the reference; or "mujoco", the rod figures only: the
-    same character as an MJCF model, docs/backends.md).
+    ``backend`` ("pybullet", the default where it is installed and the reference; or "mujoco", the
+    default without PyBullet, the rod figures only: the same character as an MJCF model,
+    docs/backends.md); ``threads`` (1: MuJoCo's rollout threads
+    for :meth:`step_batch` of time-based controllers).
 
     ## Version History
     - v0: initial release.
@@ -162,15 +165,19 @@ class ArticulatedEnv(BSREnv, EzPickle):
         horizon: float | None = None,
         scenarios: Sequence[Scenario | dict] | None = None,
         aggregate: str | float = "mean",
-        backend: str = "pybullet",
+        backend: str | None = None,
+        threads: int = 1,
     ) -> None:
         # pickled and copied as Gymnasium's envs are: rebuilt from these arguments, a PyBullet client of its own
         EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
-                          record_senses, record_poses, task_options, horizon, scenarios, aggregate, backend)
+                          record_senses, record_poses, task_options, horizon, scenarios, aggregate, backend, threads)
+        backend = default_backend("articulated") if backend is None else backend
         if backend not in ENGINES:
             raise ValueError(f"unknown backend {backend!r} for an articulated figure; valid: {', '.join(ENGINES)} "
                              "(backend='numba' simulates the mass-spring lattices only)")
-        self.backend = backend
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise ValueError(f"threads must be a positive integer (MuJoCo's rollout threads), got {threads!r}")
+        self.backend, self.threads, self._rollouts = backend, int(threads), None
         self._world_class, bodies = ENGINES[backend]()
         self._bodies = bodies
         if controller not in CONTROLLERS:
@@ -191,6 +198,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
         self.controller_kind, self.record_senses, self.record_poses = controller, bool(record_senses), int(record_poses)
         self.physics, self._gui = physics, gui
         self._stages: dict[Ground, _Stage] = {}
+        self._painters: dict[Ground, _Stage] = {}  # PyBullet worlds that draw another engine's motions
         self._plays: list[tuple[_Stage, Any]] = []  # (stage, trajectory) of each play of the last evaluation
         flat = self._stage(Ground())
         self.world, self.body, self.senses = flat.world, flat.body, flat.senses
@@ -276,6 +284,28 @@ class ArticulatedEnv(BSREnv, EzPickle):
         self._plays = []
         return super().evaluate(vector, timed)
 
+    def evaluate_batch(self, vectors: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
+        """On MuJoCo, a batch of time-based controllers (their commands known in advance) without
+        scenarios, drawing or recorded poses runs through ``mujoco.rollout`` in ``threads`` threads
+        (:class:`bsr_gym.sim.mujoco_body.Rollouts`): each result is the one :meth:`step` gives."""
+        batched = (self.backend == "mujoco" and self.controller_kind != "sensor" and self.scenarios is None
+                   and self.render_mode is None and not self.record_poses)
+        if not batched:
+            return super().evaluate_batch(vectors)
+        if self._rollouts is None:
+            from bsr_gym.sim.mujoco_body import Rollouts
+
+            self._rollouts = Rollouts(self.body, self.threads)
+        start, dt = self.start_state, self.world.config.time_step
+        commands = np.stack([self.genome.decode(v).angle_commands(self.n_steps, dt, start.command) for v in vectors])
+        flat = self._stages[Ground()]
+        results = []
+        for trajectory in self._rollouts.run(commands, start, track_feet=self.task.needs_feet):
+            self.policy, self._play_steps, self._plays = None, self.n_steps, [(flat, trajectory)]
+            self.last_trajectory = trajectory  # what summary() reads
+            results.append(self.score(trajectory, **self.summary()))
+        return results
+
     def motion_frames(self) -> list[np.ndarray]:
         return [self._frame(*pose, stage=stage) for stage, trajectory in self._plays for pose in trajectory.poses]
 
@@ -287,6 +317,10 @@ class ArticulatedEnv(BSREnv, EzPickle):
         """A frame of the figure in this pose; ``live=True``: it is in that pose now, mid-motion
         (a per-step env), so nothing is moved."""
         stage = stage or self._stages[Ground()]
+        if not isinstance(stage.world, World):  # another engine's motion: PyBullet draws it in that pose, as any figure
+            if not HAS_PYBULLET:
+                return stage.body.frame(position, orientation, angles, live)
+            stage, live = self._painter(stage.world.terrain), False
         if not stage.body.drawable:
             raise RuntimeError(f"{self.env_name} was made without render_mode, so without its meshes; make it with "
                                "render_mode='rgb_array' (or 'rgb_array_list') to draw frames")
@@ -296,8 +330,16 @@ class ArticulatedEnv(BSREnv, EzPickle):
             stage.body.show_pose(position, orientation, angles)
         return stage.camera.frame((position[0], position[1], stage.body.start_position[2] * 0.6))
 
+    def _painter(self, ground: Ground) -> _Stage:
+        """A PyBullet stage that only draws (the mujoco backend's frames): the same figure on the same
+        ground, put in each pose the motion recorded."""
+        if ground not in self._painters:
+            world = World(self.physics, ground=ground, visuals=True)
+            self._painters[ground] = _Stage(world, BODIES[type(self.character)](world, self.character), None)
+        return self._painters[ground]
+
     def close(self) -> None:
-        for stage in self._stages.values():
+        for stage in [*self._stages.values(), *self._painters.values()]:
             stage.world.close()
         super().close()
 

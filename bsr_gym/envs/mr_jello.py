@@ -9,6 +9,7 @@ from gymnasium.utils import EzPickle
 
 from bsr_gym.characters import MassSpringSpec, load_character
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
+from bsr_gym.engines import default_backend
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.render import steps_per_frame
 from bsr_gym.sim.mass_spring import MassSpringBody, MassSpringPainter
@@ -79,7 +80,8 @@ class MrJelloEnv(BSREnv, EzPickle):
     every 10 steps, shape (n, 3).
 
     ## Backends
-    ``backend="pybullet"`` (the default and the reference): PyBullet integrates the masses.
+    ``backend="pybullet"`` (the default where PyBullet is installed, and the reference): PyBullet
+    integrates the masses; without PyBullet the default is numba.
     ``backend="numba"``: the same physics in compiled loops, many controllers per call
     (``env.unwrapped.step_batch``), about a hundred times faster; centre-of-mass paths agree with
     PyBullet's to about 1e-8 m (docs/backends.md has the measured agreement and speed).
@@ -114,11 +116,12 @@ class MrJelloEnv(BSREnv, EzPickle):
         gui: bool = False,
         horizon: float | None = None,
         character: Any = "mr_jello",
-        backend: str = "pybullet",
+        backend: str | None = None,
         **overrides: Any,
     ) -> None:
         EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, character, backend,
                           **overrides)
+        backend = default_backend("mass_spring") if backend is None else backend
         if backend not in ENGINES:
             raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(ENGINES)}")
         entry = task_entry(task, "mass_spring")

@@ -13,8 +13,8 @@ stepSimulation, measured 2-4 times slower (benchmarks/bench_articulated.py).
 from __future__ import annotations
 
 import numpy as np
-import pybullet as p
 
+from bsr_gym.engines import pybullet as p
 from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.sim.rods import (  # noqa: F401  (the state and trajectory are imported from here too)
     AXES, CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates, depth_first,

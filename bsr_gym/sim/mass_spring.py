@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import pybullet as p
 from scipy.spatial.transform import Rotation
 
+from bsr_gym.engines import pybullet as p
 from bsr_gym.characters.mass_spring import MassSpringSpec
 from bsr_gym.sim.world import World
 

@@ -16,7 +16,9 @@ The figure is the one PyBullet builds (:mod:`bsr_gym.sim.articulated`), number f
 - joints follow the same PD law: a position actuator per angle is ``kp (target - q) - kv qd``,
   clipped to the joint's torque (:func:`bsr_gym.sim.rods.pd_gains`), explicit under the Euler
   integrator as the torques computed for PyBullet are;
-- bumps are the same static boxes.
+- bumps are the same static boxes;
+- each rod is also drawn as a capsule that neither collides nor weighs (MuJoCo's own renderer,
+  where frames are drawn without PyBullet).
 
 Sensors carry what a motion records, so batches through ``mujoco.rollout`` need no Python per
 step: the centre of mass (``subtreecom`` of the root) and each foot sphere's centre.
@@ -66,6 +68,9 @@ def figure_xml(spec: ArticulatedSpec, config, ground: Ground) -> str:
             centre = np.array(rod.start) + rod.vector / 2 - origin(i)
             lines.append(f'{pad}  <inertial pos="{_v(centre)}" quat="{_wxyz(orientation_along(rod.vector))}" '
                          f'mass="{float(rod.mass)!r}" diaginertia="{_v(rod_inertia(rod))}"/>')
+        a, b = np.array(rod.start) - origin(i), np.array(rod.end) - origin(i)
+        lines.append(f'{pad}  <geom name="{rod.name}" type="capsule" fromto="{_v(a)} {_v(b)}" size="{float(rod.radius)!r}" '
+                     f'contype="0" conaffinity="0" group="1" rgba="0.85 0.6 0.25 1"/>')  # drawn only
         for f in rod.contacts:
             offset = np.array(rod.start) + f * rod.vector - origin(i)
             lines.append(f'{pad}  <geom name="{rod.name}@{f:g}" type="sphere" size="{float(spec.contact_radius)!r}" '
@@ -93,8 +98,13 @@ def figure_xml(spec: ArticulatedSpec, config, ground: Ground) -> str:
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{config.time_step!r}" gravity="0 0 {-config.gravity!r}" integrator="Euler" '
         f'iterations="{max(config.solver_iterations, 1)}"/>',
+        "  <asset>",
+        '    <texture name="grid" type="2d" builtin="checker" width="256" height="256" rgb1="0.8 0.8 0.8" rgb2="0.6 0.6 0.6"/>',
+        '    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true"/>',
+        "  </asset>",
         "  <worldbody>",
-        '    <geom name="ground" type="plane" size="0 0 1" contype="0" conaffinity="1" friction="0 0 0"/>',
+        '    <light directional="true" pos="0 0 5" dir="0.3 0.3 -1"/>',
+        '    <geom name="ground" type="plane" size="0 0 1" contype="0" conaffinity="1" friction="0 0 0" material="grid"/>',
         *blocks,
         *body(0, 2),
         "  </worldbody>",

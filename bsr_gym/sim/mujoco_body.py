@@ -15,6 +15,7 @@ semi-implicit Euler at the same step.
 """
 from __future__ import annotations
 
+import logging
 import time
 
 import mujoco
@@ -23,8 +24,18 @@ import numpy as np
 from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.scenarios import Ground
 from bsr_gym.sim.mjcf import figure_xml
-from bsr_gym.sim.rods import CHECK_EVERY, DIVERGENCE_JOINT_SPEED, FigureState, Records, Simulates
+from bsr_gym.sim.rods import CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates
 from bsr_gym.sim.senses import Senses
+
+def _log_warning(message: str) -> None:
+    logging.getLogger("bsr_gym.mujoco").debug("MuJoCo: %s", message)
+
+
+# MuJoCo's default warning handler appends to MUJOCO_LOG.TXT in the working directory: a folder no
+# run was given. A blown-up motion is reported by its divergence instead (the warning counters in
+# MjData, read below), so the text goes to a logger, unless the program has a handler of its own.
+if mujoco.get_mju_user_warning() is None:
+    mujoco.set_mju_user_warning(_log_warning)
 
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 
@@ -37,6 +48,14 @@ def _matrix(xyzw) -> np.ndarray:
     out = np.empty(9)
     mujoco.mju_quat2Mat(out, np.array([xyzw[3], xyzw[0], xyzw[1], xyzw[2]], float))
     return out.reshape(3, 3)
+
+
+def _slice_if_contiguous(indices: list[int]) -> slice | np.ndarray:
+    """A slice where the indices run on one by one (copying a slice of MjData's arrays is the cheaper
+    read in the hot loop), else the index array."""
+    if list(indices) == list(range(indices[0], indices[0] + len(indices))):
+        return slice(int(indices[0]), int(indices[0]) + len(indices))
+    return np.array(indices)
 
 
 class MujocoWorld:
@@ -59,7 +78,7 @@ class MujocoWorld:
 class MujocoBody(Simulates):
     """An :class:`ArticulatedSpec` compiled into a MuJoCo model, with one ``MjData`` it moves."""
 
-    drawable = False  # frames come from MuJoCo's renderer (not built yet; `bsr-gym replay --html` draws any engine)
+    drawable = False  # frames: PyBullet's renderer in that pose where installed (as every figure), else frame()
 
     def __init__(self, world: MujocoWorld, spec: ArticulatedSpec) -> None:
         self.world, self.spec = world, spec
@@ -68,9 +87,11 @@ class MujocoBody(Simulates):
         self.data = mujoco.MjData(self.model)
         m = self.model
         names = spec.angle_names
-        self.qpos = np.array([m.joint(n).qposadr[0] for n in names])  # joint angles in the spec's order
-        self.dofs = np.array([m.joint(n).dofadr[0] for n in names])
+        self.qpos = _slice_if_contiguous([m.joint(n).qposadr[0] for n in names])  # joint angles in the spec's order
+        self.dofs = _slice_if_contiguous([m.joint(n).dofadr[0] for n in names])
+        self.contiguous = isinstance(self.qpos, slice)
         self.actuators = np.array([m.actuator(n).id for n in names])
+        assert (self.actuators == np.arange(m.nu)).all()  # figure_xml writes them in the spec's order
         self.bodies = np.array([m.body(r.name).id for r in spec.rods])  # root first
         self.masses = m.body_mass[self.bodies].copy()
         self._mass_share = self.masses / self.masses.sum()
@@ -85,7 +106,27 @@ class MujocoBody(Simulates):
         n = spec.n_angles
         self.rest = FigureState(self.start_position, (0, 0, 0, 1), tuple(spec.start_velocity), (0, 0, 0),
                                 np.zeros(n), np.zeros(n), np.zeros(n))
+        self._renderer = None
         self.restore(self.rest)
+
+    def frame(self, position, orientation, angles, live: bool = False, size: tuple[int, int] = (240, 320)) -> np.ndarray:
+        """(height, width, 3) uint8: the figure in this pose through MuJoCo's offscreen renderer
+        (headless through EGL: bsr_gym.engines sets MUJOCO_GL=egl where there is no display), the
+        camera following as PyBullet's does. ``live``: it is in that pose now, nothing is moved."""
+        if self._renderer is None:
+            try:
+                self._renderer = mujoco.Renderer(self.model, *size)
+            except Exception as error:  # no OpenGL context of any kind here
+                raise RuntimeError(f"drawing frames without PyBullet needs MuJoCo's renderer, which found no OpenGL "
+                                   f"here ({error}); install PyBullet, or set MUJOCO_GL to a working backend") from None
+            self._camera = mujoco.MjvCamera()
+            self._camera.azimuth, self._camera.elevation = 130.0, -20.0
+            self._camera.distance = 4.0 * self.start_position[2] + 1.0
+        if not live:
+            self.show_pose(position, orientation, angles)
+        self._camera.lookat[:] = (position[0], position[1], self.start_position[2] * 0.6)
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render().copy()
 
     # -- state ---------------------------------------------------------------------------------
     def restore(self, state: FigureState) -> None:
@@ -179,7 +220,6 @@ class MujocoMotion(Records):
         self.track_feet = track_feet
         self.model, self.data = body.model, body.data
         self.feet = [body.foot_positions()] if track_feet else []
-        self.timed = timed
         self.dt = body.world.config.time_step
         self.fall_z = body.spec.fall_height * body.start_position[2]
         d = self.data
@@ -188,10 +228,19 @@ class MujocoMotion(Records):
         self.steps = 0
         self.fell = self.diverged = self.ended = False
         self.target = start.command
+        self._step = self._timed_step if timed else mujoco.mj_step
+
+    def _timed_step(self, m, d) -> None:
+        start = time.perf_counter()
+        mujoco.mj_step(m, d)
+        self.body.world.step_seconds += time.perf_counter() - start
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint angles and rates now."""
-        return self.data.qpos[self.body.qpos], self.data.qvel[self.body.dofs]
+        """Joint angles and rates now (copies: an index array copies, a slice is a view)."""
+        d, body = self.data, self.body
+        if body.contiguous:
+            return d.qpos[body.qpos].copy(), d.qvel[body.dofs].copy()
+        return d.qpos[body.qpos], d.qvel[body.dofs]
 
     def advance(self, target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> bool:
         """One physics step toward ``target`` (the position actuators' PD law). Returns True when
@@ -201,13 +250,8 @@ class MujocoMotion(Records):
         kicked = self.steps in self.kicks
         if kicked:
             self.kicks[self.steps]()
-        d.ctrl[body.actuators] = target
-        if self.timed:
-            start = time.perf_counter()
-            mujoco.mj_step(m, d)
-            body.world.step_seconds += time.perf_counter() - start
-        else:
-            mujoco.mj_step(m, d)
+        d.ctrl[:] = target
+        self._step(m, d)
         if kicked:
             d.xfrc_applied[:] = 0.0  # a force lasts one step, as PyBullet's does
         self.steps = i = self.steps + 1
@@ -237,26 +281,111 @@ class MujocoSenses(Senses):
 
     def __init__(self, body: MujocoBody) -> None:
         super().__init__(body)
-        self._sphere_of = {int(g): k for k, g in enumerate(body.contact_geoms)}
-        self._wrench = np.empty(6)
+        m = body.model
+        self._sphere_of = np.full(m.ngeom, -1)  # geom id -> contact sphere index (-1: the ground, a bump)
+        self._sphere_of[body.contact_geoms] = np.arange(len(body.contact_geoms))
+        if m.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
+            raise ValueError("MujocoSenses reads normal forces off pyramidal friction cones")
+        self._edges = np.arange(4)  # condim 3: a contact's normal force is the sum of its 4 pyramid edges' forces
 
     def _measure(self, raw: np.ndarray, first: bool) -> None:
         body = self.body
         m, d = body.model, body.data
-        mujoco.mj_kinematics(m, d)
+        mujoco.mj_kinematics(m, d)  # the state mj_step left, not the one it started from
         rotation = d.xmat[body.root].reshape(3, 3)
         raw[0] = body._mass_share @ d.xipos[body.bodies, 2]
         raw[1:4] = rotation.T @ d.qvel[0:3]
         raw[4:7] = d.qvel[3:6]  # the free joint's angular velocity is in the root's frame already
         raw[7:10] = rotation[2]
         n = self.n_contacts
-        force = raw[10 : 10 + n]
-        force[:] = 0.0
-        if first:
+        if first or not d.ncon:
+            raw[10 : 10 + n] = 0.0
             return
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            k = self._sphere_of.get(int(contact.geom1), self._sphere_of.get(int(contact.geom2)))
-            if k is not None:
-                mujoco.mj_contactForce(m, d, i, self._wrench)
-                force[k] += self._wrench[0]
+        contacts = d.contact
+        sphere = self._sphere_of[contacts.geom]  # (ncon, 2): one side is a sphere, the other the ground
+        sphere = np.maximum(sphere[:, 0], sphere[:, 1])
+        address = contacts.efc_address
+        normal = d.efc_force[address[:, None] + self._edges].sum(axis=1)
+        active = (sphere >= 0) & (address >= 0)
+        raw[10 : 10 + n] = np.bincount(sphere[active], weights=normal[active], minlength=n)
+
+
+class Rollouts:
+    """Open-loop motions of one :class:`MujocoBody` in batches through ``mujoco.rollout``: every
+    physics step in MuJoCo's C loop (and ``threads`` threads), the samples, checks and trajectory
+    of :class:`MujocoMotion` read afterwards from the states it returns. The same start and
+    commands give the same trajectory as the step loop, bit for bit (tests/test_mujoco.py); a
+    motion that falls early is simulated to the end and cut where the loop would have stopped."""
+
+    def __init__(self, body: MujocoBody, threads: int = 1) -> None:
+        from mujoco import rollout
+
+        self.body, self._rollout = body, rollout
+        m = body.model
+        self._datas = [mujoco.MjData(m) for _ in range(max(1, int(threads)))]
+        self._scratch = mujoco.MjData(m)
+        self._spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self._qpos = 1  # the state is time, qpos, qvel, ...
+        self._qvel = 1 + m.nq
+
+    def run(self, commands: np.ndarray, start: FigureState, stop_on_fall: bool = True,
+            track_feet: bool = False) -> list[ArticulatedTrajectory]:
+        """Trajectories of the motions from ``start`` under ``commands`` (B, n_steps, angles)."""
+        body, m = self.body, self.body.model
+        commands = np.asarray(commands, float)
+        n = commands.shape[1]
+        initial = body.state_vector(start)
+        warmstart = body.data.qacc_warmstart.copy()  # as restore() left it: what the loop starts from
+        control = np.zeros((len(commands), n, m.nu))
+        control[:, :, body.actuators] = commands
+        states, _ = self._rollout.rollout(m, self._datas, initial[None], control, control_spec=mujoco.mjtState.mjSTATE_CTRL,
+                                          initial_warmstart=warmstart[None])
+        checks = np.unique(np.append(np.arange(CHECK_EVERY, n + 1, CHECK_EVERY), n))
+        return [self._trajectory(states[b], checks, start, commands[b], stop_on_fall, track_feet)
+                for b in range(len(commands))]
+
+    def _trajectory(self, states: np.ndarray, checks: np.ndarray, start: FigureState, commands: np.ndarray,
+                    stop_on_fall: bool, track_feet: bool) -> ArticulatedTrajectory:
+        body, d = self.body, self._scratch
+        spec, dt = body.spec, body.world.config.time_step
+        fall_z = spec.fall_height * body.start_position[2]
+        # MuJoCo resets a state that blew up (time back to 0): the loop's warnings, here
+        reset = np.flatnonzero(states[:, 0] < (np.arange(len(states)) + 0.5) * dt)
+        blown = reset[0] + 1 if len(reset) else len(states) + 1
+        qpos, qvel = states[:, self._qpos:self._qvel], states[:, self._qvel:self._qvel + body.model.nv]
+        samples, feet, fell, diverged = [], [], False, False
+        body.restore(start)
+        samples.append((0, body.center_of_mass(), tuple(body.data.qpos[0:3].tolist()), _xyzw(body.data.qpos[3:7])))
+        if track_feet:
+            feet.append(body.foot_positions())
+        end = checks[-1]
+        for i in checks:
+            q = qpos[i - 1]
+            d.qpos[:] = q
+            mujoco.mj_kinematics(body.model, d)
+            position, orientation = tuple(q[0:3].tolist()), _xyzw(q[3:7])
+            samples.append((int(i), body._mass_share @ d.xipos[body.bodies], position, orientation))
+            if track_feet:
+                soles = d.site_xpos[body.foot_sites] - (0.0, 0.0, spec.contact_radius)
+                if not body.world.terrain.flat:
+                    soles[:, 2] -= body.world.terrain.height_at(soles[:, :2])
+                feet.append(soles)
+            if (i >= blown or not np.abs(qvel[i - 1][body.dofs]).max() < DIVERGENCE_JOINT_SPEED
+                    or not np.isfinite(position).all()):
+                diverged, end = True, i
+                break
+            x, y = orientation[0], orientation[1]
+            if 1.0 - 2.0 * (x * x + y * y) < spec.fall_tilt_cos or position[2] < fall_z:
+                fell = True
+                if stop_on_fall:
+                    end = i
+                    break
+        final = None
+        if not diverged:
+            mujoco.mj_setState(body.model, body.data, states[end - 1], self._spec)
+            final = body.get_state(commands[end - 1])
+        return ArticulatedTrajectory(
+            times=np.array([s[0] for s in samples]) * dt, com=np.array([s[1] for s in samples]),
+            root_position=np.array([s[2] for s in samples]), root_orientation=np.array([s[3] for s in samples]),
+            steps=samples[-1][0], fell=fell, diverged=diverged, final=final, poses=[],
+            feet=np.array(feet) if track_feet else None)

@@ -16,8 +16,8 @@ is 1 + 3 + 3 + 3 + 2 + 2 + 20 = 34 senses.
 from __future__ import annotations
 
 import numpy as np
-import pybullet as p
 
+from bsr_gym.engines import pybullet as p
 from bsr_gym.sim.mass_spring import body_rotations
 
 FILTER_TAU = 0.05  # s

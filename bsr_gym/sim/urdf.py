@@ -10,8 +10,8 @@ works on it unchanged.
 from __future__ import annotations
 
 import numpy as np
-import pybullet as p
 
+from bsr_gym.engines import pybullet as p
 from bsr_gym.characters.urdf import UrdfSpec
 from bsr_gym.sim.articulated import Figure, FigureState
 from bsr_gym.sim.world import World

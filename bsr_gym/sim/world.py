@@ -6,8 +6,9 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-import pybullet as p
 
+from bsr_gym.engines import pybullet as p
+from bsr_gym.engines import require_pybullet
 from bsr_gym.scenarios import Ground
 
 
@@ -43,6 +44,7 @@ class World:
 
     def __init__(self, config: PhysicsConfig = PhysicsConfig(), gui: bool = False, ground: Ground | None = None,
                  visuals: bool = True) -> None:
+        require_pybullet("a PyBullet world")
         # visuals=False: bodies may skip what only rendering needs (a URDF robot's meshes: 200 MB for Laikago)
         self.config, self.gui, self.visuals = config, gui, visuals or gui
         self.terrain = ground if ground is not None else Ground()

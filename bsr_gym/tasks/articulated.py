@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from bsr_gym.sim.articulated import ArticulatedTrajectory
+from bsr_gym.sim.rods import ArticulatedTrajectory
 from bsr_gym.tasks.base import Task
 from bsr_gym.tasks.footfalls import alternating_forward_steps, footfalls
 

@@ -15,8 +15,9 @@ from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
-import pybullet as p
 
+from bsr_gym.engines import pybullet as p
+from bsr_gym.engines import require_pybullet
 from bsr_gym.envs import is_articulated
 from bsr_gym.envs.base import BSREnv
 from bsr_gym.render import RENDER_FPS, steps_per_frame
@@ -26,7 +27,8 @@ from bsr_gym.sim.articulated import ArticulatedBody
 SCENE_VERSION = 1
 DECIMALS = 4  # 0.1 mm and 1e-4 of a quaternion: finer than a pixel, and a 20 s walk stays under 1 MB
 FIGURE_COLOR = "#d99a40"
-_SHAPE_KINDS = {p.GEOM_SPHERE: "sphere", p.GEOM_BOX: "box", p.GEOM_CAPSULE: "capsule", p.GEOM_CYLINDER: "cylinder"}
+_SHAPE_KINDS = {} if p is None else {p.GEOM_SPHERE: "sphere", p.GEOM_BOX: "box", p.GEOM_CAPSULE: "capsule",
+                                     p.GEOM_CYLINDER: "cylinder"}
 _POSE_EVERY = 2  # physics steps between poses: footfalls are found as bsr_gym.metrics finds them
 
 
@@ -50,9 +52,13 @@ def motion_scene(segments: Sequence[Segment], title: str = "", fps: int = RENDER
     one motion)."""
     if not segments:
         raise ValueError("a scene needs at least one controller")
+    require_pybullet("the 3D viewer (it reads the motion off PyBullet's figure)")
     for segment in segments:
         if problem := unviewable(segment.env_id):
             raise ValueError(f"{segment.label}: {problem}")
+        if segment.env_kwargs.get("backend", "pybullet") != "pybullet":
+            raise ValueError(f"{segment.label}: the viewer plays motions on PyBullet, not on backend="
+                             f"{segment.env_kwargs['backend']!r}; render_mode draws frames of any engine")
         if "scenarios" in segment.env_kwargs:
             raise ValueError(f"{segment.label}: the viewer shows one motion; play it without scenarios=")
     if not is_articulated(segments[0].env_id):

@@ -1,0 +1,86 @@
+"""On Python 3.12, where PyBullet has no wheel, the package installs without it and works on MuJoCo
+(rod figures) and numba (lattices); what needs PyBullet says so in one line.
+
+Builds a fresh virtual environment with this machine's Python 3.12 (pyenv's, or python3.12 on
+the PATH) and installs the package from this checkout with its own dependencies only (about a
+minute with pip's cache, a few without); skipped, saying why, where there is no Python 3.12.
+"""
+import glob
+import os
+import shutil
+import subprocess
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _python_3_12() -> str | None:
+    """A Python 3.12 that runs (a pyenv shim on the PATH may name a version it does not activate)."""
+    candidates = sorted(glob.glob(os.path.expanduser("~/.pyenv/versions/3.12*/bin/python3.12")))
+    for python in [*reversed(candidates), shutil.which("python3.12")]:
+        if python and subprocess.run([python, "-c", "import venv"], capture_output=True).returncode == 0:
+            return python
+    return None
+
+
+PYTHON_3_12 = _python_3_12()
+
+SCRIPT = textwrap.dedent("""
+    import numpy as np, gymnasium as gym
+    import bsr_gym
+    from bsr_gym.engines import HAS_PYBULLET, MissingEngine
+    assert not HAS_PYBULLET
+    from gymnasium.utils.env_checker import check_env
+    for env_id in ("BSR/RexWalk-v0", "BSR/CujoBound-v0", "BSR/RexTurn-v0", "BSR/BobBiped-v0", "BSR/MrJelloJump-v0"):
+        env = gym.make(env_id)
+        check_env(env.unwrapped, skip_render_check=True)
+        env.reset(seed=0)
+        x = np.random.default_rng(0).uniform(-1, 1, env.action_space.shape)
+        _, fitness, _, _, info = env.step(x)
+        assert np.isfinite(fitness)
+        fitnesses, _ = env.unwrapped.step_batch(np.stack([x, x]))
+        assert (fitnesses == fitness).all(), (env_id, fitnesses, fitness)
+        print(env_id, getattr(env.unwrapped, "backend", None), round(float(fitness), 4))
+    twin = gym.make("BSR/RexWalkControl-v0")
+    twin.reset(seed=0)
+    assert np.isfinite(twin.step(twin.action_space.sample())[1])
+    for make in (lambda: gym.make("BSR/A1Walk-v0"), lambda: gym.make("BSR/RexWalk-v0", backend="pybullet")):
+        try:
+            make()
+        except MissingEngine as error:
+            assert "needs PyBullet, which is not installed" in str(error), error
+        else:
+            raise AssertionError("a PyBullet-only env was made without PyBullet")
+    print("ok")
+""")
+
+
+@pytest.mark.skipif(PYTHON_3_12 is None, reason="no Python 3.12 on this machine (pyenv or python3.12 on the PATH)")
+def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
+    venv = tmp_path / "venv"
+    subprocess.run([PYTHON_3_12, "-m", "venv", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    install = subprocess.run([str(python), "-m", "pip", "install", "--quiet", str(ROOT)], capture_output=True,
+                             text=True)
+    assert install.returncode == 0, install.stderr[-3000:]
+    assert subprocess.run([str(python), "-c", "import pybullet"], capture_output=True).returncode != 0
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    run = subprocess.run([str(python), "-c", SCRIPT], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert run.returncode == 0 and run.stdout.endswith("ok\n"), run.stdout + run.stderr[-3000:]
+    assert "BSR/RexWalk-v0 mujoco" in run.stdout and "BSR/MrJelloJump-v0 numba" in run.stdout
+    cli = venv / "bin" / "bsr-gym"
+    train = subprocess.run([str(cli), "train", "BSR/RexWalk-v0", "--optimizer", "cmaes", "--budget", "20", "--workers",
+                            "1", "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, cwd=tmp_path,
+                           env=env)
+    assert train.returncode == 0, train.stdout + train.stderr
+    assert "(no plot or GIF: No module named 'matplotlib'" in train.stdout  # no viz extra: it says so, and the run stands
+    assert (tmp_path / "run" / "best.json").exists()
+    replay = subprocess.run([str(cli), "replay", "rex-walk", "--pretrained", "--no-video"], capture_output=True,
+                            text=True, cwd=tmp_path, env=env)
+    assert replay.returncode == 0 and "rex-walk on BSR/RexWalk-v0: fitness" in replay.stdout, replay.stderr
+    replay = subprocess.run([str(cli), "replay", "a1-walk", "--pretrained", "--no-video"],
+                            capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert replay.returncode == 2 and replay.stderr.count("\n") == 1 and "needs PyBullet" in replay.stderr, replay.stderr
