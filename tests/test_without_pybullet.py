@@ -8,6 +8,7 @@ minute with pip's cache, a few without); skipped, saying why, where there is no 
 import glob
 import os
 import shutil
+import sys
 import subprocess
 import textwrap
 from pathlib import Path
@@ -84,3 +85,31 @@ def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     replay = subprocess.run([str(cli), "replay", "a1-walk", "--pretrained", "--no-video"],
                             capture_output=True, text=True, cwd=tmp_path, env=env)
     assert replay.returncode == 2 and replay.stderr.count("\n") == 1 and "needs PyBullet" in replay.stderr, replay.stderr
+
+
+@pytest.mark.parametrize("command, says", [
+    (["studio"], "the studio (its viewer reads motions off PyBullet) needs PyBullet"),
+    (["replay", "rex-walk", "--pretrained", "--html", "x.html"], "the 3D viewer"),
+    (["replay", "a1-walk", "--pretrained", "--no-video"], "the URDF robot 'a1/a1.urdf' needs PyBullet"),
+    (["train", "BSR/RexWalk-v0", "--env-kwarg", "backend=pybullet", "--budget", "2"], "a PyBullet world needs PyBullet"),
+])
+def test_a_pybullet_only_feature_says_so_in_one_line(tmp_path, command, says):
+    """The same, on any Python: PyBullet hidden behind modules that refuse to import."""
+    env = _hiding_pybullet(tmp_path)
+    run = subprocess.run([sys.executable, "-m", "bsr_gym.cli", *command], capture_output=True, text=True, cwd=tmp_path,
+                         env=env)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and says in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def _hiding_pybullet(folder: Path) -> dict:
+    for name in ("pybullet", "pybullet_data"):
+        (folder / f"{name}.py").write_text("raise ImportError('hidden for this test')\n")
+    return {**os.environ, "PYTHONPATH": str(folder)}
+
+
+def test_list_says_what_needs_pybullet(tmp_path):
+    env = _hiding_pybullet(tmp_path)
+    listing = subprocess.run([sys.executable, "-m", "bsr_gym.cli", "list"], capture_output=True, text=True, cwd=tmp_path,
+                             env=env)
+    assert listing.returncode == 0 and "BSR/A1Walk-v0              (needs PyBullet, not installed)" in listing.stdout

@@ -9,6 +9,7 @@ from pathlib import Path
 import gymnasium as gym
 
 from bsr_gym.cli.common import check_output, frames_of, needs_viz, usage_error
+from bsr_gym.engines import require_pybullet
 from bsr_gym.envs import is_articulated
 from bsr_gym.sources import check_composable, controller_source, pretrained_segments
 from bsr_gym.viewer.scene import Segment
@@ -158,6 +159,7 @@ def _studio(args: argparse.Namespace) -> int:
 
     if find_spec("flask") is None:
         return usage_error("the studio needs the studio extra (flask missing): pip install 'bsr-gym[studio]'")
+    require_pybullet("the studio (its viewer reads motions off PyBullet)")  # main() makes it one line, exit 2
     if args.runs is not None and not Path(args.runs).is_dir():
         return usage_error(f"--runs {args.runs} is not a folder")
     if not 0 <= args.port <= 65535:
