@@ -46,6 +46,9 @@ class Task:
     stages: tuple[Stage, ...]
     env_kwargs: dict = field(default_factory=dict)
     task_options: dict = field(default_factory=dict)
+    # a shipped time-based controller: start_from is then a sensor seed imitating it (bsr_gym.optimizers.seeding)
+    seeded_from: str | None = None
+    seed_horizon: float = 10.0  # s of the time-based motion the seed imitates
 
 
 BOB_FORWARD = {"start": (0.1, 0.3), "directions": (-20.0, 20.0), "pushes": 0}
@@ -73,6 +76,17 @@ TASKS = {
         Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
         Stage(20.0, 8, "cmaes", 4000, {"sigma0": 0.05}, seed=3),
     ), env_kwargs={"controller": "time"}),
+    # the quadrupeds' sensor controllers, from sensor seeds of their robust time-based gaits, in the
+    # time-based stages' curriculum: sensor against time-based on the same held-out tests
+    "rex-sensor": Task("BSR/RexWalk-v0", None, (
+        Stage(10.0, 4, "shc", 1200),
+        Stage(20.0, 6, "shc", 1500, seed=2),
+    ), env_kwargs={"controller": "sensor"}, task_options=QUADRUPED, seeded_from="rex-walk-robust"),
+    "cujo-sensor": Task("BSR/CujoBound-v0", None, (
+        Stage(10.0, 4, "shc", 1200),
+        Stage(20.0, 6, "shc", 1500, seed=2),
+    ), env_kwargs={"controller": "sensor"}, task_options={"fall_penalty": 5.0, "side_weight": 0.5},
+        seeded_from="cujo-bound-robust"),
     # from scratch, with the mirrored controller (43 parameters): every gait it can play alternates legs
     "bob-symmetric": Task("BSR/BobBiped-v0", None, (
         Stage(6.0, 4, "cmaes", 20000, {"sigma0": 0.3}, scenario_options=BOB_FORWARD),
@@ -91,6 +105,8 @@ def run_task(name: str, out: Path, workers: int) -> Path:
     """Every stage of a task in turn (resuming the unfinished one); the last stage's folder."""
     task = TASKS[name]
     x0 = None if task.start_from is None else pretrained.load(task.start_from).x
+    if task.seeded_from is not None:
+        x0 = sensor_seed(name, out)
     folder = None
     for index, stage in enumerate(task.stages):
         folder = out / name / f"{index}-{stage.horizon:g}s-{stage.n_scenarios}"
@@ -110,8 +126,27 @@ def run_task(name: str, out: Path, workers: int) -> Path:
     return folder
 
 
+def sensor_seed(name: str, out: Path) -> np.ndarray:
+    """The sensor seed of a seeded task, made once and kept in ``out/name/seed.json`` (deterministic):
+    the time-based gait's first ``seed_horizon`` seconds imitated by sensor rules."""
+    from bsr_gym.optimizers.seeding import seed_from_time
+
+    task, path = TASKS[name], out / name / "seed.json"
+    if not path.exists():
+        started = time.perf_counter()
+        teacher = pretrained.load(task.seeded_from)
+        kwargs = {**task.env_kwargs, "horizon": task.seed_horizon, "task_options": dict(task.task_options)}
+        seed = seed_from_time(task.env_id, teacher.x, kwargs, max_evaluations=600)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"from": teacher.name, **seed.as_dict()}, indent=1))
+        print(f"{name}: sensor seed from {teacher.name}: fitness {seed.fitness:.4f} on {task.seed_horizon:g} s "
+              f"in {time.perf_counter() - started:.0f} s", flush=True)
+    return np.array(json.loads(path.read_text())["x"], float)
+
+
 SHIPPED_AS = {"rex-time": "rex-walk-robust", "cujo-time": "cujo-bound-robust", "bob-sensor": "bob-biped-robust",
-              "bob-time": "bob-biped-time-robust", "bob-symmetric": "bob-biped-symmetric-robust"}
+              "bob-time": "bob-biped-time-robust", "bob-symmetric": "bob-biped-symmetric-robust",
+              "rex-sensor": "rex-walk-sensor-robust", "cujo-sensor": "cujo-bound-sensor-robust"}
 
 
 def stage_folders(out: Path, name: str) -> list[Path]:
@@ -143,7 +178,8 @@ def report(out: Path, names: list[str], ship: bool, media: Path | None) -> None:
             provenance = {"optimizer": "+".join(s.optimizer for s in task.stages), "seed": 0,
                           "budget": sum(s.budget for s in task.stages), "evaluations": sum(len(h) for h in histories),
                           "seconds": round(sum(float(h["elapsed"][-1]) for h in histories), 1),
-                          "start_from": task.start_from, "search": f"python examples/robust_gaits.py --only {name}",
+                          "start_from": task.start_from, "seeded_from": task.seeded_from,
+                          "search": f"python examples/robust_gaits.py --only {name}",
                           "stages": [{"horizon": s.horizon, "scenarios": s.n_scenarios, "scenario_seed": s.seed,
                                       "optimizer": s.optimizer, "evaluations": len(h), **s.scenario_options}
                                      for s, h in zip(task.stages, histories)]}

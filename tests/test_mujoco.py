@@ -163,3 +163,21 @@ def test_a_rollout_batch_is_the_step_loop_bit_for_bit(name, threads):
         for key, value in info.items():
             np.testing.assert_array_equal(batched_info[key], value, err_msg=key)
     env.close()
+
+
+@pytest.mark.parametrize("name", ["cmaes", "sphc", "sa"])
+def test_searches_on_mujoco_are_the_same_whatever_the_workers_and_resume(tmp_path, name):
+    """The rollout batches split among worker processes give the serial run, and a run stopped
+    at its checkpoint resumes to the same end."""
+    from bsr_gym import optimizers
+
+    small = {"sphc": {"initial": 8, "population": 4}}.get(name, {})
+    kwargs = dict(budget=32, seed=1, env_kwargs={"backend": "mujoco", "n_steps": 300}, **small)
+    serial = optimizers.optimize("BSR/RexWalk-v0", name, workers=1, **kwargs)
+    parallel = optimizers.optimize("BSR/RexWalk-v0", name, workers=2, **kwargs)
+    np.testing.assert_array_equal(serial.history["fitness"], parallel.history["fitness"])
+    first = optimizers.optimize("BSR/RexWalk-v0", name, workers=1, out=tmp_path / "run", checkpoint_every=8,
+                                callback=lambda opt, history: len(history) < 16, **kwargs)
+    assert len(first.history) < 32
+    resumed = optimizers.optimize("BSR/RexWalk-v0", name, workers=1, out=tmp_path / "run", resume=True, **kwargs)
+    np.testing.assert_array_equal(resumed.history["fitness"], serial.history["fitness"])
