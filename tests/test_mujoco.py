@@ -181,3 +181,18 @@ def test_searches_on_mujoco_are_the_same_whatever_the_workers_and_resume(tmp_pat
     assert len(first.history) < 32
     resumed = optimizers.optimize("BSR/RexWalk-v0", name, workers=1, out=tmp_path / "run", resume=True, **kwargs)
     np.testing.assert_array_equal(resumed.history["fitness"], serial.history["fitness"])
+
+
+def test_agents_and_neuroevolution_run_on_the_mujoco_twin(tmp_path):
+    """SB3 acting per step on the MuJoCo twin (deterministic), and CMA-ES on a linear policy for it."""
+    pytest.importorskip("stable_baselines3")
+    from bsr_gym import optimizers
+
+    runs = [optimizers.optimize("BSR/RexWalkControl-v0", "ppo", steps=3000, seed=1, n_steps=64, batch_size=32,
+                                env_kwargs={"backend": "mujoco", "n_steps": 500}, out=tmp_path / f"run{k}")
+            for k in range(2)]
+    assert len(runs[0].history) >= 6
+    np.testing.assert_array_equal(runs[0].history["fitness"], runs[1].history["fitness"])
+    policy = optimizers.optimize("BSR/RexWalkPolicy-v0", "cmaes", budget=8, seed=0, workers=1,
+                                 env_kwargs={"policy": "linear", "twin_kwargs": {"backend": "mujoco", "n_steps": 300}})
+    assert np.isfinite(policy.best_fitness)

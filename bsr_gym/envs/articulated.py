@@ -11,7 +11,7 @@ from gymnasium.utils import EzPickle
 from bsr_gym.characters import ArticulatedSpec, UrdfSpec, load_character
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
-from bsr_gym.engines import HAS_PYBULLET, default_backend
+from bsr_gym.engines import HAS_PYBULLET, MissingEngine, default_backend
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
@@ -28,13 +28,15 @@ BODIES = {ArticulatedSpec: ArticulatedBody, UrdfSpec: UrdfBody}
 
 
 def _mujoco() -> tuple[type, dict[type, type]]:
-    from bsr_gym.sim.mujoco_body import MujocoBody, MujocoWorld  # imported only when asked for
-
+    try:
+        from bsr_gym.sim.mujoco_body import MujocoBody, MujocoWorld  # imported only when asked for
+    except ImportError as error:
+        raise MissingEngine(f"backend='mujoco' needs MuJoCo ({error}): pip install 'bsr-gym[mujoco]'") from None
     return MujocoWorld, {ArticulatedSpec: MujocoBody}
 
 
-# backend -> (the world, spec class -> the body that simulates it); docs/backends.md
-ENGINES = {"pybullet": lambda: (World, BODIES), "mujoco": _mujoco}
+# backend -> (the spec classes it simulates, a loader of (its world, spec class -> body)); docs/backends.md
+ENGINES = {"pybullet": ((ArticulatedSpec, UrdfSpec), lambda: (World, BODIES)), "mujoco": ((ArticulatedSpec,), _mujoco)}
 PAPER_STEPS = 1000  # physics steps of the paper's episode (4.17 s at 1/240 s); the period is a fifth of it
 
 
@@ -76,9 +78,10 @@ class ArticulatedEnv(BSREnv, EzPickle):
 
     ## Description
     The seed paper's 3D articulated figures (§2): rods joined by joints with two Euler angles
-    (theta, psi), standing on point feet, simulated by PyBullet at a fixed time step. PD torques,
-    limited to plausible maxima, make the joints follow the angles the controller commands. One
-    step of this env simulates the whole motion (1000 physics steps by default).
+    (theta, psi), standing on point feet, simulated by PyBullet (or MuJoCo: ``backend``) at a
+    fixed time step. PD torques, limited to plausible maxima, make the joints follow the angles
+    the controller commands. One step of this env simulates the whole motion (1000 physics steps
+    by default).
 
     ## Action Space
     ``Box(-1, 1, (D,), float32)``: the whole controller. For the time-based BSR controller
@@ -178,15 +181,15 @@ class ArticulatedEnv(BSREnv, EzPickle):
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise ValueError(f"threads must be a positive integer (MuJoCo's rollout threads), got {threads!r}")
         self.backend, self.threads, self._rollouts = backend, int(threads), None
-        self._world_class, bodies = ENGINES[backend]()
-        self._bodies = bodies
         if controller not in CONTROLLERS:
             raise ValueError(f"unknown controller {controller!r}; valid: {sorted(CONTROLLERS)}")
         self.character = load_character(character, kinds=tuple(BODIES))
-        if type(self.character) not in bodies:
-            raise ValueError(f"{self.character.name} ({type(self.character).__name__}) runs on "
-                             f"{', '.join(b for b in ENGINES if type(self.character) in ENGINES[b]()[1])} only, "
+        kind = type(self.character)
+        if kind not in ENGINES[backend][0]:
+            raise ValueError(f"{self.character.name} ({kind.__name__}) runs on "
+                             f"{', '.join(b for b, (kinds, _) in ENGINES.items() if kind in kinds)} only, "
                              f"not on backend={backend!r}")
+        self._world_class, self._bodies = ENGINES[backend][1]()
         self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
         super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, physics.time_step), render_mode,
                          scenarios, aggregate)
