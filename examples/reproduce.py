@@ -97,10 +97,18 @@ def sensor_seed(name: str, out: Path, backend: str = "pybullet") -> dict:
 
     path = out / name / "seed.json"
     if not path.exists():
-        search, teacher = SEARCHES[name], pretrained.load(shipped_name(SEARCHES[name].seeded_from, backend))
-        seed = seed_from_time(search.segments[0], teacher.x, {**search.env_kwargs, **teacher.env_kwargs})
+        search = SEARCHES[name]
+        try:
+            teacher = pretrained.load(shipped_name(search.seeded_from, backend))
+            source, x, kwargs = teacher.name, teacher.x, teacher.env_kwargs
+        except ValueError:  # not shipped (it failed a bar): the fittest controller its own task's searches found
+            task = next(t for t, names in SHIPPED_AS.items() if search.seeded_from in names)
+            found = [run_search(task, o, out, 1, 0, start=False, backend=backend)[0] for o in OPTIMIZERS]
+            best = max(found, key=lambda segment: segment["fitness"])
+            source, x, kwargs = best["folder"], np.array(best["x"], float), best["env_kwargs"]
+        seed = seed_from_time(search.segments[0], x, {**search.env_kwargs, **kwargs})
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"from": teacher.name, **seed.as_dict()}, indent=1))
+        path.write_text(json.dumps({"from": source, **seed.as_dict()}, indent=1))
     return json.loads(path.read_text())
 
 
@@ -225,7 +233,9 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
             frames += env.render()
             env.close()
         write_video(frames, media / f"{name}.gif")
-        if ship and name in SHIPPED_AS:
+        if ship and name in SHIPPED_AS and not scored[winner][0]:
+            print(f"{name}: not shipped, its winner fails a bar")
+        elif ship and name in SHIPPED_AS:
             earlier = []  # env ids shipped before in this sequence: Rex's second walk is not RexWalk-v0's default
             for segment_index, (segment, shipped) in enumerate(zip(chains[winner], SHIPPED_AS[name])):
                 r = scored[winner][2][segment_index]

@@ -139,11 +139,15 @@ def seed_from_time(env_id: str, time_x: np.ndarray, env_kwargs: dict | None = No
     """A sensor-BSR vector for ``env_id`` (its sensor controller) imitating the time-based ``time_x``.
 
     ``time_x`` is a vector of the same env with ``controller="time"`` (and the same other
-    ``env_kwargs``). Deterministic: the same inputs give the same seed, bit for bit.
+    ``env_kwargs``); a ``prelude`` in them is of sensor controllers, and the time-based motion is
+    imitated from where they leave the figure. Deterministic: the same inputs give the same seed,
+    bit for bit.
     """
     kwargs = {k: v for k, v in (env_kwargs or {}).items() if k != "controller"}
     sensor_env = gym.make(env_id, **kwargs, controller="sensor").unwrapped
-    time_env = gym.make(env_id, **kwargs, controller="time").unwrapped
+    # a prelude (sensor controllers: where the sensor segments before left the figure) is the sensor
+    # env's; the time-based env only decodes time_x
+    time_env = gym.make(env_id, **{k: v for k, v in kwargs.items() if k != "prelude"}, controller="time").unwrapped
     try:
         time_controller = time_env.genome.decode(time_env.validate(time_x))
         recording = record_time_motion(sensor_env, time_controller)

@@ -69,3 +69,14 @@ def test_seed_from_the_command_line_then_search_on_from_it(teacher, tmp_path, ca
     assert json.loads((run / "best.json").read_text())["fitness"] == seed["fitness"]  # its one evaluation is the seed
     assert cli.main(["seed", BOB, "--from", "bob-biped", "--out", str(out)]) == 2  # a sensor controller teaches nothing
     assert "controller='sensor'; this run has controller='time'" in capsys.readouterr().err
+
+
+def test_a_seed_after_sensor_segments_imitates_from_where_they_left_the_figure():
+    """A prelude in the keywords is the sensor env's (sensor vectors): the time-based motion is
+    recorded from that state, and the time-based env only decodes the teacher."""
+    walk, turn = pretrained.load("rex-walk"), pretrained.load("rex-turn")
+    first = seed_from_time("BSR/RexWalk-v0", walk.x, {"controller": "sensor"}, max_evaluations=2)
+    after = seed_from_time("BSR/RexTurn-v0", turn.x, {"controller": "sensor", "prelude": [first.x]}, max_evaluations=2)
+    env = gym.make("BSR/RexTurn-v0", controller="sensor", prelude=[first.x]).unwrapped
+    assert env.start_state is not env.body.rest
+    assert env.evaluate(after.x)[0] == after.fitness
