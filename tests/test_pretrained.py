@@ -26,11 +26,22 @@ def test_a_shipped_controller_reaches_its_recorded_fitness_and_bars(name):
     assert {"optimizer", "seed", "budget", "evaluations", "seconds"} <= set(shipped.provenance)
 
 
-def test_rex_s_sequence_starts_each_controller_where_the_last_one_ended():
-    walk, turn, again = (pretrained.load(n) for n in pretrained.SEQUENCES["rex-walk-turn-walk"])
+@pytest.mark.parametrize("sequence", sorted(pretrained.SEQUENCES))
+def test_rex_s_sequence_starts_each_controller_where_the_last_one_ended(sequence):
+    walk, turn, again = (pretrained.load(n) for n in pretrained.SEQUENCES[sequence])
     np.testing.assert_array_equal(turn.env_kwargs["prelude"][0], walk.x)
     np.testing.assert_array_equal(again.env_kwargs["prelude"][1], turn.x)
-    assert pretrained.for_env("BSR/RexWalk-v0").name == "rex-walk"
+    assert turn.env_kwargs.get("backend") == walk.env_kwargs.get("backend") == again.env_kwargs.get("backend")
+    assert pretrained.for_env("BSR/RexWalk-v0").name == "rex-walk"  # the engine of reference's, whatever else ships
+
+
+def test_controllers_found_on_mujoco_say_so():
+    for name in NAMES:
+        shipped = pretrained.load(name)
+        engine = shipped.env_kwargs.get("backend", "pybullet")
+        assert name.endswith("-mujoco") == (engine == "mujoco"), name
+        if engine == "mujoco":
+            assert shipped.provenance["engine"] == "mujoco" and "--backend mujoco" in shipped.provenance["search"]
 
 
 def test_unknown_names_are_refused_with_the_shipped_ones():

@@ -22,7 +22,9 @@ import gymnasium as gym
 import numpy as np
 
 FOLDER = Path(__file__).parent
-SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again")}
+SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
+             # the same three motions searched on MuJoCo (examples/reproduce.py --backend mujoco)
+             "rex-walk-turn-walk-mujoco": ("rex-walk-mujoco", "rex-turn-mujoco", "rex-walk-again-mujoco")}
 
 
 @dataclass(frozen=True)
