@@ -65,8 +65,8 @@ class MujocoWorld:
 
     def __init__(self, config, gui: bool = False, ground: Ground | None = None, visuals: bool = True) -> None:
         if gui:
-            raise ValueError("gui=True is PyBullet's window; on the mujoco backend watch a motion with render_mode or "
-                             "`bsr-gym replay --html`")
+            raise ValueError("gui=True is PyBullet's window; on the mujoco backend watch a motion through render_mode "
+                             "(bsr-gym replay writes it as a GIF)")
         self.config, self.gui, self.visuals = config, False, visuals
         self.terrain = ground if ground is not None else Ground()
         self.step_seconds = 0.0
@@ -122,7 +122,9 @@ class MujocoBody(Simulates):
             self._camera = mujoco.MjvCamera()
             self._camera.azimuth, self._camera.elevation = 130.0, -20.0
             self._camera.distance = 4.0 * self.start_position[2] + 1.0
-        if not live:
+        if live:
+            mujoco.mj_kinematics(self.model, self.data)  # mj_step left the kinematics of the state before it
+        else:
             self.show_pose(position, orientation, angles)
         self._camera.lookat[:] = (position[0], position[1], self.start_position[2] * 0.6)
         self._renderer.update_scene(self.data, camera=self._camera)
