@@ -210,7 +210,9 @@ class ArticulatedBody(Figure):
 
     def actuate(self, target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> None:
         """Set the joint torques of the next step: explicit PD toward ``target``, clipped."""
-        torque = np.clip(self.kp * (target - q) - self.kd * qd, -self.max_torque, self.max_torque)
+        torque = self.kp * (target - q)
+        torque -= self.kd * qd
+        np.minimum(np.maximum(torque, -self.max_torque, out=torque), self.max_torque, out=torque)  # np.clip, cheaper
         p.setJointMotorControlArray(self.id, self.joints, p.TORQUE_CONTROL, forces=torque.tolist(),
                                     physicsClientId=self.world.client)
 
@@ -261,8 +263,9 @@ class ArticulatedMotion(Records):
         self.target = start.command
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint angles and rates now."""
-        return np.array([s[:2] for s in p.getJointStates(self.body.id, self.body.joints, physicsClientId=self.client)]).T
+        """Joint angles and rates now (transposed by zip: half the cost of an array of pairs, every step)."""
+        angles, rates = list(zip(*p.getJointStates(self.body.id, self.body.joints, physicsClientId=self.client)))[:2]
+        return np.array(angles), np.array(rates)
 
     def advance(self, target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> bool:
         """One physics step under PD torques toward ``target`` from the joint state ``q, qd`` that
