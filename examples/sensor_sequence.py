@@ -2,6 +2,7 @@
 
     python examples/sensor_sequence.py              # search the sensor walk, turn, walk (resumable), then report
     python examples/sensor_sequence.py --report     # only the held-out comparison of what has finished
+    python examples/sensor_sequence.py --report --ship   # ship the sensor segments that pass their bars
 
 Rex's shipped time-based walk, turn and walk-again are played one after another from the held-out
 flat set's starts and pushes (bsr_gym.robustness.sequence_report: 24 scenarios, each segment from
@@ -63,7 +64,10 @@ def search(out: Path, budget: int, start: bool = True) -> list[np.ndarray] | Non
     return found
 
 
-def report(out: Path) -> None:
+SHIPPED_AS = ("rex-walk-sensor", "rex-turn-sensor", "rex-walk-again-sensor")  # the sequence rex-walk-turn-walk-sensor
+
+
+def report(out: Path, budget: int, ship: bool = False) -> None:
     from bsr_gym.metrics import motion_report
 
     kinds = {"time-based (shipped)": [(env_id, pretrained.load(name).x, {}) for env_id, name in SEGMENTS]}
@@ -72,11 +76,25 @@ def report(out: Path) -> None:
         print("the sensor segments are not all searched yet")
     else:
         kinds["sensor (searched here)"] = [(env_id, x, {"controller": "sensor"}) for (env_id, _), x in zip(SEGMENTS, sensor)]
+        reports = []
         for k, ((env_id, name), x) in enumerate(zip(SEGMENTS, sensor)):
-            prelude = {"prelude": sensor[:k]} if k else {}
-            checked = motion_report(env_id, x, {"controller": "sensor", **prelude})
+            kwargs = {"controller": "sensor", **({"prelude": sensor[:k]} if k else {})}
+            checked = motion_report(env_id, x, kwargs)
+            reports.append((env_id, kwargs, x, checked))
             print(f"sensor {name}: fitness {checked.fitness:.4f} from the nominal start, paper bars passed: {checked.passed}")
             print("\n".join(checked.lines()))
+        if ship and all(r[3].passed for r in reports):
+            for k, ((env_id, kwargs, x, checked), (_, teacher)) in enumerate(zip(reports, SEGMENTS)):
+                folder = out / f"{k}-{teacher}"
+                history = optimizers.load_history(folder)
+                seed = json.loads((out / f"{k}-{teacher}.seed.json").read_text())
+                provenance = {"optimizer": "shc", "seed": k, "budget": budget, "evaluations": len(history),
+                              "seconds": round(float(history["elapsed"][-1]), 1), "segment": k,
+                              "seeded_from": teacher, "seed_evaluations": seed["evaluations"],
+                              "seed_seconds": seed["seconds"], "seed_fitness": seed["fitness"],
+                              "search": "python examples/sensor_sequence.py"}
+                print("shipped", pretrained.save(SHIPPED_AS[k], env_id, kwargs, x, checked.fitness, provenance, checked,
+                                                 default=False))
     for kind, segments in kinds.items():
         results = sequence_report(segments)
         falls = [sum(r.fell_in == k for r in results) for k in range(len(SEGMENTS))]
@@ -89,11 +107,12 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=2000, help="shc evaluations per segment")
     parser.add_argument("--out", default="runs/sensor-sequence")
     parser.add_argument("--report", action="store_true")
+    parser.add_argument("--ship", action="store_true", help="ship the sensor walk, turn, walk if all pass their bars")
     args = parser.parse_args()
     out = Path(args.out)
     if not args.report:
         search(out, args.budget)
-    report(out)
+    report(out, args.budget, args.ship)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,9 @@ import numpy as np
 FOLDER = Path(__file__).parent
 SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
              # the same three motions searched on MuJoCo (examples/reproduce.py --backend mujoco)
-             "rex-walk-turn-walk-mujoco": ("rex-walk-mujoco", "rex-turn-mujoco", "rex-walk-again-mujoco")}
+             "rex-walk-turn-walk-mujoco": ("rex-walk-mujoco", "rex-turn-mujoco", "rex-walk-again-mujoco"),
+             # the same three as sensor BSR controllers (examples/sensor_sequence.py)
+             "rex-walk-turn-walk-sensor": ("rex-walk-sensor", "rex-turn-sensor", "rex-walk-again-sensor")}
 
 
 @dataclass(frozen=True)
