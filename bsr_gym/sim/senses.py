@@ -5,15 +5,19 @@ of the root rod, each 3D in the root's own frame; the normal contact force and t
 impulse at every possible contact point; the Euler angles of every joint. For Bob the Biped that
 is 1 + 3 + 3 + 3 + 2 + 2 + 20 = 34 senses.
 
-- Contact force: the sum of PyBullet's normal forces at the contact sphere (N), as solved in
+- Contact force: the sum of the engine's normal forces at the contact sphere (N), as solved in
   the previous step; the first step of a motion reads none (before any step PyBullet still
   reports the contacts where the previous motion ended, which would leak between evaluations).
+  :class:`Senses` is the engine-free part; :class:`PybulletSenses` reads PyBullet, and
+  :class:`bsr_gym.sim.mujoco_body.MujocoSenses` MuJoCo.
 - Collision impulse: the rise of that force since the last reading times the reading period
   (N s), zero while the force holds or falls, so it marks impacts.
 - Every sense passes a first-order low-pass filter with time constant ``FILTER_TAU`` (cutoff
   about 3 Hz) and is mapped linearly onto [-1, 1] from the documented range below, then clipped.
 """
 from __future__ import annotations
+
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -28,7 +32,7 @@ def sense_count(spec) -> int:
     return 10 + 2 * len(spec.contact_points) + spec.n_angles
 
 
-class Senses:
+class Senses(ABC):
     """Reads, filters and normalizes the senses of one figure each step; what an engine reports
     (the state, the contact forces) is read by its subclass's :meth:`_measure`."""
 
@@ -61,11 +65,11 @@ class Senses:
         """How often :meth:`read` is called (s): the filter and the impulse use it."""
         self.dt, self.keep = period, np.exp(-period / FILTER_TAU)
 
+    @abstractmethod
     def _measure(self, raw: np.ndarray, first: bool) -> None:
         """Fill ``raw[:10 + n_contacts]``: the centre of mass's height, the root's velocity, angular
         velocity and up vector in its own frame, each contact sphere's normal force (none on the
         ``first`` reading of a motion)."""
-        raise NotImplementedError
 
     def read(self, q: np.ndarray) -> np.ndarray:
         """The filtered, normalized senses now (``q``: the joint angles just read)."""
