@@ -17,8 +17,8 @@ import numpy as np
 from bsr_gym.engines import pybullet as p
 from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.sim.rods import (  # noqa: F401  (the state and trajectory are imported from here too)
-    AXES, CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates, depth_first,
-    orientation_along, pd_gains, rod_inertia)
+    AXES, CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates, blew_up,
+    depth_first, fallen, orientation_along, pd_gains, rod_inertia)
 from bsr_gym.sim.senses import PybulletSenses
 from bsr_gym.sim.world import World
 
@@ -286,11 +286,10 @@ class ArticulatedMotion(Records):
             self.samples.append((i, body.center_of_mass(), position, orientation))
             if self.track_feet:
                 self.feet.append(body.foot_positions())
-            if not np.abs(qd).max() < DIVERGENCE_JOINT_SPEED or not np.isfinite(position).all():
+            if blew_up(qd, position):
                 self.diverged = self.ended = True
                 return True
-            up_z = 1.0 - 2.0 * (orientation[0] ** 2 + orientation[1] ** 2)  # R[2, 2] of the quaternion
-            if up_z < body.spec.fall_tilt_cos or position[2] < self.fall_z:
+            if fallen(body.spec, position, orientation, self.fall_z):
                 self.fell = True
                 self.ended = self.stop_on_fall
         self.ended = self.ended or i == self.n_steps

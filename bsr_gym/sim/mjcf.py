@@ -20,8 +20,8 @@ The figure is the one PyBullet builds (:mod:`bsr_gym.sim.articulated`), number f
 - each rod is also drawn as a capsule that neither collides nor weighs (MuJoCo's own renderer,
   where frames are drawn without PyBullet).
 
-Sensors carry what a motion records, so batches through ``mujoco.rollout`` need no Python per
-step: the centre of mass (``subtreecom`` of the root) and each foot sphere's centre.
+A motion reads what it records off MjData (sites mark the contact spheres' centres), so the
+model has no sensors: they would be computed at every step, in the hot loop.
 """
 from __future__ import annotations
 
@@ -90,9 +90,6 @@ def figure_xml(spec: ArticulatedSpec, config, ground: Ground) -> str:
     actuators = [f'    <position name="{name}" joint="{name}" kp="{g!r}" kv="{d!r}" forcelimited="true" '
                  f'forcerange="{-t!r} {t!r}"/>' for name, g, d, t in zip(angle_names, kp.tolist(), kd.tolist(),
                                                                           torque.tolist())]
-    feet = [spec.contact_points[k] for k in spec.foot_indices]
-    sensors = [f'    <subtreecom name="com" body="{rods[0].name}"/>']
-    sensors += [f'    <framepos name="foot{k}" objtype="site" objname="{name}@{f:g}"/>' for k, (name, f) in enumerate(feet)]
     return "\n".join([
         f'<mujoco model="{spec.name}">',
         '  <compiler angle="radian" autolimits="true"/>',
@@ -109,6 +106,5 @@ def figure_xml(spec: ArticulatedSpec, config, ground: Ground) -> str:
         *body(0, 2),
         "  </worldbody>",
         "  <actuator>", *actuators, "  </actuator>",
-        "  <sensor>", *sensors, "  </sensor>",
         "</mujoco>",
     ])

@@ -24,7 +24,7 @@ import numpy as np
 from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.scenarios import Ground
 from bsr_gym.sim.mjcf import figure_xml
-from bsr_gym.sim.rods import CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates
+from bsr_gym.sim.rods import CHECK_EVERY, ArticulatedTrajectory, FigureState, Records, Simulates, blew_up, fallen
 from bsr_gym.sim.senses import Senses
 
 def _log_warning(message: str) -> None:
@@ -165,12 +165,14 @@ class MujocoBody(Simulates):
         return out
 
     # -- what the tasks and senses read ---------------------------------------------------------
-    def center_of_mass(self) -> np.ndarray:
-        """The centre of mass as the last kinematics left it (after :meth:`MujocoMotion.advance`'s checks, or a pose)."""
-        return self._mass_share @ self.data.xipos[self.bodies]
+    def center_of_mass(self, data: mujoco.MjData | None = None) -> np.ndarray:
+        """The centre of mass as the last kinematics of ``data`` (the body's own by default) left it
+        (after :meth:`MujocoMotion.advance`'s checks, or a pose)."""
+        return self._mass_share @ (self.data if data is None else data).xipos[self.bodies]
 
-    def foot_positions(self) -> np.ndarray:
-        soles = self.data.site_xpos[self.foot_sites] - (0.0, 0.0, self.spec.contact_radius)
+    def foot_positions(self, data: mujoco.MjData | None = None) -> np.ndarray:
+        """The soles (feet, 3) as the last kinematics of ``data`` left them (z: above the ground)."""
+        soles = (self.data if data is None else data).site_xpos[self.foot_sites] - (0.0, 0.0, self.spec.contact_radius)
         if not self.world.terrain.flat:
             soles[:, 2] -= self.world.terrain.height_at(soles[:, :2])
         return soles
@@ -265,12 +267,11 @@ class MujocoMotion(Records):
             self.samples.append((i, body.center_of_mass(), position, orientation))
             if self.track_feet:
                 self.feet.append(body.foot_positions())
-            bad = any(d.warning[w].number for w in _BAD)  # MuJoCo resets a blown-up state; that is a divergence
-            if bad or not np.abs(d.qvel[body.dofs]).max() < DIVERGENCE_JOINT_SPEED or not np.isfinite(position).all():
+            reset = any(d.warning[w].number for w in _BAD)  # MuJoCo resets a blown-up state; that is a divergence
+            if reset or blew_up(d.qvel[body.dofs], position):
                 self.diverged = self.ended = True
                 return True
-            x, y = orientation[0], orientation[1]
-            if 1.0 - 2.0 * (x * x + y * y) < body.spec.fall_tilt_cos or position[2] < self.fall_z:
+            if fallen(body.spec, position, orientation, self.fall_z):
                 self.fell = True
                 self.ended = self.stop_on_fall
         self.ended = self.ended or i == self.n_steps
@@ -366,18 +367,13 @@ class Rollouts:
             d.qpos[:] = q
             mujoco.mj_kinematics(body.model, d)
             position, orientation = tuple(q[0:3].tolist()), _xyzw(q[3:7])
-            samples.append((int(i), body._mass_share @ d.xipos[body.bodies], position, orientation))
+            samples.append((int(i), body.center_of_mass(d), position, orientation))
             if track_feet:
-                soles = d.site_xpos[body.foot_sites] - (0.0, 0.0, spec.contact_radius)
-                if not body.world.terrain.flat:
-                    soles[:, 2] -= body.world.terrain.height_at(soles[:, :2])
-                feet.append(soles)
-            if (i >= blown or not np.abs(qvel[i - 1][body.dofs]).max() < DIVERGENCE_JOINT_SPEED
-                    or not np.isfinite(position).all()):
+                feet.append(body.foot_positions(d))
+            if i >= blown or blew_up(qvel[i - 1][body.dofs], position):
                 diverged, end = True, i
                 break
-            x, y = orientation[0], orientation[1]
-            if 1.0 - 2.0 * (x * x + y * y) < spec.fall_tilt_cos or position[2] < fall_z:
+            if fallen(spec, position, orientation, fall_z):
                 fell = True
                 if stop_on_fall:
                     end = i

@@ -14,6 +14,18 @@ DIVERGENCE_JOINT_SPEED = 95.0  # rad/s: no limb turns that fast physically; PyBu
 CHECK_EVERY = 10  # steps between fall/divergence checks and recorded samples
 
 
+def blew_up(rates: np.ndarray, position) -> bool:
+    """A motion's divergence check: a joint turning at DIVERGENCE_JOINT_SPEED or faster, or NaN."""
+    return not np.abs(rates).max() < DIVERGENCE_JOINT_SPEED or not np.isfinite(position).all()
+
+
+def fallen(spec, position, orientation, fall_z: float) -> bool:
+    """A motion's fall check: the root's up axis tilted past the spec's ``fall_tilt_cos`` (R[2, 2]
+    of its quaternion x, y, z, w), or the root below ``fall_z``."""
+    up_z = 1.0 - 2.0 * (orientation[0] ** 2 + orientation[1] ** 2)
+    return up_z < spec.fall_tilt_cos or position[2] < fall_z
+
+
 @dataclass
 class FigureState:
     """Everything needed to continue a motion exactly: body state and commanded angles."""
