@@ -17,8 +17,8 @@ import numpy as np
 from bsr_gym.engines import pybullet as p
 from bsr_gym.characters.articulated import ArticulatedSpec
 from bsr_gym.sim.rods import (  # noqa: F401  (the state and trajectory are imported from here too)
-    AXES, CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates, blew_up,
-    depth_first, fallen, orientation_along, pd_gains, rod_inertia)
+    AXES, CHECK_EVERY, DIVERGENCE_JOINT_SPEED, ArticulatedTrajectory, FigureState, Records, Simulates, depth_first,
+    orientation_along, pd_gains, rod_inertia)
 from bsr_gym.sim.senses import PybulletSenses
 from bsr_gym.sim.world import World
 
@@ -283,14 +283,7 @@ class ArticulatedMotion(Records):
                                np.array([s[0] for s in p.getJointStates(body.id, body.joints, physicsClientId=c)])))
         if i % CHECK_EVERY == 0 or i == self.n_steps:
             position, orientation = p.getBasePositionAndOrientation(body.id, physicsClientId=c)
-            self.samples.append((i, body.center_of_mass(), position, orientation))
-            if self.track_feet:
-                self.feet.append(body.foot_positions())
-            if blew_up(qd, position):
-                self.diverged = self.ended = True
+            if self.sample(i, position, orientation, qd):
                 return True
-            if fallen(body.spec, position, orientation, self.fall_z):
-                self.fell = True
-                self.ended = self.stop_on_fall
         self.ended = self.ended or i == self.n_steps
         return self.ended

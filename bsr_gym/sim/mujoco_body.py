@@ -264,16 +264,9 @@ class MujocoMotion(Records):
         if i % CHECK_EVERY == 0 or i == self.n_steps:
             mujoco.mj_kinematics(m, d)  # mj_step leaves the kinematics of the state before its integration
             position, orientation = tuple(d.qpos[0:3].tolist()), _xyzw(d.qpos[3:7])
-            self.samples.append((i, body.center_of_mass(), position, orientation))
-            if self.track_feet:
-                self.feet.append(body.foot_positions())
             reset = any(d.warning[w].number for w in _BAD)  # MuJoCo resets a blown-up state; that is a divergence
-            if reset or blew_up(d.qvel[body.dofs], position):
-                self.diverged = self.ended = True
+            if self.sample(i, position, orientation, d.qvel[body.dofs], reset):
                 return True
-            if fallen(body.spec, position, orientation, self.fall_z):
-                self.fell = True
-                self.ended = self.stop_on_fall
         self.ended = self.ended or i == self.n_steps
         return self.ended
 

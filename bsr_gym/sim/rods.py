@@ -158,8 +158,25 @@ class Simulates:
 
 
 class Records:
-    """What every engine's motion shares: the trajectory of its samples (a subclass keeps
-    ``samples`` of (step, centre of mass, root position, root orientation), ``poses``, ``feet``)."""
+    """What every engine's motion shares: its samples with their checks, and the trajectory of
+    them (a subclass keeps ``samples`` of (step, centre of mass, root position, root
+    orientation), ``poses``, ``feet``, and the flags)."""
+
+    def sample(self, i: int, position, orientation, rates: np.ndarray, reset: bool = False) -> bool:
+        """Keep the sample of step ``i`` (the body's kinematics are those of now) and check it:
+        True when the motion diverged here (``reset``: the engine reset a blown-up state); a fall
+        sets ``fell``, and ends the motion when it stops on falls."""
+        body = self.body
+        self.samples.append((i, body.center_of_mass(), position, orientation))
+        if self.track_feet:
+            self.feet.append(body.foot_positions())
+        if reset or blew_up(rates, position):
+            self.diverged = self.ended = True
+            return True
+        if fallen(body.spec, position, orientation, self.fall_z):
+            self.fell = True
+            self.ended = self.stop_on_fall
+        return False
 
     def trajectory(self, with_final: bool = True) -> ArticulatedTrajectory:
         """The samples so far (every ``CHECK_EVERY`` steps, the start and the last step), and
