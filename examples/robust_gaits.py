@@ -76,6 +76,18 @@ TASKS = {
         Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
         Stage(20.0, 8, "cmaes", 4000, {"sigma0": 0.05}, seed=3),
     ), env_kwargs={"controller": "time"}),
+    # Bob on MuJoCo, from the walkers found there (bob-biped-mujoco passes the paper's bars with room
+    # where its time-based teacher did not): the same curricula, the claim tested on the second engine
+    "bob-sensor-mujoco": Task("BSR/BobBiped-v0", "bob-biped-mujoco", (
+        Stage(6.0, 4, "shc", 3000, scenario_options=BOB_FORWARD),
+        Stage(10.0, 6, "shc", 4000, seed=2, scenario_options=BOB_WIDER),
+        Stage(20.0, 8, "shc", 4000, seed=3),
+    ), env_kwargs={"backend": "mujoco"}),
+    "bob-time-mujoco": Task("BSR/BobBiped-v0", "bob-biped-time-mujoco", (
+        Stage(6.0, 4, "cmaes", 3000, {"sigma0": 0.05}, scenario_options=BOB_FORWARD),
+        Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
+        Stage(20.0, 8, "cmaes", 4000, {"sigma0": 0.05}, seed=3),
+    ), env_kwargs={"controller": "time", "backend": "mujoco"}),
     # the quadrupeds' sensor controllers, from sensor seeds of their robust time-based gaits, in the
     # time-based stages' curriculum: sensor against time-based on the same held-out tests
     "rex-sensor": Task("BSR/RexWalk-v0", None, (
@@ -146,7 +158,8 @@ def sensor_seed(name: str, out: Path) -> np.ndarray:
 
 SHIPPED_AS = {"rex-time": "rex-walk-robust", "cujo-time": "cujo-bound-robust", "bob-sensor": "bob-biped-robust",
               "bob-time": "bob-biped-time-robust", "bob-symmetric": "bob-biped-symmetric-robust",
-              "rex-sensor": "rex-walk-sensor-robust", "cujo-sensor": "cujo-bound-sensor-robust"}
+              "rex-sensor": "rex-walk-sensor-robust", "cujo-sensor": "cujo-bound-sensor-robust",
+              "bob-sensor-mujoco": "bob-biped-mujoco-robust", "bob-time-mujoco": "bob-biped-time-mujoco-robust"}
 
 
 def stage_folders(out: Path, name: str) -> list[Path]:
