@@ -42,14 +42,9 @@ SEARCHES = {
 }
 
 
-def finished(folder: Path) -> bool:
-    status = folder / "status.json"
-    return status.exists() and bool(json.loads(status.read_text()).get("finished"))
-
-
 def run(name: str, out: Path) -> None:
     search, folder = SEARCHES[name], out / name
-    if finished(folder):
+    if optimizers.RunFolder(folder).finished:
         return
     resume = (folder / "checkpoint.pkl").exists()
     if not resume and folder.exists():
@@ -71,7 +66,7 @@ def report(out: Path, names: list[str], ship: bool, media: Path | None) -> None:
     shipped: set[str] = set()
     for name in names:
         search, folder = SEARCHES[name], out / name
-        if not finished(folder):
+        if not optimizers.RunFolder(folder).finished:
             print(f"{name}: not finished")
             continue
         history = optimizers.load_history(folder)

@@ -123,8 +123,7 @@ def run_search(name: str, optimizer: str, out: Path, workers: int, seed: int, st
         folder = out / name / runs / f"{segment}-{env_id.split('/')[1]}"
         kwargs = {**search.env_kwargs, **engine_kwargs(backend),
                   **({"prelude": [x.tolist() for x in prelude]} if prelude else {})}
-        status = folder / "status.json"
-        finished = status.exists() and json.loads(status.read_text()).get("finished")
+        finished = optimizers.RunFolder(folder).finished
         if not finished and not start:
             raise FileNotFoundError(f"{folder} holds no finished search")
         if not finished:

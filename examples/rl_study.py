@@ -96,8 +96,7 @@ def run(job: tuple) -> str:
 
     env_id, label, seed, steps, out = job
     folder = folder_of(Path(out), env_id, label, seed)
-    status = folder / "status.json"
-    if status.exists() and json.loads(status.read_text()).get("finished"):
+    if optimizers.RunFolder(folder).finished:
         return str(folder)
     _, _, optimizer, where, hyperparameters = METHODS[label]
     run_on, env_kwargs = target(env_id, where)
@@ -128,7 +127,7 @@ def report(out: Path, steps: int, seeds: int) -> None:
     import gymnasium as gym
 
     import bsr_gym  # noqa: F401
-    from bsr_gym.optimizers import load_history, plots
+    from bsr_gym.optimizers import RunFolder, load_history, plots
 
     lines = [f"Budget: {steps:,} simulation steps per run; fitness over the finished seeds: mean [min, max].", ""]
     for env_id in ENVS:
@@ -141,8 +140,7 @@ def report(out: Path, steps: int, seeds: int) -> None:
         groups = {}
         for label, (representation, family, _, where, _) in METHODS.items():
             folders = [folder_of(out, env_id, label, s) for s in range(seeds)]
-            done = [f for f in folders if (f / "status.json").exists()
-                    and json.loads((f / "status.json").read_text()).get("finished")]
+            done = [f for f in folders if RunFolder(f).finished]
             done = [f for f in done if len(load_history(f))]  # a budget under one episode per env records none
             if not done:
                 lines.append(f"| {label} | {representation} | {family} | 0 | | | |")

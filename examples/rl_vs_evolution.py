@@ -46,8 +46,7 @@ def run(job: tuple) -> dict:
     from bsr_gym import optimizers
     env_id, label, seed, steps, out = job
     folder = folder_of(Path(out), env_id, label, seed)
-    status = folder / "status.json"
-    if not (status.exists() and json.loads(status.read_text()).get("finished")):
+    if not optimizers.RunFolder(folder).finished:
         optimizer, per_step = METHODS[label]
         started = time.perf_counter()
         result = optimizers.optimize(bsr_gym.control_twin(env_id) if per_step else env_id, optimizer, steps=steps,

@@ -122,8 +122,7 @@ def run_task(name: str, out: Path, workers: int) -> Path:
     folder = None
     for index, stage in enumerate(task.stages):
         folder = out / name / f"{index}-{stage.horizon:g}s-{stage.n_scenarios}"
-        status = folder / "status.json"
-        if not (status.exists() and json.loads(status.read_text()).get("finished")):
+        if not optimizers.RunFolder(folder).finished:
             resume = (folder / "checkpoint.pkl").exists()
             if not resume and folder.exists():
                 shutil.rmtree(folder)  # killed before its first checkpoint: start it again
@@ -173,8 +172,7 @@ def report(out: Path, names: list[str], ship: bool, media: Path | None) -> None:
 
     for name in names:
         task, folders = TASKS[name], stage_folders(out, name)
-        if not all((f / "status.json").exists() and json.loads((f / "status.json").read_text()).get("finished")
-                   for f in folders):
+        if not all(optimizers.RunFolder(f).finished for f in folders):
             print(f"{name}: not finished")
             continue
         x = np.array(json.loads((folders[-1] / "best.json").read_text())["x"], float)

@@ -31,18 +31,13 @@ from bsr_gym.robustness import sequence_report
 SEGMENTS = (("BSR/RexWalk-v0", "rex-walk"), ("BSR/RexTurn-v0", "rex-turn"), ("BSR/RexWalk-v0", "rex-walk-again"))
 
 
-def finished(folder: Path) -> bool:
-    status = folder / "status.json"
-    return status.exists() and json.loads(status.read_text()).get("finished", False)
-
-
 def search(out: Path, budget: int, start: bool = True) -> list[np.ndarray] | None:
     """The sensor controllers of the three segments, searching (or resuming) what is not done."""
     found: list[np.ndarray] = []
     for k, (env_id, teacher) in enumerate(SEGMENTS):
         folder = out / f"{k}-{teacher}"
         kwargs = {"controller": "sensor", **({"prelude": [x.tolist() for x in found]} if found else {})}
-        if not finished(folder):
+        if not optimizers.RunFolder(folder).finished:
             if not start:
                 return None
             seed_path = out / f"{k}-{teacher}.seed.json"

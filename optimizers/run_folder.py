@@ -161,6 +161,11 @@ class RunFolder:
             return {}
         return self._read("status.json", "status", "", lambda path: json.loads(path.read_text()))
 
+    @property
+    def finished(self) -> bool:
+        """Whether the run reached its budget (what scripts check before starting or resuming it)."""
+        return bool(self.status().get("finished"))
+
     def write_status(self, **status: Any) -> None:
         write_atomic(self.path / "status.json", json.dumps(status, default=jsonable))
 
