@@ -3,6 +3,7 @@
     python examples/rl_study.py                      # the study: 3 figures x 9 methods x 3 seeds, resumable
     python examples/rl_study.py --steps 20000 --seeds 1 --out runs/rl-study-smoke   # a smoke-sized run
     python examples/rl_study.py --report             # the table and the curves of what has finished
+    python examples/rl_study.py --records docs/rl_study_results   # the study's records (what the docs report)
 
 The two questions the small comparison (examples/rl_vs_evolution.py) mixed are separated:
 **representation** (a BSR controller, the whole motion in one vector; or a neural policy acting at
@@ -16,7 +17,13 @@ every 48 Hz control step of the per-step twin) by **optimizer** (evolution or gr
 Every run gets the same budget of simulation steps (an evaluation or episode ended by a fall costs
 only the steps it simulated), seeds 0..N-1, one core, and a run folder under ``--out``. Killed, it
 resumes from its last checkpoint on the next start (searches exactly; SB3 agents from their saved
-agent, replay buffer and normalization statistics, see bsr_gym/optimizers/per_step.py).
+agent, replay buffer and normalization statistics, see optimizers/per_step.py).
+
+A finished run leaves a **record** (``--records``, default ``<out>/records``): one small JSON file
+with what the report needs (the best-so-far curve at every improvement, which is the whole curve,
+the replayable fitness, the wall time). The report reads only records, and a run whose record
+exists is done: the records of the repository (``docs/rl_study_results``) carry the study from one
+machine or session to the next without the run folders (checkpoints, replay buffers).
 
 Hyperparameters of PPO and SAC on the twins: rl-baselines3-zoo's tuned PyBullet locomotion
 settings (hyperparams/ppo.yml and sac.yml, ``AntBulletEnv-v0``: a quadruped in PyBullet, the
@@ -90,14 +97,53 @@ def folder_of(out: Path, env_id: str, label: str, seed: int) -> Path:
     return out / env_id.split("/")[1] / f"{label.replace(' ', '-')}-{seed}"
 
 
+def record_of(records: Path, env_id: str, label: str, seed: int, steps: int) -> Path:
+    """Where a run's record is: by budget, so a smoke-sized run never stands for a full one."""
+    return records / f"steps-{steps}" / env_id.split("/")[1] / f"{label.replace(' ', '-')}-{seed}.json"
+
+
+def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
+    """Write a finished run's record: the history rows where the best so far changed, and the last
+    (the best-so-far curve exactly, a few hundred rows at most), and its replayable fitness."""
+    from bsr_gym.optimizers import load_history
+
+    history = load_history(folder)
+    if not len(history):  # a budget under one episode per env records none
+        return
+    best = history["best"]
+    rows = np.flatnonzero(np.r_[True, best[1:] != best[:-1]])
+    rows = np.union1d(rows, [len(history) - 1])
+    columns = {name: history[name][rows].tolist() for name in ("index", "best", "elapsed", "steps")}
+    record = dict(job, evaluations=len(history), replayable=replayable(folder, where), history=columns)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(".part")
+    partial.write_text(json.dumps(record, indent=1))
+    os.replace(partial, path)  # a record is whole or absent, whenever the study is killed
+
+
+def history_of(record: dict) -> np.ndarray:
+    """A record's curve as the structured history the plots take."""
+    columns = record["history"]
+    history = np.zeros(len(columns["best"]), dtype=[(name, float) for name in columns])
+    for name, values in columns.items():
+        history[name] = values
+    return history
+
+
 def run(job: tuple) -> str:
-    """One run on one core: new, resumed after a kill, or skipped when finished."""
+    """One run on one core: new, resumed after a kill, or skipped when its record exists."""
     from bsr_gym import optimizers
 
-    env_id, label, seed, steps, out = job
+    env_id, label, seed, steps, out, records = job
     folder = folder_of(Path(out), env_id, label, seed)
+    record = record_of(Path(records), env_id, label, seed, steps)
+    if record.is_file():
+        return str(record)
+    _, _, optimizer, where, hyperparameters = METHODS[label]
+    description = {"env_id": env_id, "method": label, "seed": seed, "steps_budget": steps}
     if optimizers.RunFolder(folder).finished:
-        return str(folder)
+        recorded(folder, where, record, description)
+        return str(record)
     _, _, optimizer, where, hyperparameters = METHODS[label]
     run_on, env_kwargs = target(env_id, where)
     started = time.perf_counter()
@@ -111,7 +157,8 @@ def run(job: tuple) -> str:
         return str(folder)
     print(f"{env_id} {label} seed {seed}: best {result.best_fitness:.3f} in {time.perf_counter() - started:.0f} s",
           flush=True)
-    return str(folder)
+    recorded(folder, where, record, description)
+    return str(record)
 
 
 def replayable(folder: Path, where: str) -> float:
@@ -123,13 +170,14 @@ def replayable(folder: Path, where: str) -> float:
     return policy_return(folder) if where == "twin" else float(load_history(folder)["best"][-1])
 
 
-def report(out: Path, steps: int, seeds: int) -> None:
+def report(records: Path, steps: int, seeds: int) -> None:
+    """The table (``table.md``) and the curves of every recorded run of a budget, beside their records."""
     import gymnasium as gym
 
     import bsr_gym  # noqa: F401
-    from bsr_gym.optimizers import RunFolder, load_history, plots
+    from bsr_gym.optimizers import plots
 
-    lines = [f"Budget: {steps:,} simulation steps per run; fitness over the finished seeds: mean [min, max].", ""]
+    lines = [f"Budget: {steps:,} simulation steps per run; fitness over the recorded seeds: mean [min, max].", ""]
     for env_id in ENVS:
         env = gym.make(env_id)
         per_evaluation = env.unwrapped.n_steps
@@ -138,17 +186,16 @@ def report(out: Path, steps: int, seeds: int) -> None:
                   "| method | representation | optimizer | seeds done | best | replayable | wall (s) |",
                   "|---|---|---|---|---|---|---|"]
         groups = {}
-        for label, (representation, family, _, where, _) in METHODS.items():
-            folders = [folder_of(out, env_id, label, s) for s in range(seeds)]
-            done = [f for f in folders if RunFolder(f).finished]
-            done = [f for f in done if len(load_history(f))]  # a budget under one episode per env records none
+        for label, (representation, family, _, _, _) in METHODS.items():
+            paths = [record_of(records, env_id, label, s, steps) for s in range(seeds)]
+            done = [json.loads(p.read_text()) for p in paths if p.is_file()]
             if not done:
                 lines.append(f"| {label} | {representation} | {family} | 0 | | | |")
                 continue
-            histories = [load_history(f) for f in done]
+            histories = [history_of(r) for r in done]
             groups[label] = histories
             best = np.array([h["best"][-1] for h in histories])
-            kept = np.array([replayable(f, where) for f in done])
+            kept = np.array([r["replayable"] for r in done])
             wall = np.mean([h["elapsed"][-1] for h in histories])
             lines.append(f"| {label} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
                          f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
@@ -156,11 +203,12 @@ def report(out: Path, steps: int, seeds: int) -> None:
         lines.append("")
         if groups:
             name = env_id.split("/")[1]
-            plots.spread(groups, out / f"steps_{name}.png", title=f"{env_id}: best so far against steps",
+            plots.spread(groups, records / f"steps-{steps}" / f"steps_{name}.png", title=f"{env_id}: best so far against steps",
                          per_evaluation=per_evaluation)
-            plots.spread(groups, out / f"wall_{name}.png", title=f"{env_id}: best so far against wall time",
+            plots.spread(groups, records / f"steps-{steps}" / f"wall_{name}.png", title=f"{env_id}: best so far against wall time",
                          wall_time=True)
-    (out / "table.md").write_text("\n".join(lines))
+    (records / f"steps-{steps}").mkdir(parents=True, exist_ok=True)
+    (records / f"steps-{steps}" / "table.md").write_text("\n".join(lines))
     print("\n".join(lines))
 
 
@@ -171,20 +219,22 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel, one core each")
     parser.add_argument("--only", nargs="*", choices=sorted(METHODS), default=list(METHODS))
     parser.add_argument("--envs", nargs="*", choices=ENVS, default=list(ENVS))
-    parser.add_argument("--out", default="runs/rl-study")
+    parser.add_argument("--out", default="runs/rl-study", help="the run folders (checkpoints)")
+    parser.add_argument("--records", help="the finished runs' records and the report (default: <out>/records)")
     parser.add_argument("--report", action="store_true", help="only report what has finished")
     args = parser.parse_args()
     out = Path(args.out)
+    records = Path(args.records) if args.records else out / "records"
     if not args.report:
         # the cheap runs first, so the table fills in early; SAC (gradient steps) last
-        jobs = [(env_id, label, seed, args.steps, str(out)) for label in args.only for seed in range(args.seeds)
+        jobs = [(env_id, label, seed, args.steps, str(out), str(records)) for label in args.only for seed in range(args.seeds)
                 for env_id in args.envs]
         jobs.sort(key=lambda job: METHODS[job[1]][3] == "twin")
         started = time.perf_counter()
         with ProcessPoolExecutor(args.jobs) as pool:
             list(pool.map(run, jobs))
         print(f"{len(jobs)} runs in {time.perf_counter() - started:.0f} s")
-    report(out, args.steps, args.seeds)
+    report(records, args.steps, args.seeds)
 
 
 if __name__ == "__main__":

@@ -167,3 +167,32 @@ def test_cli_warm_start_from_a_shipped_controller(tmp_path):
         assert out.returncode == 2 and says in out.stderr, (source, out.stderr)
     out = _cli("train", "BSR/BobBiped-v0", "--x0", "bob-biped-time", "--budget", "2", check=False)
     assert out.returncode == 2 and "found with controller='time'; this run has controller='sensor'" in out.stderr, out.stderr
+
+
+def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_path):
+    """examples/rl_study.py: the record of a finished run draws the run's best-so-far curve exactly
+    (only the rows where it changes are kept), and a run whose record exists is not run again."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    out, records = tmp_path / "runs", tmp_path / "records"
+    job = (JUMP, "BSR cmaes", 0, 6000, str(out), str(records))
+    record = Path(study.run(job))
+    assert record == study.record_of(records, JUMP, "BSR cmaes", 0, 6000) and record.is_file()
+    full = optimizers.load_history(study.folder_of(out, JUMP, "BSR cmaes", 0))
+    kept = study.history_of(json.loads(record.read_text()))
+    assert len(kept) < len(full)
+    x = np.linspace(1, full["steps"][-1], 500)
+
+    def best_so_far(h):  # at any step count, as the plots read it
+        return np.r_[np.nan, h["best"]][np.searchsorted(h["steps"], x, side="right")]
+
+    np.testing.assert_array_equal(best_so_far(kept), best_so_far(full))
+    assert json.loads(record.read_text())["replayable"] == full["best"][-1]
+    stamp = record.stat().st_mtime_ns
+    study.run(job)  # done: neither rerun nor rewritten
+    assert record.stat().st_mtime_ns == stamp
+    assert not list(records.rglob("*.part"))
