@@ -93,9 +93,9 @@ def record_time_motion(sensor_env, time_controller) -> TimeRecording:
     senses.reset()
     senses.set_period(every * dt)
 
-    def play(i: int, q: np.ndarray) -> np.ndarray:
+    def play(i: int, angles) -> np.ndarray:
         if i % every == 0:
-            rows.append((senses.read(q).copy(), active[i], commands[i]))
+            rows.append((senses.read(angles()).copy(), active[i], commands[i]))
         return commands[i]
 
     env.body.simulate(None, env.start_state, policy=play, n_steps=env.n_steps)

@@ -196,3 +196,25 @@ def test_agents_and_neuroevolution_run_on_the_mujoco_twin(tmp_path):
     policy = optimizers.optimize("BSR/RexWalkPolicy-v0", "cmaes", budget=8, seed=0, workers=1,
                                  env_kwargs={"policy": "linear", "twin_kwargs": {"backend": "mujoco", "n_steps": 300}})
     assert np.isfinite(policy.best_fitness)
+
+
+def test_the_compiled_contact_forces_give_numpy_s_bincount_to_the_bit():
+    """MujocoSenses sums each contact's 4 pyramid edges and then each sphere's contacts in a
+    compiled loop: the same floats as numpy's edge sum and bincount it replaced."""
+    from bsr_gym.sim.mujoco_body import _sphere_forces
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        spheres, contacts = int(rng.integers(1, 9)), int(rng.integers(1, 30))
+        sphere_of = np.r_[-1, -1, np.arange(spheres)]  # geoms 0 and 1: the ground and a bump
+        geom = np.stack([rng.integers(0, 2, contacts), rng.integers(2, 2 + spheres, contacts)], axis=1).astype(np.int32)
+        geom[::3] = geom[::3, ::-1]  # either side may be the sphere
+        address = (4 * np.arange(contacts)).astype(np.int32)
+        address[rng.random(contacts) < 0.2] = -1  # a contact the solver left out
+        force = rng.exponential(30.0, 4 * contacts + 4)
+        sphere = np.maximum(sphere_of[geom][:, 0], sphere_of[geom][:, 1])
+        normal = force[address[:, None] + np.arange(4)].sum(axis=1)
+        active = (sphere >= 0) & (address >= 0)
+        out = np.empty(spheres)
+        _sphere_forces(geom, address, force, sphere_of, out)
+        np.testing.assert_array_equal(out, np.bincount(sphere[active], weights=normal[active], minlength=spheres))

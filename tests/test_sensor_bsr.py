@@ -54,10 +54,11 @@ def test_arbitration_picks_the_most_specific_stimulus_and_default_keeps_the_last
 
     rules = (_box(3, -0.2, 0.9, 1.0), _box(3, 0.0, 0.2, 2.0), _box(3, 0.5, 1.0, 3.0))
     policy = SensorBSR(rules).policy(FixedSenses(), np.zeros(2), dt=1.0)  # dt >> tau: commands jump; reads every step
-    assert policy(0, None)[0] == pytest.approx(2.0)  # 0.1 is in rules 0 and 1; rule 1 is smaller
-    assert policy(1, None)[0] == pytest.approx(3.0)  # 0.6 in rules 0 and 2; rule 2 is smaller
-    assert policy(2, None)[0] == pytest.approx(3.0)  # 0.95: only rule 2
-    assert policy(3, None)[0] == pytest.approx(3.0)  # -0.5: no stimulus, the last targets hold
+    angles = lambda: None  # noqa: E731 (the fixed senses ignore the joints)
+    assert policy(0, angles)[0] == pytest.approx(2.0)  # 0.1 is in rules 0 and 1; rule 1 is smaller
+    assert policy(1, angles)[0] == pytest.approx(3.0)  # 0.6 in rules 0 and 2; rule 2 is smaller
+    assert policy(2, angles)[0] == pytest.approx(3.0)  # 0.95: only rule 2
+    assert policy(3, angles)[0] == pytest.approx(3.0)  # -0.5: no stimulus, the last targets hold
     np.testing.assert_array_equal(policy.fired, [False, True, True])
 
 
@@ -154,3 +155,48 @@ def test_a_relevance_rule_without_rivals_has_the_documented_margins():
         width = np.array(r.high) - np.array(r.low)
         assert np.all(width >= 2 * 0.02 - 1e-12), trial
         assert np.all(width <= 2 * 0.15 + 2.0 * 2 * step + 1e-12), trial  # d spans two steps of the path
+
+
+def test_the_compiled_arbitration_and_filter_give_numpy_s_answers_to_the_bit():
+    """The sensor loop's compiled kernels against the numpy they replaced: the rule chosen (ties to
+    the lower index, on a bound exactly, a NaN sense inside none) and the filtered senses' floats."""
+    from bsr_gym.controllers.sensor_bsr import _arbitrate
+    from bsr_gym.sim.senses import _filter
+
+    rng = np.random.default_rng(0)
+    for trial in range(300):
+        rules, senses = int(rng.integers(1, 12)), int(rng.integers(1, 40))
+        a, b = rng.uniform(-1, 1, (2, rules, senses))
+        low, high = np.minimum(a, b), np.maximum(a, b)
+        low[rng.random(low.shape) < 0.3] = -1.0  # wide boxes, so that several hold a point
+        high[rng.random(high.shape) < 0.3] = 1.0
+        if trial % 3 == 0:  # identical boxes: a tie
+            low[-1], high[-1] = low[0], high[0]
+        volume = np.log(np.maximum(high - low, 1e-6)).sum(axis=1)
+        s = rng.uniform(-0.3, 0.3, senses)
+        if trial % 5 == 0:
+            s[0] = low[0, 0]  # on a bound: inside
+        if trial % 7 == 0:
+            s[-1] = np.nan
+        inside = np.maximum(low - s, s - high).max(axis=1) <= 0.0
+        expected = int(np.argmin(np.where(inside, volume, np.inf))) if inside.any() else -1
+        assert _arbitrate(low, high, volume, s) == expected
+
+        n = int(rng.integers(1, 5))
+        raw, q = rng.normal(0, 50, 10 + 2 * n + senses), rng.normal(0, 1, senses)
+        last, center, scale = rng.normal(0, 50, n), rng.normal(0, 1, raw.size), rng.uniform(0.01, 2, raw.size)
+        previous, dt, keep = rng.normal(0, 1, raw.size), 1 / 48, np.exp(-1 / 48 / 0.05)
+        reference = raw.copy()
+        force, impulse = reference[10:10 + n], reference[10 + n:10 + 2 * n]
+        np.subtract(force, last, out=impulse)
+        np.maximum(impulse, 0.0, out=impulse)
+        impulse *= dt
+        reference[10 + 2 * n:] = q
+        normalized = (reference - center) * scale
+        for first in (True, False):
+            filtered = normalized if first else normalized + (previous - normalized) * keep
+            into, last_force = previous.copy(), last.copy()
+            out = _filter(raw.copy(), n, q, last_force, dt, center, scale, into, keep, first)
+            np.testing.assert_array_equal(into, filtered)
+            np.testing.assert_array_equal(out, np.clip(filtered, -1.0, 1.0))
+            np.testing.assert_array_equal(last_force, force)

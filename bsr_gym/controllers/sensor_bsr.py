@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from bsr_gym.controllers.genome import Genome, ParamKind, from_unit, to_unit
@@ -33,6 +34,24 @@ COMMAND_TAU = 0.05  # s
 CONTROL_RATE = 48.0  # Hz
 MIN_WIDTH = 1e-6  # widths below this count as this, so volumes stay finite
 _RECORD_EVERY = 2  # control periods between recorded sense points
+
+
+@numba.njit(cache=True)
+def _arbitrate(low: np.ndarray, high: np.ndarray, log_volume: np.ndarray, s: np.ndarray) -> int:
+    """The most specific rule whose stimulus holds ``s`` (the lowest index on a tie), or -1.
+    One compiled pass: numpy's version was a fifth of a sensor motion's time outside the engine."""
+    chosen, smallest = -1, np.inf
+    for rule in range(low.shape[0]):
+        if log_volume[rule] >= smallest:
+            continue
+        inside = True
+        for k in range(s.shape[0]):
+            if not (low[rule, k] <= s[k] <= high[rule, k]):  # a NaN sense is inside no stimulus
+                inside = False
+                break
+        if inside:
+            chosen, smallest = rule, log_volume[rule]
+    return chosen
 
 
 def steps_per_control(dt: float) -> int:
@@ -81,15 +100,12 @@ class SensorPolicy:
 
     def choose(self, s: np.ndarray) -> int:
         """The rule arbitration picks for sense point ``s``, or -1 when no stimulus contains it."""
-        # the sign of a float difference is exact, so this is exactly low <= s <= high
-        inside = np.maximum(self.low - s, s - self.high).max(axis=1) <= 0.0
-        if not inside.any():
-            return -1
-        return int(np.argmin(np.where(inside, self.log_volume, np.inf)))
+        return _arbitrate(self.low, self.high, self.log_volume, s)
 
-    def __call__(self, i: int, q: np.ndarray) -> np.ndarray:
+    def __call__(self, i: int, angles) -> np.ndarray:
+        """The commanded angles of physics step ``i``; ``angles()`` reads the joints (at the control rate)."""
         if i % self.every == 0:
-            s = self.senses.read(q)
+            s = self.senses.read(angles())
             if self.record_every and i % self.record_every == 0:
                 self.recorded.append(s)
             rule = self.choose(s)

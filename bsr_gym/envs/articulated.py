@@ -251,8 +251,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
         trajectory; ``env.task.score(trajectory)`` is its fitness on this env's task."""
         def drive(stage: _Stage, start: FigureState, n_steps: int, dt: float, common: dict):
             self.policy = None
-            return stage.body.simulate(None, start, policy=lambda i, q: policy(i, q, stage.body), n_steps=n_steps,
-                                       **common)
+            return stage.body.simulate(None, start, policy=lambda i, angles: policy(i, angles(), stage.body),
+                                       n_steps=n_steps, **common)
 
         return self._play(drive, scenario, False, stop_on_fall)
 

@@ -166,15 +166,11 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
 
     def _start(self) -> ArticulatedMotion:
         self.senses.reset()
-        self._read = None
         return self.motion_env.body.motion(self.motion_env.start_state, self.n_steps, timed=self.timed,
                                            track_feet=self.motion_env.task.needs_feet)
 
     def _advance(self, target: np.ndarray) -> bool:
-        # the joints the observation read, if nothing has stepped since (one PyBullet call a control step less)
-        q, qd = self._read if self._read is not None else self.motion.read()
-        self._read = None
-        return self.motion.advance(target, q, qd)
+        return self.motion.advance(target)  # on the joints the observation read, if nothing has stepped since
 
     def _samples(self) -> int:
         return len(self.motion.samples)
@@ -183,8 +179,7 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
         return self.motion.trajectory(with_final=False)
 
     def _observe(self) -> np.ndarray:
-        self._read = self.motion.read()
-        return np.nan_to_num(self.senses.read(self._read[0])).astype(np.float32)
+        return np.nan_to_num(self.senses.read(self.motion.angles())).astype(np.float32)
 
     def _frame(self) -> np.ndarray:
         body = self.motion_env.body

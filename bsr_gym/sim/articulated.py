@@ -241,7 +241,8 @@ class ArticulatedMotion(Records):
     The one-step envs (:meth:`ArticulatedBody.simulate`) and the per-step twins drive the same
     object, so both make the same PyBullet calls in the same order and see the same samples,
     fall checks and divergence checks: a motion is bit for bit the same motion either way.
-    Per step: :meth:`read` the joints, then :meth:`advance` with the target angles.
+    Per step: :meth:`advance` with the target angles (a closed-loop controller reads
+    :meth:`angles` first; the step reuses that reading).
     """
 
     def __init__(self, body: ArticulatedBody, start: FigureState, n_steps: int, stop_on_fall: bool = True,
@@ -261,16 +262,25 @@ class ArticulatedMotion(Records):
         self.steps = 0  # physics steps done
         self.fell = self.diverged = self.ended = False
         self.target = start.command
+        self._read = None  # the joint state angles() read, if nothing has stepped since
+
+    def angles(self) -> np.ndarray:
+        """Joint angles now; the next :meth:`advance` uses this reading (one PyBullet call less)."""
+        self._read = self.read()
+        return self._read[0]
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles and rates now (transposed by zip: half the cost of an array of pairs, every step)."""
         angles, rates = list(zip(*p.getJointStates(self.body.id, self.body.joints, physicsClientId=self.client)))[:2]
         return np.array(angles), np.array(rates)
 
-    def advance(self, target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> bool:
-        """One physics step under PD torques toward ``target`` from the joint state ``q, qd`` that
-        :meth:`read` just gave. Returns True when the motion has ended: the step count reached, a
-        fall (when stopping on falls) or a divergence."""
+    def advance(self, target: np.ndarray, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> bool:
+        """One physics step under PD torques toward ``target`` from the joint state now (``q, qd``
+        if :meth:`read` just gave them). Returns True when the motion has ended: the step count
+        reached, a fall (when stopping on falls) or a divergence."""
+        if q is None:
+            q, qd = self._read if self._read is not None else self.read()
+        self._read = None
         body, c = self.body, self.client
         self.target = target
         if self.steps in self.kicks:

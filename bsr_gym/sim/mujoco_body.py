@@ -19,6 +19,7 @@ import logging
 import time
 
 import mujoco
+import numba
 import numpy as np
 
 from bsr_gym.characters.articulated import ArticulatedSpec
@@ -37,7 +38,22 @@ def _log_warning(message: str) -> None:
 if mujoco.get_mju_user_warning() is None:
     mujoco.set_mju_user_warning(_log_warning)
 
-_BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+_BAD = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL],
+               dtype=int)
+
+
+@numba.njit(cache=True)
+def _sphere_forces(geom, efc_address, efc_force, sphere_of, out):
+    """Each contact sphere's normal force into ``out``: per contact (a sphere against the ground or
+    a bump), the sum of its 4 pyramid edges' forces (condim 3), summed per sphere in contact order
+    (the floats of numpy's bincount over them; compiled, as numpy's dozen calls were a sensor
+    motion's largest cost outside MuJoCo)."""
+    out[:] = 0.0
+    for c in range(geom.shape[0]):
+        sphere = max(sphere_of[geom[c, 0]], sphere_of[geom[c, 1]])
+        address = efc_address[c]
+        if sphere >= 0 and address >= 0:
+            out[sphere] += ((efc_force[address] + efc_force[address + 1]) + efc_force[address + 2]) + efc_force[address + 3]
 
 
 def _xyzw(wxyz) -> tuple:
@@ -233,39 +249,47 @@ class MujocoMotion(Records):
         self.fell = self.diverged = self.ended = False
         self.target = start.command
         self._step = self._timed_step if timed else mujoco.mj_step
+        # views into MjData's buffers, made once: building one is a good part of a microsecond
+        self._ctrl, self._angles, self._rates = d.ctrl, d.qpos[body.qpos], d.qvel[body.dofs]
+        self._warnings = d.warning.number
 
     def _timed_step(self, m, d) -> None:
         start = time.perf_counter()
         mujoco.mj_step(m, d)
         self.body.world.step_seconds += time.perf_counter() - start
 
-    def read(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint angles and rates now (copies: an index array copies, a slice is a view)."""
-        d, body = self.data, self.body
-        if body.contiguous:
-            return d.qpos[body.qpos].copy(), d.qvel[body.dofs].copy()
-        return d.qpos[body.qpos], d.qvel[body.dofs]
+    def angles(self) -> np.ndarray:
+        """Joint angles now (a copy)."""
+        return self._angles.copy() if self.body.contiguous else self.data.qpos[self.body.qpos]
 
-    def advance(self, target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> bool:
-        """One physics step toward ``target`` (the position actuators' PD law). Returns True when
-        the motion has ended: the step count reached, a fall (when stopping on falls) or a divergence."""
-        body, m, d = self.body, self.model, self.data
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles and rates now (copies)."""
+        if self.body.contiguous:  # views into MjData
+            return self._angles.copy(), self._rates.copy()
+        d, body = self.data, self.body
+        return d.qpos[body.qpos], d.qvel[body.dofs]  # an index array copies
+
+    def advance(self, target: np.ndarray, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> bool:
+        """One physics step toward ``target`` (the position actuators' PD law: the joint state
+        ``q, qd`` is MuJoCo's own, so they are not needed). Returns True when the motion has ended:
+        the step count reached, a fall (when stopping on falls) or a divergence."""
+        m, d = self.model, self.data
         self.target = target
         kicked = self.steps in self.kicks
         if kicked:
             self.kicks[self.steps]()
-        d.ctrl[:] = target
+        self._ctrl[:] = target
         self._step(m, d)
         if kicked:
             d.xfrc_applied[:] = 0.0  # a force lasts one step, as PyBullet's does
         self.steps = i = self.steps + 1
         if self.record_every and i % self.record_every == 0:
-            self.poses.append((tuple(d.qpos[0:3].tolist()), _xyzw(d.qpos[3:7]), d.qpos[body.qpos].copy()))
+            self.poses.append((tuple(d.qpos[0:3].tolist()), _xyzw(d.qpos[3:7]), d.qpos[self.body.qpos].copy()))
         if i % CHECK_EVERY == 0 or i == self.n_steps:
             mujoco.mj_kinematics(m, d)  # mj_step leaves the kinematics of the state before its integration
             position, orientation = tuple(d.qpos[0:3].tolist()), _xyzw(d.qpos[3:7])
-            reset = any(d.warning[w].number for w in _BAD)  # MuJoCo resets a blown-up state; that is a divergence
-            if self.sample(i, position, orientation, d.qvel[body.dofs], reset):
+            reset = bool(self._warnings[_BAD].any())  # MuJoCo resets a blown-up state; that is a divergence
+            if self.sample(i, position, orientation, d.qvel[self.body.dofs], reset):
                 return True
         self.ended = self.ended or i == self.n_steps
         return self.ended
@@ -282,7 +306,6 @@ class MujocoSenses(Senses):
         self._sphere_of[body.contact_geoms] = np.arange(len(body.contact_geoms))
         if m.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
             raise ValueError("MujocoSenses reads normal forces off pyramidal friction cones")
-        self._edges = np.arange(4)  # condim 3: a contact's normal force is the sum of its 4 pyramid edges' forces
 
     def _measure(self, raw: np.ndarray, first: bool) -> None:
         body = self.body
@@ -297,13 +320,8 @@ class MujocoSenses(Senses):
         if first or not d.ncon:
             raw[10 : 10 + n] = 0.0
             return
-        contacts = d.contact
-        sphere = self._sphere_of[contacts.geom]  # (ncon, 2): one side is a sphere, the other the ground
-        sphere = np.maximum(sphere[:, 0], sphere[:, 1])
-        address = contacts.efc_address
-        normal = d.efc_force[address[:, None] + self._edges].sum(axis=1)
-        active = (sphere >= 0) & (address >= 0)
-        raw[10 : 10 + n] = np.bincount(sphere[active], weights=normal[active], minlength=n)
+        contacts = d.contact  # one side of each is a sphere, the other the ground
+        _sphere_forces(contacts.geom, contacts.efc_address, d.efc_force, self._sphere_of, raw[10 : 10 + n])
 
 
 class Rollouts:

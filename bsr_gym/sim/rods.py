@@ -142,18 +142,23 @@ class Simulates:
         """Run from ``start`` with ``commands[k]`` (target joint angles) during step k.
 
         A closed-loop controller instead passes ``commands=None``, ``n_steps`` and ``policy``, a
-        callable ``policy(k, joint_angles) -> target angles`` called every step.
+        callable ``policy(k, angles) -> target angles`` called every step, where ``angles()``
+        reads the joint angles now (a controller that senses at a lower rate reads them only then).
         ``record_every`` > 0 also keeps the pose every that many steps (for rendering);
         ``track_feet`` the feet's positions at every sample (for a task that counts steps);
         ``kicks`` the pushes of a scenario (:func:`bsr_gym.sim.pushes.push_schedule`).
         """
         n_steps = len(commands) if commands is not None else int(n_steps)
         motion = self.motion(start, n_steps, stop_on_fall, timed, record_every, track_feet, kicks)
-        read, advance = motion.read, motion.advance
-        for i in range(n_steps):
-            q, qd = read()
-            if advance(commands[i] if policy is None else policy(i, q), q, qd):
-                break
+        advance, angles = motion.advance, motion.angles
+        if policy is None:
+            for i in range(n_steps):
+                if advance(commands[i]):
+                    break
+        else:
+            for i in range(n_steps):
+                if advance(policy(i, angles)):
+                    break
         return motion.trajectory()
 
 

@@ -19,12 +19,33 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 
+import numba
 import numpy as np
 
 from bsr_gym.engines import pybullet as p
 from bsr_gym.sim.mass_spring import body_rotations
 
 FILTER_TAU = 0.05  # s
+
+
+@numba.njit(cache=True)
+def _filter(raw, n, q, last_force, dt, center, scale, filtered, keep, first):
+    """Impulses from the force rise, the angles in, then normalize and low-pass ``raw`` into
+    ``filtered`` (in place); returns the clipped senses. The operations of numpy's elementwise
+    version in the same order (so the same floats), in one compiled pass: numpy's dozen calls on
+    arrays of 34 were a third of a sensor motion's time outside the engine."""
+    for k in range(n):
+        rise = raw[10 + k] - last_force[k]
+        raw[10 + n + k] = (rise if rise > 0.0 else 0.0) * dt
+        last_force[k] = raw[10 + k]
+    raw[10 + 2 * n:] = q
+    out = np.empty(raw.shape[0])
+    for k in range(raw.shape[0]):
+        normalized = (raw[k] - center[k]) * scale[k]
+        value = normalized if first else normalized + (filtered[k] - normalized) * keep
+        filtered[k] = value
+        out[k] = value if not (value < -1.0 or value > 1.0) else (-1.0 if value < -1.0 else 1.0)
+    return out
 
 
 def sense_count(spec) -> int:
@@ -73,21 +94,13 @@ class Senses(ABC):
 
     def read(self, q: np.ndarray) -> np.ndarray:
         """The filtered, normalized senses now (``q``: the joint angles just read)."""
-        raw, n = self._raw, self.n_contacts
-        self._measure(raw, self.filtered is None)
-        force = raw[10 : 10 + n]
-        impulse = raw[10 + n : 10 + 2 * n]
-        np.subtract(force, self.last_force, out=impulse)
-        np.maximum(impulse, 0.0, out=impulse)
-        impulse *= self.dt
-        self.last_force[:] = force
-        raw[10 + 2 * n :] = q
-        normalized = (raw - self.center) * self.scale  # affine, so filtering before or after is the same
-        if self.filtered is None:
-            self.filtered = normalized
-        else:
-            self.filtered = normalized + (self.filtered - normalized) * self.keep
-        return np.clip(self.filtered, -1.0, 1.0)
+        first = self.filtered is None
+        if first:
+            self.filtered = np.empty(self.size)
+        self._measure(self._raw, first)
+        # normalizing is affine, so filtering before or after it is the same
+        return _filter(self._raw, self.n_contacts, np.asarray(q, float), self.last_force, self.dt, self.center,
+                       self.scale, self.filtered, self.keep, first)
 
 
 class PybulletSenses(Senses):
