@@ -19,6 +19,7 @@ from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.envs.base import BSREnv, validate_vector
 from bsr_gym.envs.mr_jello import MrJelloEnv
 from bsr_gym.sim.articulated import ArticulatedMotion
+from bsr_gym.sim.mass_spring import MassSpringMotion
 from bsr_gym.sim.senses import MassSpringSenses
 
 DEFAULT_FRAME_SKIP = 5  # physics steps per control step: 48 Hz at 240 Hz, the sensor controller's rate
