@@ -3,6 +3,7 @@ of an evaluation spent outside the engine's step; and time-based batches through
 
     python benchmarks/bench_mujoco.py              # about a minute
     python benchmarks/bench_mujoco.py --repeat 20
+    python benchmarks/bench_mujoco.py --only a1-walk laikago-walk mini-cheetah-walk
 
 Each task plays its shipped controller (a whole episode on PyBullet; on MuJoCo it may fall
 sooner, so compare the time per physics step, which does not depend on when a motion ends) and
@@ -21,7 +22,8 @@ import bsr_gym  # noqa: F401
 from bsr_gym import pretrained
 from bsr_gym.benchmark import measure
 
-TASKS = ("rex-walk", "cujo-bound", "rex-turn", "bob-biped-time", "bob-biped", "rex-walk-robust")
+TASKS = ("rex-walk", "cujo-bound", "rex-turn", "bob-biped-time", "bob-biped", "rex-walk-robust", "a1-walk", "laikago-walk",
+         "mini-cheetah-walk")
 
 
 def per_step(env, actions: np.ndarray) -> tuple[float, float, float, float]:
@@ -39,10 +41,11 @@ def per_step(env, actions: np.ndarray) -> tuple[float, float, float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="random controllers per task beside the shipped one")
+    parser.add_argument("--only", nargs="*", choices=TASKS, default=list(TASKS))
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     print(f"{'task':16} {'engine':9} {'ms/eval':>8} {'outside':>8} {'us/step':>8} {'steps':>6} {'ratio':>6}")
-    for name in TASKS:
+    for name in args.only:
         shipped = pretrained.load(name)
         rows = {}
         for backend in ("pybullet", "mujoco"):
@@ -55,7 +58,7 @@ def main() -> None:
             ratio = rows["pybullet"][2] / us
             print(f"{name:16} {backend:9} {ms:8.1f} {outside:8.0%} {us:8.2f} {steps:6.0f} {ratio:6.2f}")
     print("\nrollout: 16 random time-based controllers per batch (ms per evaluation; us per physics step)")
-    for name in ("rex-walk", "cujo-bound", "bob-biped-time"):
+    for name in [n for n in ("rex-walk", "cujo-bound", "bob-biped-time", "a1-walk") if n in args.only]:
         shipped = pretrained.load(name)
         for threads in (1, 2):
             env = shipped.make(backend="mujoco", threads=threads).unwrapped

@@ -2,7 +2,7 @@
 both engines: Spearman's rank correlation over random and searched controllers, and whether the
 shipped controllers (found on PyBullet) pass their bars on MuJoCo.
 
-    python benchmarks/mujoco_agreement.py                  # 5 tasks x 200 controllers, a few minutes
+    python benchmarks/mujoco_agreement.py                  # 8 tasks x 200 controllers, ten minutes or so
     python benchmarks/mujoco_agreement.py --random 20 --searched 20 --only rex-walk
 
 The searched controllers are the candidates of a CMA-ES run on PyBullet (``--search``
@@ -23,7 +23,7 @@ import bsr_gym  # noqa: F401
 from bsr_gym import optimizers, pretrained
 from bsr_gym.metrics import motion_report
 
-TASKS = ("rex-walk", "rex-turn", "cujo-bound", "bob-biped", "bob-biped-time")
+TASKS = ("rex-walk", "rex-turn", "cujo-bound", "bob-biped", "bob-biped-time", "a1-walk", "laikago-walk", "mini-cheetah-walk")
 
 
 def searched(shipped, budget: int, count: int) -> np.ndarray:

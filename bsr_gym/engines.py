@@ -46,7 +46,8 @@ def require_pybullet(feature: str) -> None:
     if not HAS_PYBULLET:
         raise MissingEngine(f"{feature} needs PyBullet, which is not installed (pip install pybullet: wheels for "
                             f"Python <= 3.11, Python {sys.version_info.major}.{sys.version_info.minor} here); the rod "
-                            "figures run on backend='mujoco' and the mass-spring figures on backend='numba' without it")
+                            "figures and URDF robots of your own run on backend='mujoco' and the mass-spring figures "
+                            "on backend='numba' without it")
 
 
 def default_backend(kind: str) -> str:

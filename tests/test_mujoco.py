@@ -136,19 +136,21 @@ def test_a_blown_up_mujoco_motion_gets_the_divergence_penalty(tmp_path, monkeypa
 
 
 def test_what_mujoco_does_not_run_says_so():
-    with pytest.raises(ValueError, match="runs on pybullet only, not on backend='mujoco'"):
-        gym.make("BSR/A1Walk-v0", backend="mujoco")
+    with pytest.raises(ValueError, match="unknown backend 'mujoco'; valid: pybullet, numba"):
+        gym.make("BSR/MrJelloJump-v0", backend="mujoco")
     with pytest.raises(ValueError, match="unknown backend 'bullet'.*valid: pybullet, mujoco"):
         gym.make("BSR/RexWalk-v0", backend="bullet")
     with pytest.raises(ValueError, match="gui=True is PyBullet's window"):
         gym.make("BSR/RexWalk-v0", backend="mujoco", gui=True)
 
 
-@pytest.mark.parametrize("name, threads", [("rex-walk", 1), ("bob-biped-time", 2), ("rex-turn", 2), ("cujo-bound", 1)])
+@pytest.mark.parametrize("name, threads", [("rex-walk", 1), ("bob-biped-time", 2), ("rex-turn", 2), ("cujo-bound", 1),
+                                           ("a1-walk", 2)])
 def test_a_rollout_batch_is_the_step_loop_bit_for_bit(name, threads):
     """step_batch of time-based controllers on MuJoCo runs in mujoco.rollout's C loop (threads
     included) and gives what step gives for each alone: fitness and every info entry, falls and
-    a prelude's start (rex-turn starts where rex-walk left Rex) included."""
+    a prelude's start (rex-turn starts where rex-walk left Rex) included; a URDF robot's too (A1
+    does not fall under these controllers: the cut is tested on the rod figures)."""
     from bsr_gym import pretrained
 
     shipped = pretrained.load(name)
@@ -157,7 +159,8 @@ def test_a_rollout_batch_is_the_step_loop_bit_for_bit(name, threads):
     batch = np.vstack([shipped.x, rng.uniform(-1, 1, (5, shipped.x.size)) * 0.5])
     alone = [env.evaluate(x) for x in batch]
     fitnesses, infos = env.step_batch(batch)
-    assert not all(info["steps"] == env.n_steps for _, info in alone)  # some fall: the cut is tested
+    if name != "a1-walk":
+        assert not all(info["steps"] == env.n_steps for _, info in alone)  # some fall: the cut is tested
     for (fitness, info), batched, batched_info in zip(alone, fitnesses, infos):
         assert batched == fitness and batched_info.keys() == info.keys()
         for key, value in info.items():
@@ -196,6 +199,71 @@ def test_agents_and_neuroevolution_run_on_the_mujoco_twin(tmp_path):
     policy = optimizers.optimize("BSR/RexWalkPolicy-v0", "cmaes", budget=8, seed=0, workers=1,
                                  env_kwargs={"policy": "linear", "twin_kwargs": {"backend": "mujoco", "n_steps": 300}})
     assert np.isfinite(policy.best_fitness)
+
+
+ROBOTS = {"unitree_a1": "a1-walk", "laikago": "laikago-walk", "mini_cheetah": "mini-cheetah-walk"}
+
+
+@pytest.mark.parametrize("character", ROBOTS)
+def test_a_urdf_robot_on_mujoco_is_pybullet_s_robot(character):
+    """MuJoCo reads the same URDF: the same links and masses, the same rest pose and start height
+    (within 1 cm: PyBullet's bounding boxes carry a collision margin), it stands still (its feet's
+    senses carry its weight, not a chatter that swings it), and its motors track the shipped
+    walk's commands as PyBullet's do (the joints a mean 0.013-0.029 rad apart over the first 60
+    steps, measured; bar 0.035)."""
+    from bsr_gym import pretrained
+
+    shipped = pretrained.load(ROBOTS[character])
+    envs = {b: shipped.make(backend=b).unwrapped for b in ("pybullet", "mujoco")}
+    bodies = {b: env.body for b, env in envs.items()}
+    assert bodies["mujoco"].masses.sum() == pytest.approx(bodies["pybullet"].masses.sum(), rel=1e-9)
+    assert bodies["mujoco"].start_position[2] == pytest.approx(bodies["pybullet"].start_position[2], abs=0.01)
+    np.testing.assert_array_equal(bodies["mujoco"].rest.angles, bodies["pybullet"].rest.angles)
+    body, rest = bodies["mujoco"], bodies["mujoco"].rest
+    held = body.simulate(np.tile(rest.command, (480, 1)), rest)  # 2 s holding the rest pose
+    assert not held.fell and abs(held.com[-1, 2] - held.com[0, 2]) < 0.03
+    senses = body.senses()
+    senses.reset()
+    raw = np.empty(senses.size)
+    senses._measure(raw, first=False)  # after standing 2 s: the feet carry the robot's weight
+    weight = body.masses.sum() * envs["mujoco"].world.config.gravity
+    assert raw[10:10 + senses.n_contacts].sum() == pytest.approx(weight, rel=0.02)
+    commands = envs["pybullet"].genome.decode(shipped.x).angle_commands(60, 1 / 240, rest.command)
+    angles = {}
+    for backend, b in bodies.items():
+        motion = b.motion(b.rest, 60)
+        angles[backend] = []
+        for command in commands:
+            motion.advance(command)
+            angles[backend].append(motion.read()[0])
+    assert np.abs(np.array(angles["mujoco"]) - np.array(angles["pybullet"])).mean() < 0.035
+    for env in envs.values():
+        env.close()
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"controller": "sensor"}])
+def test_a_urdf_robot_runs_on_mujoco_with_the_contract(kwargs):
+    """Every controller kind on a URDF robot on MuJoCo: the same spaces and info keys as on
+    PyBullet, deterministic, its twin too."""
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("BSR/A1Walk-v0", backend="mujoco", **kwargs)
+    reference = gym.make("BSR/A1Walk-v0", **kwargs)
+    assert env.action_space == reference.action_space
+    check_env(env.unwrapped, skip_render_check=True)
+    x = np.random.default_rng(4).uniform(-1, 1, env.action_space.shape)
+    env.reset(seed=0)
+    reference.reset(seed=0)
+    _, fitness, _, _, info = env.step(x)
+    assert np.isfinite(fitness) and set(info) == set(reference.step(x)[4])
+    assert env.step(x)[1] == fitness
+    env.close()
+    reference.close()
+    twin = gym.make(bsr_gym.control_twin("BSR/A1Walk-v0"), backend="mujoco")
+    observation, _ = twin.reset(seed=0)
+    assert observation.shape == twin.observation_space.shape
+    twin.step(twin.action_space.sample())
+    twin.close()
 
 
 def test_the_compiled_contact_forces_give_numpy_s_bincount_to_the_bit():

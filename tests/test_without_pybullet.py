@@ -1,5 +1,5 @@
 """On Python 3.12, where PyBullet has no wheel, the package installs without it and works on MuJoCo
-(rod figures) and numba (lattices); what needs PyBullet says so in one line.
+(rod figures, a URDF robot of one's own) and numba (lattices); what needs PyBullet says so in one line.
 
 Builds a fresh virtual environment with this machine's Python 3.12 (pyenv's, or python3.12 on
 the PATH) and installs the package from this checkout with its own dependencies only (about a
@@ -48,6 +48,11 @@ SCRIPT = textwrap.dedent("""
     twin = gym.make("BSR/RexWalkControl-v0")
     twin.reset(seed=0)
     assert np.isfinite(twin.step(twin.action_space.sample())[1])
+    robot = gym.make("BSR/A1Walk-v0", character="own_robot/a1.json")  # a URDF beside its character file
+    assert robot.unwrapped.backend == "mujoco"
+    robot.reset(seed=0)
+    assert np.isfinite(robot.step(np.zeros(robot.action_space.shape))[1])
+    print("own URDF robot on", robot.unwrapped.backend)
     for make in (lambda: gym.make("BSR/A1Walk-v0"), lambda: gym.make("BSR/RexWalk-v0", backend="pybullet")):
         try:
             make()
@@ -69,9 +74,11 @@ def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     assert install.returncode == 0, install.stderr[-3000:]
     assert subprocess.run([str(python), "-c", "import pybullet"], capture_output=True).returncode != 0
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    _own_robot(tmp_path / "own_robot")
     run = subprocess.run([str(python), "-c", SCRIPT], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert run.returncode == 0 and run.stdout.endswith("ok\n"), run.stdout + run.stderr[-3000:]
     assert "BSR/RexWalk-v0 mujoco" in run.stdout and "BSR/MrJelloJump-v0 numba" in run.stdout
+    assert "own URDF robot on mujoco" in run.stdout
     cli = venv / "bin" / "bsr-gym"
     train = subprocess.run([str(cli), "train", "BSR/RexWalk-v0", "--optimizer", "cmaes", "--budget", "20", "--workers",
                             "1", "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, cwd=tmp_path,
@@ -87,10 +94,25 @@ def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     assert replay.returncode == 2 and replay.stderr.count("\n") == 1 and "needs PyBullet" in replay.stderr, replay.stderr
 
 
+def _own_robot(folder: Path) -> None:
+    """A1's URDF (collision shapes only: its meshes are visuals) beside a character file of its own."""
+    import json
+
+    from bsr_gym.characters import files
+
+    pybullet_data = pytest.importorskip("pybullet_data")  # the file to copy: this interpreter's PyBullet
+
+    folder.mkdir()
+    shutil.copy(Path(pybullet_data.getDataPath()) / "a1" / "a1.urdf", folder / "a1.urdf")
+    character = json.loads((Path(files.__file__).parent / "data" / "unitree_a1.json").read_text())
+    (folder / "a1.json").write_text(json.dumps({**character, "name": "My A1", "urdf": "a1.urdf"}))
+
+
 @pytest.mark.parametrize("command, says", [
     (["studio"], "the studio (its viewer reads motions off PyBullet) needs PyBullet"),
     (["replay", "rex-walk", "--pretrained", "--html", "x.html"], "the 3D viewer"),
-    (["replay", "a1-walk", "--pretrained", "--no-video"], "the URDF robot 'a1/a1.urdf' needs PyBullet"),
+    (["replay", "a1-walk", "--pretrained", "--no-video"],
+     "the URDF robot 'a1/a1.urdf' (its files ship in pybullet_data) needs PyBullet"),
     (["train", "BSR/RexWalk-v0", "--env-kwarg", "backend=pybullet", "--budget", "2"], "a PyBullet world needs PyBullet"),
 ])
 def test_a_pybullet_only_feature_says_so_in_one_line(tmp_path, command, says):

@@ -236,7 +236,8 @@ def _resolve_urdf(name: str, base: Path | None, where: str) -> str:
         candidate = Path(folder) / name
         if candidate.is_file():
             return str(candidate.resolve())
-    require_pybullet(f"{where}: the URDF robot {name!r}")  # it is simulated by PyBullet, and its data ships with it
+    # pybullet_data ships inside PyBullet; a URDF beside its character file runs on MuJoCo alone
+    require_pybullet(f"{where}: the URDF robot {name!r} (its files ship in pybullet_data)")
     import pybullet_data
 
     candidate = Path(pybullet_data.getDataPath()) / name

@@ -30,13 +30,14 @@ BODIES = {ArticulatedSpec: ArticulatedBody, UrdfSpec: UrdfBody}
 def _mujoco() -> tuple[type, dict[type, type]]:
     try:
         from bsr_gym.sim.mujoco_body import MujocoBody, MujocoWorld  # imported only when asked for
+        from bsr_gym.sim.mujoco_urdf import MujocoUrdfBody
     except ImportError as error:
         raise MissingEngine(f"backend='mujoco' needs MuJoCo ({error}): pip install 'bsr-gym[mujoco]'") from None
-    return MujocoWorld, {ArticulatedSpec: MujocoBody}
+    return MujocoWorld, {ArticulatedSpec: MujocoBody, UrdfSpec: MujocoUrdfBody}
 
 
 # backend -> (the spec classes it simulates, a loader of (its world, spec class -> body)); docs/backends.md
-ENGINES = {"pybullet": ((ArticulatedSpec, UrdfSpec), lambda: (World, BODIES)), "mujoco": ((ArticulatedSpec,), _mujoco)}
+ENGINES = {"pybullet": ((ArticulatedSpec, UrdfSpec), lambda: (World, BODIES)), "mujoco": ((ArticulatedSpec, UrdfSpec), _mujoco)}
 PAPER_STEPS = 1000  # physics steps of the paper's episode (4.17 s at 1/240 s); the period is a fifth of it
 
 

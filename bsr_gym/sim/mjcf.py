@@ -81,19 +81,27 @@ def figure_xml(spec: ArticulatedSpec, config, ground: Ground) -> str:
         lines.append(f"{pad}</body>")
         return lines
 
+    angle_names = spec.angle_names
+    actuators = [f'    <position name="{name}" joint="{name}" kp="{g!r}" kv="{d!r}" forcelimited="true" '
+                 f'forcerange="{-t!r} {t!r}"/>' for name, g, d, t in zip(angle_names, kp.tolist(), kd.tolist(),
+                                                                          torque.tolist())]
+    return world_xml(spec.name, config, ground, body(0, 2), actuators)
+
+
+def world_xml(name: str, config, ground: Ground, bodies: list[str] = (), actuators: list[str] = (),
+              integrator: str = "Euler") -> str:
+    """The MJCF text of a world: the physics settings, the ground (a plane and the bumps' boxes,
+    which touch what has contype 1) and the light and floor texture frames are drawn with, around
+    the lines of ``bodies`` and ``actuators``."""
     blocks = []
     if not ground.flat:
         centres, half = ground.blocks()
         blocks = [f'    <geom type="box" pos="{_v(c)}" size="{_v(h)}" contype="0" conaffinity="1" friction="0 0 0"/>'
                   for c, h in zip(centres, half)]
-    angle_names = spec.angle_names
-    actuators = [f'    <position name="{name}" joint="{name}" kp="{g!r}" kv="{d!r}" forcelimited="true" '
-                 f'forcerange="{-t!r} {t!r}"/>' for name, g, d, t in zip(angle_names, kp.tolist(), kd.tolist(),
-                                                                          torque.tolist())]
     return "\n".join([
-        f'<mujoco model="{spec.name}">',
+        f'<mujoco model="{name}">',
         '  <compiler angle="radian" autolimits="true"/>',
-        f'  <option timestep="{config.time_step!r}" gravity="0 0 {-config.gravity!r}" integrator="Euler" '
+        f'  <option timestep="{config.time_step!r}" gravity="0 0 {-config.gravity!r}" integrator="{integrator}" '
         f'iterations="{max(config.solver_iterations, 1)}"/>',
         "  <asset>",
         '    <texture name="grid" type="2d" builtin="checker" width="256" height="256" rgb1="0.8 0.8 0.8" rgb2="0.6 0.6 0.6"/>',
@@ -103,8 +111,8 @@ def figure_xml(spec: ArticulatedSpec, config, ground: Ground) -> str:
         '    <light directional="true" pos="0 0 5" dir="0.3 0.3 -1"/>',
         '    <geom name="ground" type="plane" size="0 0 1" contype="0" conaffinity="1" friction="0 0 0" material="grid"/>',
         *blocks,
-        *body(0, 2),
+        *bodies,
         "  </worldbody>",
-        "  <actuator>", *actuators, "  </actuator>",
+        *(["  <actuator>", *actuators, "  </actuator>"] if actuators else []),
         "</mujoco>",
     ])

@@ -44,10 +44,11 @@ _BAD = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQ
 
 @numba.njit(cache=True)
 def _sphere_forces(geom, efc_address, efc_force, sphere_of, out):
-    """Each contact sphere's normal force into ``out``: per contact (a sphere against the ground or
-    a bump), the sum of its 4 pyramid edges' forces (condim 3), summed per sphere in contact order
-    (the floats of numpy's bincount over them; compiled, as numpy's dozen calls were a sensor
-    motion's largest cost outside MuJoCo)."""
+    """Each contact point's normal force into ``out`` (``sphere_of``: geom -> contact point, -1 for
+    none): per contact of one (a sphere, or a robot foot's shape, against the ground or a bump), the
+    sum of its 4 pyramid edges' forces (condim 3), summed per point in contact order (the floats of
+    numpy's bincount over them; compiled, as numpy's dozen calls were a sensor motion's largest
+    cost outside MuJoCo)."""
     out[:] = 0.0
     for c in range(geom.shape[0]):
         sphere = max(sphere_of[geom[c, 0]], sphere_of[geom[c, 1]])
@@ -102,12 +103,7 @@ class MujocoBody(Simulates):
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         m = self.model
-        names = spec.angle_names
-        self.qpos = _slice_if_contiguous([m.joint(n).qposadr[0] for n in names])  # joint angles in the spec's order
-        self.dofs = _slice_if_contiguous([m.joint(n).dofadr[0] for n in names])
-        self.contiguous = isinstance(self.qpos, slice)
-        self.actuators = np.array([m.actuator(n).id for n in names])
-        assert (self.actuators == np.arange(m.nu)).all()  # figure_xml writes them in the spec's order
+        self._joints(spec.angle_names)
         self.bodies = np.array([m.body(r.name).id for r in spec.rods])  # root first
         self.masses = m.body_mass[self.bodies].copy()
         self._mass_share = self.masses / self.masses.sum()
@@ -115,6 +111,8 @@ class MujocoBody(Simulates):
         feet = [spec.contact_points[k] for k in spec.foot_indices]
         self.foot_sites = np.array([m.site(f"{r}@{f:g}").id for r, f in feet], int)
         self.contact_geoms = np.array([m.geom(f"{r}@{f:g}").id for r, f in spec.contact_points], int)
+        self.contact_of_geom = np.full(m.ngeom, -1)  # geom -> the senses' contact point it is (-1: none)
+        self.contact_of_geom[self.contact_geoms] = np.arange(len(self.contact_geoms))
         root = spec.rods[0]
         self.start_position = tuple(float(v) for v in (np.array(root.start) + np.array(root.end)) / 2)
         centres = np.array([np.array(r.start) + r.vector / 2 for r in spec.rods])
@@ -124,6 +122,15 @@ class MujocoBody(Simulates):
                                 np.zeros(n), np.zeros(n), np.zeros(n))
         self._renderer = None
         self.restore(self.rest)
+
+    def _joints(self, names: list[str]) -> None:
+        """Index the driven joints, named in the controller's order, and their actuators (the same order)."""
+        m = self.model
+        self.qpos = _slice_if_contiguous([m.joint(n).qposadr[0] for n in names])  # joint angles in the spec's order
+        self.dofs = _slice_if_contiguous([m.joint(n).dofadr[0] for n in names])
+        self.contiguous = isinstance(self.qpos, slice)
+        self.actuators = np.arange(m.nu)
+        assert [m.actuator(a).trnid[0] for a in self.actuators] == [m.joint(n).id for n in names]
 
     def frame(self, position, orientation, angles, live: bool = False, size: tuple[int, int] = (240, 320)) -> np.ndarray:
         """(height, width, 3) uint8: the figure in this pose through MuJoCo's offscreen renderer
@@ -302,8 +309,7 @@ class MujocoSenses(Senses):
     def __init__(self, body: MujocoBody) -> None:
         super().__init__(body)
         m = body.model
-        self._sphere_of = np.full(m.ngeom, -1)  # geom id -> contact sphere index (-1: the ground, a bump)
-        self._sphere_of[body.contact_geoms] = np.arange(len(body.contact_geoms))
+        self._sphere_of = body.contact_of_geom  # geom id -> contact point index (-1: the ground, a bump)
         if m.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
             raise ValueError("MujocoSenses reads normal forces off pyramidal friction cones")
 
