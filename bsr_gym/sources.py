@@ -121,5 +121,7 @@ def check_composable(labels: Sequence[str], sources: Sequence[tuple[str, np.ndar
         figures.append((made["character"], made.get("controller", "time"),
                         {k: v for k, v in env_kwargs.items() if k not in (*EVALUATION_ONLY, "prelude", "controller")}))
     if len({repr(f) for f in figures}) > 1:
-        listed = "; ".join(f"{label}: {c} with the {k} controller" for label, (c, k, _) in zip(labels, figures))
-        raise ValueError(f"compose needs one figure and one controller kind throughout, got {listed}")
+        listed = "; ".join(f"{label}: {c} with the {k} controller" + "".join(f", {a}={v!r}" for a, v in rest.items())
+                           for label, (c, k, rest) in zip(labels, figures))
+        raise ValueError(f"compose needs one figure, one controller kind and the same settings (the engine, the "
+                         f"ground) throughout, got {listed}")

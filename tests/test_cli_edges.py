@@ -78,7 +78,9 @@ def test_compose_refuses_runs_of_different_figures_before_simulating(jello_run, 
     optimizers.optimize("BSR/RexWalk-v0", "shc", budget=2, workers=1, env_kwargs={"n_steps": 30}, out=rex)
     bob = tmp_path / "bob"
     optimizers.optimize("BSR/BobBiped-v0", "shc", budget=2, workers=1, env_kwargs={"n_steps": 30}, out=bob)
-    one_line_error(bsr_gym("compose", rex, bob, "--out", tmp_path / "c.gif"), "one figure and one controller kind")
+    one_line_error(bsr_gym("compose", rex, bob, "--out", tmp_path / "c.gif"), "one figure, one controller kind")
+    one_line_error(bsr_gym("compose", "rex-walk", "rex-turn-mujoco", "--out", tmp_path / "c.gif"),
+                   "rex-turn-mujoco: rex with the time controller, backend='mujoco'")  # two engines
     one_line_error(bsr_gym("compose", jello_run, "--out", tmp_path / "c.gif"), "no prelude")
     assert not (tmp_path / "c.gif").exists()
 

@@ -35,7 +35,7 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 # --- scenes: what the viewer shows is what was simulated -------------------------------------------------
 
-@pytest.mark.parametrize("name", ["rex-walk", "bob-biped", "jello-jump", "a1-walk"])
+@pytest.mark.parametrize("name", ["rex-walk", "bob-biped", "jello-jump", "a1-walk", "bob-biped-mujoco", "a1-walk-mujoco"])
 def test_a_scene_scores_the_recorded_fitness_and_has_a_frame_every_thirtieth_of_a_second(name):
     shipped = pretrained.load(name)
     scene = motion_scene([shipped_segment(name)])
@@ -68,6 +68,24 @@ def test_an_articulated_scene_is_the_simulators_state():
         centres = np.array(scene["frames"][k]).reshape(-1, 7)[:, :3]  # rods' centre-of-mass frames
         np.testing.assert_allclose(masses @ centres / masses.sum(), scene["com"][k], atol=2e-4)
     assert scene["footfalls"] and all(f["time"] <= segment_seconds(scene) for f in scene["footfalls"])
+
+
+def test_a_mujoco_scene_is_mujoco_s_motion():
+    """On MuJoCo the scene is the poses MuJoCo recorded on PyBullet's figure of the same character:
+    its last root where MuJoCo's trajectory left it, and the alternating forward footfalls the env
+    counted off MuJoCo's own feet."""
+    segment = shipped_segment("bob-biped-mujoco")
+    scene = motion_scene([segment])
+    env = gym.make(segment.env_id, **segment.env_kwargs)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(segment.x)
+    trajectory = env.unwrapped.last_trajectory
+    root = scene["shapes"][0]["link"]
+    last = np.array(scene["frames"][-1]).reshape(scene["n_links"], 7)[root]
+    np.testing.assert_allclose(last[:3], trajectory.root_position[-1], atol=1e-4)
+    assert scene["segments"][0]["alternating_forward_footfalls"] == info["forward_steps"] == 9
+    assert scene["segments"][0]["footfalls"] == len(scene["footfalls"])
+    env.close()
 
 
 def segment_seconds(scene) -> float:

@@ -334,6 +334,14 @@ class ArticulatedEnv(BSREnv, EzPickle):
             stage.body.show_pose(position, orientation, angles)
         return stage.camera.frame((position[0], position[1], stage.body.start_position[2] * 0.6))
 
+    def drawn_figure(self, ground: Ground = Ground()):
+        """The PyBullet figure that shows this env's poses on ``ground``: its own body on PyBullet, or
+        on another engine a PyBullet figure of the same character put in each pose it recorded (the
+        3D viewer reads shapes, link frames and soles off it). Needs PyBullet."""
+        if self.backend == "pybullet":
+            return self._stage(ground).body
+        return self._painter(ground).body
+
     def _painter(self, ground: Ground) -> _Stage:
         """A PyBullet stage that only draws (the mujoco backend's frames): the same figure on the same
         ground, put in each pose the motion recorded."""

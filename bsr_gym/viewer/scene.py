@@ -6,7 +6,9 @@ simulated state every frame at 30 fps (each link's position and quaternion, or e
 position), the centre of mass and the soles of the feet every frame, every footfall, and per
 segment its controller, fitness and fitness terms. Segments play one after another with the
 prelude semantics of ``bsr-gym compose``: each starts where the one before left the figure.
-Everything is read from the simulator's state, so the viewer shows what was simulated.
+Everything is read from the simulator's state, so the viewer shows what was simulated: on
+PyBullet its figure as it moved; on MuJoCo the poses MuJoCo recorded, put on PyBullet's figure of
+the same character to read its shapes, link frames and soles.
 """
 from __future__ import annotations
 
@@ -56,9 +58,6 @@ def motion_scene(segments: Sequence[Segment], title: str = "", fps: int = RENDER
     for segment in segments:
         if problem := unviewable(segment.env_id):
             raise ValueError(f"{segment.label}: {problem}")
-        if segment.env_kwargs.get("backend", "pybullet") != "pybullet":
-            raise ValueError(f"{segment.label}: the viewer plays motions on PyBullet, not on backend="
-                             f"{segment.env_kwargs['backend']!r}; render_mode draws frames of any engine")
         if "scenarios" in segment.env_kwargs:
             raise ValueError(f"{segment.label}: the viewer shows one motion; play it without scenarios=")
     if not is_articulated(segments[0].env_id):
@@ -141,7 +140,8 @@ def articulated_play(segment: Segment, prelude: Sequence[np.ndarray], fps: int =
         env.reset(seed=0)
         _, fitness, _, _, info = env.step(np.asarray(segment.x, float))
         inner = env.unwrapped
-        body, trajectory, dt = inner.body, inner.last_trajectory, inner.world.config.time_step
+        # on MuJoCo, PyBullet's figure of the same character in each pose MuJoCo recorded
+        body, trajectory, dt = inner.drawn_figure(), inner.last_trajectory, inner.world.config.time_step
         shapes = figure_shapes(body)
         links = sorted({shape["link"] for shape in shapes})
         every, pose_dt = max(1, steps_per_frame(dt, fps) // _POSE_EVERY), _POSE_EVERY * dt
