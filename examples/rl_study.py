@@ -70,6 +70,10 @@ METHODS = {
 }
 
 
+RUN_ORDER = ("BSR cmaes", "mlp cmaes", "mlp ppo", "BSR ppo", "linear cmaes", "BSR sphc", "BSR shc", "BSR sa", "mlp sac")
+assert sorted(RUN_ORDER) == sorted(METHODS)
+
+
 def made(hyperparameters: dict) -> dict:
     """The zoo's settings as SB3 takes them (the activation named, as JSON keeps it, becomes the class)."""
     import torch
@@ -226,10 +230,10 @@ def main() -> None:
     out = Path(args.out)
     records = Path(args.records) if args.records else out / "records"
     if not args.report:
-        # the cheap runs first, so the table fills in early; SAC (gradient steps) last
+        # every cell of representation x optimizer first, so the 2 x 2 fills in early; SAC (hours a run) last
         jobs = [(env_id, label, seed, args.steps, str(out), str(records)) for label in args.only for seed in range(args.seeds)
                 for env_id in args.envs]
-        jobs.sort(key=lambda job: METHODS[job[1]][3] == "twin")
+        jobs.sort(key=lambda job: RUN_ORDER.index(job[1]))
         started = time.perf_counter()
         with ProcessPoolExecutor(args.jobs) as pool:
             list(pool.map(run, jobs))
