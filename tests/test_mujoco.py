@@ -269,7 +269,7 @@ def test_a_urdf_robot_runs_on_mujoco_with_the_contract(kwargs):
 def test_the_compiled_contact_forces_give_numpy_s_bincount_to_the_bit():
     """MujocoSenses sums each contact's 4 pyramid edges and then each sphere's contacts in a
     compiled loop: the same floats as numpy's edge sum and bincount it replaced."""
-    from bsr_gym.sim.mujoco_body import _sphere_forces
+    from bsr_gym.sim.mujoco_body import _contact_forces
 
     rng = np.random.default_rng(0)
     for _ in range(200):
@@ -284,5 +284,5 @@ def test_the_compiled_contact_forces_give_numpy_s_bincount_to_the_bit():
         normal = force[address[:, None] + np.arange(4)].sum(axis=1)
         active = (sphere >= 0) & (address >= 0)
         out = np.empty(spheres)
-        _sphere_forces(geom, address, force, sphere_of, out)
+        _contact_forces(geom, address, force, sphere_of, out)
         np.testing.assert_array_equal(out, np.bincount(sphere[active], weights=normal[active], minlength=spheres))

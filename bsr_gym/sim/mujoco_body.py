@@ -43,18 +43,18 @@ _BAD = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQ
 
 
 @numba.njit(cache=True)
-def _sphere_forces(geom, efc_address, efc_force, sphere_of, out):
-    """Each contact point's normal force into ``out`` (``sphere_of``: geom -> contact point, -1 for
+def _contact_forces(geom, efc_address, efc_force, contact_of, out):
+    """Each contact point's normal force into ``out`` (``contact_of``: geom -> contact point, -1 for
     none): per contact of one (a sphere, or a robot foot's shape, against the ground or a bump), the
     sum of its 4 pyramid edges' forces (condim 3), summed per point in contact order (the floats of
     numpy's bincount over them; compiled, as numpy's dozen calls were a sensor motion's largest
     cost outside MuJoCo)."""
     out[:] = 0.0
     for c in range(geom.shape[0]):
-        sphere = max(sphere_of[geom[c, 0]], sphere_of[geom[c, 1]])
+        point = max(contact_of[geom[c, 0]], contact_of[geom[c, 1]])
         address = efc_address[c]
-        if sphere >= 0 and address >= 0:
-            out[sphere] += ((efc_force[address] + efc_force[address + 1]) + efc_force[address + 2]) + efc_force[address + 3]
+        if point >= 0 and address >= 0:
+            out[point] += ((efc_force[address] + efc_force[address + 1]) + efc_force[address + 2]) + efc_force[address + 3]
 
 
 def _xyzw(wxyz) -> tuple:
@@ -256,9 +256,10 @@ class MujocoMotion(Records):
         self.fell = self.diverged = self.ended = False
         self.target = start.command
         self._step = self._timed_step if timed else mujoco.mj_step
-        # views into MjData's buffers, made once: building one is a good part of a microsecond
-        self._ctrl, self._angles, self._rates = d.ctrl, d.qpos[body.qpos], d.qvel[body.dofs]
-        self._warnings = d.warning.number
+        # views into MjData's buffers, made once (building one is a good part of a microsecond); the
+        # joints' entries are a view only where they run on one by one
+        self._ctrl, self._warnings = d.ctrl, d.warning.number
+        self._angles, self._rates = (d.qpos[body.qpos], d.qvel[body.dofs]) if body.contiguous else (None, None)
 
     def _timed_step(self, m, d) -> None:
         start = time.perf_counter()
@@ -266,15 +267,13 @@ class MujocoMotion(Records):
         self.body.world.step_seconds += time.perf_counter() - start
 
     def angles(self) -> np.ndarray:
-        """Joint angles now (a copy)."""
-        return self._angles.copy() if self.body.contiguous else self.data.qpos[self.body.qpos]
+        """Joint angles now (a copy: an index array copies too)."""
+        return self._angles.copy() if self._angles is not None else self.data.qpos[self.body.qpos]
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint angles and rates now (copies)."""
-        if self.body.contiguous:  # views into MjData
-            return self._angles.copy(), self._rates.copy()
-        d, body = self.data, self.body
-        return d.qpos[body.qpos], d.qvel[body.dofs]  # an index array copies
+        rates = self._rates.copy() if self._rates is not None else self.data.qvel[self.body.dofs]
+        return self.angles(), rates
 
     def advance(self, target: np.ndarray, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> bool:
         """One physics step toward ``target`` (the position actuators' PD law: the joint state
@@ -309,7 +308,7 @@ class MujocoSenses(Senses):
     def __init__(self, body: MujocoBody) -> None:
         super().__init__(body)
         m = body.model
-        self._sphere_of = body.contact_of_geom  # geom id -> contact point index (-1: the ground, a bump)
+        self._contact_of = body.contact_of_geom  # geom id -> contact point index (-1: the ground, a bump)
         if m.opt.cone != mujoco.mjtCone.mjCONE_PYRAMIDAL:
             raise ValueError("MujocoSenses reads normal forces off pyramidal friction cones")
 
@@ -327,7 +326,7 @@ class MujocoSenses(Senses):
             raw[10 : 10 + n] = 0.0
             return
         contacts = d.contact  # one side of each is a sphere, the other the ground
-        _sphere_forces(contacts.geom, contacts.efc_address, d.efc_force, self._sphere_of, raw[10 : 10 + n])
+        _contact_forces(contacts.geom, contacts.efc_address, d.efc_force, self._contact_of, raw[10 : 10 + n])
 
 
 class Rollouts:
