@@ -107,7 +107,8 @@ class MujocoUrdfBody(MujocoBody):
                 raise ValueError(f"{spec.name}: foot {foot!r} has no collision shape in {spec.urdf}; a foot must touch")
             feet.append(geoms)
         self._foot_bodies = np.array([m.body(ROBOT + foot).id for foot in spec.feet], int)
-        self._foot_geoms = feet
+        self._foot_geoms = np.concatenate(feet)  # every foot's shapes, foot after foot
+        self._foot_starts = np.cumsum([0] + [len(g) for g in feet[:-1]])
         self.contact_of_geom = np.full(m.ngeom, -1)  # the senses' contact points: the feet
         for k, geoms in enumerate(feet):
             self.contact_of_geom[geoms] = k
@@ -151,7 +152,7 @@ class MujocoUrdfBody(MujocoBody):
         collision shapes (z: above the ground), as the last kinematics of ``data`` left them."""
         d = self.data if data is None else data
         soles = d.xipos[self._foot_bodies].copy()
-        soles[:, 2] = [self._bottoms(d, geoms).min() for geoms in self._foot_geoms]
+        soles[:, 2] = np.minimum.reduceat(self._bottoms(d, self._foot_geoms), self._foot_starts)
         if not self.world.terrain.flat:
             soles[:, 2] -= self.world.terrain.height_at(soles[:, :2])
         return soles
