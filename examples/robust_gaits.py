@@ -99,6 +99,14 @@ TASKS = {
         Stage(20.0, 6, "shc", 1500, seed=2),
     ), env_kwargs={"controller": "sensor"}, task_options={"fall_penalty": 5.0, "side_weight": 0.5},
         seeded_from="cujo-bound-robust"),
+    # the robust quadrupeds on bumps: one more stage from each, on 2 cm blocks (the held-out bumpy
+    # set's height, another seed's pattern) but for the nominal flat start
+    "rex-time-bumpy": Task("BSR/RexWalk-v0", "rex-walk-robust", (
+        Stage(20.0, 6, "cmaes", 1500, {"sigma0": 0.05}, seed=4, scenario_options={"bumps": 0.02}),
+    ), task_options=QUADRUPED),
+    "cujo-time-bumpy": Task("BSR/CujoBound-v0", "cujo-bound-robust", (
+        Stage(20.0, 6, "cmaes", 1500, {"sigma0": 0.05}, seed=4, scenario_options={"bumps": 0.02}),
+    ), task_options={"fall_penalty": 5.0, "side_weight": 0.5}),
     # from scratch, with the mirrored controller (43 parameters): every gait it can play alternates legs
     "bob-symmetric": Task("BSR/BobBiped-v0", None, (
         Stage(6.0, 4, "cmaes", 20000, {"sigma0": 0.3}, scenario_options=BOB_FORWARD),
@@ -158,7 +166,8 @@ def sensor_seed(name: str, out: Path) -> np.ndarray:
 SHIPPED_AS = {"rex-time": "rex-walk-robust", "cujo-time": "cujo-bound-robust", "bob-sensor": "bob-biped-robust",
               "bob-time": "bob-biped-time-robust", "bob-symmetric": "bob-biped-symmetric-robust",
               "rex-sensor": "rex-walk-sensor-robust", "cujo-sensor": "cujo-bound-sensor-robust",
-              "bob-sensor-mujoco": "bob-biped-mujoco-robust", "bob-time-mujoco": "bob-biped-time-mujoco-robust"}
+              "bob-sensor-mujoco": "bob-biped-mujoco-robust", "bob-time-mujoco": "bob-biped-time-mujoco-robust",
+              "rex-time-bumpy": "rex-walk-bumpy-robust", "cujo-time-bumpy": "cujo-bound-bumpy-robust"}
 
 
 def stage_folders(out: Path, name: str) -> list[Path]:
