@@ -242,7 +242,17 @@ class ProcessEvaluator:
         return _split(self.plan.assemble(results))
 
     def close(self) -> None:
-        self.pool.shutdown(cancel_futures=True)
+        """Stop the workers now, whatever they are doing: nothing they hold is needed (results and
+        checkpoints are the parent's), and waiting for a pool that a Ctrl-C interrupted mid-batch
+        can hang for good."""
+        processes = list((getattr(self.pool, "_processes", None) or {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(timeout=5.0)
+            if process.is_alive():
+                process.kill()
 
 
 class EnvWorker:

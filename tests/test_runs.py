@@ -196,3 +196,23 @@ def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_pat
     study.run(job)  # done: neither rerun nor rewritten
     assert record.stat().st_mtime_ns == stamp
     assert not list(records.rglob("*.part"))
+
+
+def test_closing_the_workers_stops_them_at_once_even_mid_batch():
+    """A Ctrl-C lands mid-batch; the driver then closes the evaluator, which must not wait for the
+    workers' running evaluations (waiting on an interrupted pool can hang for good)."""
+    from bsr_gym.optimizers.evaluation import _run_in_worker
+
+    evaluator = ProcessEvaluator(JUMP, 2)
+    batch = np.random.default_rng(0).uniform(-1, 1, (600, 250))  # tens of seconds of work per worker
+    evaluator(batch[:2])  # the workers are up
+    pids = evaluator.pids()
+    busy = [evaluator.pool.submit(_run_in_worker, share, None) for share in np.array_split(batch, 2)]
+    time.sleep(0.5)
+    assert not any(future.done() for future in busy)
+    start = time.perf_counter()
+    evaluator.close()
+    assert time.perf_counter() - start < 10
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

@@ -6,6 +6,7 @@ the parser. Unknown envs, optimizers or options print the valid ones and exit wi
 from __future__ import annotations
 
 import argparse
+import sys
 
 from bsr_gym.cli.common import DEFAULT_BUDGET, usage_error
 from bsr_gym.engines import MissingEngine
@@ -129,5 +130,8 @@ def main(argv: list[str] | None = None) -> int:
         return args.run(args)
     except MissingEngine as error:  # a feature of an engine this installation lacks: one line, as bad input
         return usage_error(str(error))
+    except KeyboardInterrupt:  # train says where its run resumes; any other command has nothing to keep
+        print("bsr-gym: interrupted", file=sys.stderr)
+        return 130
 
 
