@@ -291,13 +291,13 @@ class ArticulatedEnv(BSREnv, EzPickle):
     def evaluate_batch(self, vectors: np.ndarray) -> list[tuple[float, dict[str, Any]]]:
         """On MuJoCo, a batch of time-based controllers (their commands known in advance) without
         scenarios, drawing or recorded poses runs through ``mujoco.rollout`` in ``threads`` threads
-        (:class:`bsr_gym.sim.mujoco_body.Rollouts`): each result is the one :meth:`step` gives."""
+        (:class:`bsr_gym.sim.mujoco_rollouts.Rollouts`): each result is the one :meth:`step` gives."""
         batched = (self.backend == "mujoco" and self.controller_kind != "sensor" and self.scenarios is None
                    and self.render_mode is None and not self.record_poses)
         if not batched:
             return super().evaluate_batch(vectors)
         if self._rollouts is None:
-            from bsr_gym.sim.mujoco_body import Rollouts
+            from bsr_gym.sim.mujoco_rollouts import Rollouts
 
             self._rollouts = Rollouts(self.body, self.threads)
         start, dt = self.start_state, self.world.config.time_step
