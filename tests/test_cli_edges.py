@@ -127,11 +127,15 @@ def test_commands_say_what_they_did(jello_run, tmp_path, capsys):
 
 
 def test_ctrl_c_during_train_says_where_the_run_is_in_one_line(tmp_path):
+    """As typed at a terminal: the command starts with Ctrl-C's default action, whatever the test
+    runner inherited (a job started in the background of a script ignores SIGINT, and so would
+    every process it starts: such a run cannot be interrupted, as nohup intends)."""
     out = tmp_path / "run"
     process = subprocess.Popen([sys.executable, "-m", "bsr_gym.cli", "train", JUMP, "--optimizer", "shc", "--budget",
                                 "100000", "--workers", "2", "--out", str(out), "--quiet", "--no-media",
                                 "--env-kwarg", "n_steps=60", "--hp", "batch_size=4", "--checkpoint-every", "8"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and not (out / "checkpoint.pkl").exists():
         time.sleep(0.1)
