@@ -10,6 +10,19 @@ with the centre of mass's offset from the stance foot and its velocity (``theta 
 + cv v``, fore-aft and sideways), the swing knee folds in the first half of the swing, and the
 stance hip turns the pelvis back toward upright (pitch and roll). It plays through
 :meth:`ArticulatedEnv.play_policy`, on the env's own figure, pushes and task.
+
+    python examples/bob_feedback_walker.py --senses --workers 2   # the walker that sees only the senses
+
+With ``--senses``, a walker a bank of sensor rules could copy exactly (:class:`SenseWalker`):
+the state walker reads the raw state, keeps a phase clock and a stance leg of its own, and falls
+with any command lag; a sensor BSR controller has none of that. It reads the filtered, normalized
+senses every 48 Hz, picks a posture, and follows it with the 50 ms lag. The sense walker is a
+memoryless function of exactly those senses, played with exactly that lag. The stance leg is the
+foot with the larger filtered contact force. The swing hip aims the swing leg in the world's frame
+(the pelvis's tilt from the up vector taken off) at ``theta0 + cd d + cv v``, with ``d`` reckoned
+from the stance leg's angles and the tilt; the same sideways. The swing knee folds while the
+thigh is behind its aim by more than ``knee_margin``. The stance hip rights the pelvis with rate
+damping, and the stance knee is straight.
 """
 from __future__ import annotations
 
@@ -27,9 +40,10 @@ import pybullet as p
 from scipy.spatial.transform import Rotation
 
 from bsr_gym.robustness import held_out, training_scenarios
-from bsr_gym.controllers.sensor_bsr import COMMAND_TAU
+from bsr_gym.controllers.sensor_bsr import COMMAND_TAU, steps_per_control
 from bsr_gym.scenarios import as_scenarios
 from bsr_gym.optimizers.run_folder import write_atomic
+from bsr_gym.sim.senses import PybulletSenses
 
 GAINS = ("theta0", "cd", "cv", "psi0", "cd_side", "cv_side", "swing_knee", "swing_time", "k_pitch", "k_roll",
          "lean", "kd_pitch")
@@ -90,6 +104,62 @@ class FootPlacement:
         return t
 
 
+SENSE_GAINS = ("theta0", "cd", "cv", "psi0", "cd_side", "cv_side", "swing_knee", "knee_margin", "k_pitch",
+               "kd_pitch", "k_roll", "kd_roll", "lean")
+SENSE_START = (0.2, 0.5, 0.2, 0.05, 0.5, 0.2, 0.6, 0.1, 0.5, 0.05, 0.5, 0.05, 0.0)
+LEG = 0.8  # m, hip to point foot
+HIP = 0.1  # m, each hip's offset from the pelvis's middle
+
+
+class SenseWalker:
+    """The sense walker's policy for one motion (``policy(i, q, body)`` of ``play_policy``)."""
+
+    def __init__(self, gains, angle_names: list[str], lag: bool = True, dt: float = 1 / 240) -> None:
+        self.g = dict(zip(SENSE_GAINS, gains))
+        self.index = {name: k for k, name in enumerate(angle_names)}
+        self.every = steps_per_control(dt)
+        self.alpha = 1.0 - np.exp(-dt / COMMAND_TAU) if lag else 1.0
+        self.senses = None
+        self.target = np.zeros(len(angle_names))  # Bob's rest pose: every angle 0
+        self.command = self.target.copy()
+
+    def __call__(self, i: int, q: np.ndarray, body) -> np.ndarray:
+        if i % self.every == 0:
+            if self.senses is None:
+                self.senses = PybulletSenses(body)
+                self.senses.set_period(self.every * body.world.config.time_step)
+            s = self.senses.read(q)
+            self.target = self.decide(s / self.senses.scale + self.senses.center)
+        self.command += (self.target - self.command) * self.alpha
+        return self.command
+
+    def decide(self, raw: np.ndarray) -> np.ndarray:
+        """The joint targets from the filtered senses (in their units: m/s, rad/s, N, rad)."""
+        g, k = self.g, self.index
+        vx, vy, wx, wy = raw[1], raw[2], raw[4], raw[5]
+        pitch, roll = -np.arcsin(np.clip(raw[7], -1, 1)), np.arcsin(np.clip(raw[8], -1, 1))
+        q = raw[14:]
+        stance = 0 if raw[10] >= raw[11] else 1
+        st, sw = ("left", "right")[stance], ("left", "right")[1 - stance]
+        side = 1.0 if sw == "left" else -1.0
+        # the centre of mass (about the pelvis) ahead of and beside the stance foot
+        d = LEG * np.sin(q[k[f"{st}_thigh.theta"]] + pitch)
+        d_side = side * HIP - LEG * np.sin(q[k[f"{st}_thigh.psi"]] + roll)
+        t = np.zeros_like(self.target)
+        aim = -(g["theta0"] + g["cd"] * d + g["cv"] * vx) - pitch
+        t[k[f"{sw}_thigh.theta"]] = np.clip(aim, -1.0, 0.6)
+        t[k[f"{sw}_thigh.psi"]] = np.clip(side * g["psi0"] + g["cd_side"] * d_side + g["cv_side"] * vy - roll,
+                                          -0.3, 0.3)
+        behind = q[k[f"{sw}_thigh.theta"]] - aim
+        t[k[f"{sw}_shin.theta"]] = g["swing_knee"] if behind > g["knee_margin"] else 0.05
+        t[k[f"{st}_shin.theta"]] = 0.05
+        t[k[f"{st}_thigh.theta"]] = np.clip(q[k[f"{st}_thigh.theta"]] + g["k_pitch"] * (pitch - g["lean"])
+                                            + g["kd_pitch"] * wy, -1.0, 0.6)
+        t[k[f"{st}_thigh.psi"]] = np.clip(q[k[f"{st}_thigh.psi"]] + g["k_roll"] * roll + g["kd_roll"] * wx,
+                                          -0.3, 0.3)
+        return t
+
+
 _WORKER: dict = {}
 
 
@@ -104,10 +174,11 @@ def _worker_fitness(task) -> float:
     return fitness(_WORKER["env"], *task)
 
 
-def fitness(env, gains, scenarios, lag: bool = False) -> float:
+def fitness(env, gains, scenarios, lag: bool = False, kind: str = "state") -> float:
+    """The mean of Bob's task fitness over ``scenarios`` (the same number in any process)."""
     scores = []
     for scenario in scenarios:
-        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names, lag), scenario)
+        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character.angle_names, lag), scenario)
         scores.append(env.task.diverged_fitness if trajectory.diverged else env.task.score(trajectory)[0])
     return float(np.mean(scores))
 
@@ -128,7 +199,7 @@ LAG_STAGES = (("6s-forward-lag", 6.0, 3000, 0.2, {**FORWARD, "n": 4, "seed": 11}
               ("10s-pushed-lag", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, True))
 
 
-def search(env, start, stage, folder: Path, seed: int, pool=None):
+def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "state"):
     """One stage of CMA-ES, checkpointed every generation in ``folder`` (a kill resumes there)."""
     name, horizon, budget, sigma, options, lag = stage
     options = dict(options)
@@ -142,8 +213,8 @@ def search(env, start, stage, folder: Path, seed: int, pool=None):
     started = time.perf_counter() - spent
     while es.countevals < budget:
         candidates = es.ask()
-        scores = (pool.map(_worker_fitness, [(x, scenarios, lag) for x in candidates]) if pool is not None
-                  else [fitness(env, x, scenarios, lag) for x in candidates])  # the same numbers either way
+        scores = (pool.map(_worker_fitness, [(x, scenarios, lag, kind) for x in candidates]) if pool is not None
+                  else [fitness(env, x, scenarios, lag, kind) for x in candidates])  # the same numbers either way
         es.tell(candidates, [-s for s in scores])
         if max(scores) > best[0]:
             best = (max(scores), [float(v) for v in candidates[int(np.argmax(scores))]])
@@ -153,38 +224,55 @@ def search(env, start, stage, folder: Path, seed: int, pool=None):
     return best, time.perf_counter() - started
 
 
+# the sense walker: pushed starts in any direction and one push mid-walk, as the held-out set has
+# (other seeds), and the command lag always (it is the lag a sensor controller has)
+SENSE_STAGES = (("6s-pushed", 6.0, 1500, 0.2, {"n": 8, "seed": 21}, True),
+                ("10s-pushed", 10.0, 2000, 0.1, {"n": 8, "seed": 22}, True))
+# kind: (policy class, its gain names, its hand-set start)
+WALKERS = {"state": (FootPlacement, GAINS, START), "senses": (SenseWalker, SENSE_GAINS, SENSE_START)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="runs/bob-walker", help="a run folder (a kill resumes there)")
+    parser.add_argument("--out", default=None, help="a run folder (a kill resumes there; default runs/bob-walker, "
+                                                    "with --senses runs/bob-sense-walker)")
     parser.add_argument("--workers", type=int, default=1, help="processes evaluating candidates")
     parser.add_argument("--lag", action="store_true", help="the sensor BSR's command lag in every stage")
-    parser.add_argument("--held-out", dest="held", default=None, metavar="GAINS_JSON", help="only test these gains")
+    parser.add_argument("--senses", action="store_true", help="the walker that sees only the senses (always lagged)")
+    parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
     env = _make_env()
-    if args.held is None:
-        folder = Path(args.out)
+    if args.held is not None:
+        try:
+            walker = json.loads(Path(args.held).read_text())
+            kind, lag = walker.get("kind", "state"), bool(walker.get("lag", False))
+            gains = [float(walker["gains"][name]) for name in WALKERS[kind][1]]
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            parser.exit(2, f"bob_feedback_walker: {args.held} is not a walker.json of this script ({error!r})\n")
+    else:
+        kind = "senses" if args.senses else "state"
+        folder = Path(args.out or ("runs/bob-sense-walker" if args.senses else "runs/bob-walker"))
         folder.mkdir(parents=True, exist_ok=True)
-        gains, record = START, {}
+        gains, record = WALKERS[kind][2], {}
         import multiprocessing
 
         pool = multiprocessing.get_context("fork").Pool(args.workers) if args.workers > 1 else None
-        stages = LAG_STAGES if args.lag else STAGES
+        stages = SENSE_STAGES if args.senses else LAG_STAGES if args.lag else STAGES
         for stage in stages:
-            (score, gains), seconds = search(env, gains, stage, folder, 1, pool)
+            (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind)
             record[stage[0]] = {"fitness": score, "evaluations": stage[2], "seconds": round(seconds, 1)}
-        write_atomic(folder / "walker.json", json.dumps({"gains": dict(zip(GAINS, gains)), "lag": stages[-1][5],
-                                                         "stages": record},
-                                                        indent=1))
-        print(f"gains: {folder / 'walker.json'}")
         lag = stages[-1][5]
+        write_atomic(folder / "walker.json", json.dumps({"kind": kind, "gains": dict(zip(WALKERS[kind][1], gains)),
+                                                         "lag": lag, "stages": record}, indent=1))
+        print(f"gains: {folder / 'walker.json'}")
     survived = 0
     for scenario in held_out("flat"):
-        trajectory = env.play_policy(FootPlacement(gains, env.character.angle_names, lag), scenario)
+        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character.angle_names, lag), scenario)
         ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240)
         survived += ok
         print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "
               f"{env.task.score(trajectory)[1]['forward_steps']:.0f} alternating forward footfalls")
-    print(f"survived {survived} of 24 held-out flat scenarios")
+    print(f"survived {survived} of {len(held_out('flat'))} held-out flat scenarios")
 
 
 if __name__ == "__main__":

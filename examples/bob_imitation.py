@@ -116,8 +116,6 @@ def lessons(env, gains, rules, beta: float, scenarios, seed: int) -> tuple[np.nd
 
 
 def main() -> None:
-    from sklearn.tree import DecisionTreeRegressor
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--teacher", required=True, help="walker.json of examples/bob_feedback_walker.py")
     parser.add_argument("--out", required=True, help="a folder for seed.json and the log")
@@ -127,7 +125,14 @@ def main() -> None:
     parser.add_argument("--horizon", type=float, default=10.0)
     parser.add_argument("--min-leaf", type=int, default=20, help="fewest sense points in a leaf")
     args = parser.parse_args()
+    try:
+        from sklearn.tree import DecisionTreeRegressor
+    except ImportError:
+        parser.exit(2, "bob_imitation: the regression tree is scikit-learn's: pip install scikit-learn\n")
     teacher = json.loads(Path(args.teacher).read_text())
+    if teacher.get("kind", "state") != "state":  # the sense walker's decide() takes senses, not (i, q, body)
+        parser.exit(2, f"bob_imitation: {args.teacher} is a {teacher['kind']!r} walker; the teacher is the state "
+                       "walker of examples/bob_feedback_walker.py (without --senses)\n")
     gains = [teacher["gains"][name] for name in walker.GAINS]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

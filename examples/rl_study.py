@@ -15,13 +15,15 @@ every 48 Hz control step of the per-step twin) by **optimizer** (evolution or gr
 | neural policy | ``cmaes`` on the policy-search env, ``linear`` and ``mlp`` | ``ppo`` and ``sac`` acting per step on the twin |
 
 Every run gets the same budget of simulation steps (an evaluation or episode ended by a fall costs
-only the steps it simulated), seeds 0..N-1, one core, and a run folder under ``--out``. Killed, it
+only the steps it simulated), seeds 0..N-1, one core, and a run folder under ``--out``. Time is
+CPU seconds of the run (history's ``cpu``): on a shared machine the wall clock of a run also
+counts every other job's work. Killed, it
 resumes from its last checkpoint on the next start (searches exactly; SB3 agents from their saved
 agent, replay buffer and normalization statistics, see optimizers/per_step.py).
 
 A finished run leaves a **record** (``--records``, default ``<out>/records``): one small JSON file
 with what the report needs (the best-so-far curve at every improvement, which is the whole curve,
-the replayable fitness, the wall time). The report reads only records, and a run whose record
+the replayable fitness, the wall and CPU seconds). The report reads only records, and a run whose record
 exists is done: the records of the repository (``docs/rl_study_results``) carry the study from one
 machine or session to the next without the run folders (checkpoints, replay buffers).
 
@@ -117,7 +119,7 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     best = history["best"]
     rows = np.flatnonzero(np.r_[True, best[1:] != best[:-1]])
     rows = np.union1d(rows, [len(history) - 1])
-    columns = {name: history[name][rows].tolist() for name in ("index", "best", "elapsed", "steps")}
+    columns = {name: history[name][rows].tolist() for name in ("index", "best", "elapsed", "steps", "cpu")}
     record = dict(job, evaluations=len(history), replayable=replayable(folder, where), history=columns)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(".part")
@@ -128,8 +130,9 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
 def history_of(record: dict) -> np.ndarray:
     """A record's curve as the structured history the plots take."""
     columns = record["history"]
-    history = np.zeros(len(columns["best"]), dtype=[(name, float) for name in columns])
-    for name, values in columns.items():
+    names = dict.fromkeys((*columns, "cpu"))
+    history = np.full(len(columns["best"]), np.nan, dtype=[(name, float) for name in names])
+    for name, values in columns.items():  # a record from before the cpu column: cpu nan
         history[name] = values
     return history
 
@@ -148,7 +151,6 @@ def run(job: tuple) -> str:
     if optimizers.RunFolder(folder).finished:
         recorded(folder, where, record, description)
         return str(record)
-    _, _, optimizer, where, hyperparameters = METHODS[label]
     run_on, env_kwargs = target(env_id, where)
     started = time.perf_counter()
     try:
@@ -187,30 +189,34 @@ def report(records: Path, steps: int, seeds: int) -> None:
         per_evaluation = env.unwrapped.n_steps
         env.close()
         lines += [f"### {env_id} (a full evaluation: {per_evaluation} steps)", "",
-                  "| method | representation | optimizer | seeds done | best | replayable | wall (s) |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| method | representation | optimizer | seeds done | best | replayable | CPU (s) | wall (s) |",
+                  "|---|---|---|---|---|---|---|---|"]
         groups = {}
         for label, (representation, family, _, _, _) in METHODS.items():
             paths = [record_of(records, env_id, label, s, steps) for s in range(seeds)]
             done = [json.loads(p.read_text()) for p in paths if p.is_file()]
             if not done:
-                lines.append(f"| {label} | {representation} | {family} | 0 | | | |")
+                lines.append(f"| {label} | {representation} | {family} | 0 | | | | |")
                 continue
             histories = [history_of(r) for r in done]
             groups[label] = histories
             best = np.array([h["best"][-1] for h in histories])
             kept = np.array([r["replayable"] for r in done])
             wall = np.mean([h["elapsed"][-1] for h in histories])
+            cpu = np.mean([h["cpu"][-1] for h in histories])  # nan for a record without the cpu column
             lines.append(f"| {label} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
                          f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
-                         f"{kept.max():.3f}] | {wall:.0f} |")
+                         f"{kept.max():.3f}] | {cpu:.0f} | {wall:.0f} |")
         lines.append("")
         if groups:
             name = env_id.split("/")[1]
             plots.spread(groups, records / f"steps-{steps}" / f"steps_{name}.png", title=f"{env_id}: best so far against steps",
                          per_evaluation=per_evaluation)
-            plots.spread(groups, records / f"steps-{steps}" / f"wall_{name}.png", title=f"{env_id}: best so far against wall time",
-                         wall_time=True)
+            # the machine is shared: CPU seconds, which other work does not inflate, are the time axis
+            timed = {label: hs for label, hs in groups.items() if all(np.isfinite(h["cpu"][-1]) for h in hs)}
+            if timed:
+                plots.spread(timed, records / f"steps-{steps}" / f"cpu_{name}.png",
+                             title=f"{env_id}: best so far against CPU time (one core)", cpu_time=True)
     (records / f"steps-{steps}").mkdir(parents=True, exist_ok=True)
     (records / f"steps-{steps}" / "table.md").write_text("\n".join(lines))
     print("\n".join(lines))
@@ -230,10 +236,11 @@ def main() -> None:
     out = Path(args.out)
     records = Path(args.records) if args.records else out / "records"
     if not args.report:
-        # every cell of representation x optimizer first, so the 2 x 2 fills in early; SAC (hours a run) last
+        # a whole table at seed 0 first (every cell of representation x optimizer), then the next seed;
+        # within a seed SAC (hours a run) last
         jobs = [(env_id, label, seed, args.steps, str(out), str(records)) for label in args.only for seed in range(args.seeds)
                 for env_id in args.envs]
-        jobs.sort(key=lambda job: RUN_ORDER.index(job[1]))
+        jobs.sort(key=lambda job: (job[2], RUN_ORDER.index(job[1])))
         started = time.perf_counter()
         with ProcessPoolExecutor(args.jobs) as pool:
             list(pool.map(run, jobs))

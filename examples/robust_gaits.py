@@ -55,6 +55,7 @@ BOB_FORWARD = {"start": (0.1, 0.3), "directions": (-20.0, 20.0), "pushes": 0}
 BOB_WIDER = {"start": (0.05, 0.3), "directions": (-60.0, 60.0), "push": (0.05, 0.15)}
 # A fall costs more than in the 4 s tasks: over 20 s a search must not trade survival for distance.
 QUADRUPED = {"fall_penalty": 5.0}
+BOB_LONG = {"side_weight": 0.5}
 TASKS = {
     "rex-time": Task("BSR/RexWalk-v0", "rex-walk", (
         Stage(10.0, 4, "cmaes", 1200, {"sigma0": 0.1}),
@@ -107,6 +108,21 @@ TASKS = {
     "cujo-time-bumpy": Task("BSR/CujoBound-v0", "cujo-bound-robust", (
         Stage(20.0, 6, "cmaes", 1500, {"sigma0": 0.05}, seed=4, scenario_options={"bumps": 0.02}),
     ), task_options={"fall_penalty": 5.0, "side_weight": 0.5}),
+    # Bob, first only his own start, the horizon lengthened (6, 10, 20 s), then the held-out kind of
+    # pushes: can either kind walk on at all, before it walks through pushes? (sideways drift costs,
+    # as the robust bars count it)
+    "bob-sensor-long": Task("BSR/BobBiped-v0", "bob-biped", (
+        Stage(6.0, 1, "shc", 1500),
+        Stage(10.0, 1, "shc", 2500),
+        Stage(20.0, 1, "shc", 3000),
+        Stage(20.0, 6, "shc", 3000, seed=3, scenario_options=BOB_WIDER),
+    ), task_options=BOB_LONG),
+    "bob-time-long": Task("BSR/BobBiped-v0", "bob-biped-time", (
+        Stage(6.0, 1, "cmaes", 1500, {"sigma0": 0.05}),
+        Stage(10.0, 1, "cmaes", 2500, {"sigma0": 0.05}),
+        Stage(20.0, 1, "cmaes", 3000, {"sigma0": 0.05}),
+        Stage(20.0, 6, "cmaes", 3000, {"sigma0": 0.05}, seed=3, scenario_options=BOB_WIDER),
+    ), env_kwargs={"controller": "time"}, task_options=BOB_LONG),
     # from scratch, with the mirrored controller (43 parameters): every gait it can play alternates legs
     "bob-symmetric": Task("BSR/BobBiped-v0", None, (
         Stage(6.0, 4, "cmaes", 20000, {"sigma0": 0.3}, scenario_options=BOB_FORWARD),
@@ -167,7 +183,8 @@ SHIPPED_AS = {"rex-time": "rex-walk-robust", "cujo-time": "cujo-bound-robust", "
               "bob-time": "bob-biped-time-robust", "bob-symmetric": "bob-biped-symmetric-robust",
               "rex-sensor": "rex-walk-sensor-robust", "cujo-sensor": "cujo-bound-sensor-robust",
               "bob-sensor-mujoco": "bob-biped-mujoco-robust", "bob-time-mujoco": "bob-biped-time-mujoco-robust",
-              "rex-time-bumpy": "rex-walk-bumpy-robust", "cujo-time-bumpy": "cujo-bound-bumpy-robust"}
+              "rex-time-bumpy": "rex-walk-bumpy-robust",
+              "bob-sensor-long": "bob-biped-long-robust", "bob-time-long": "bob-biped-time-long-robust", "cujo-time-bumpy": "cujo-bound-bumpy-robust"}
 
 
 def stage_folders(out: Path, name: str) -> list[Path]:

@@ -83,7 +83,7 @@ def optimize(
               "env_kwargs": env_kwargs or {}}
 
     history = np.zeros(budget, dtype=HISTORY_DTYPE)  # grows when a steps budget allows more
-    done, used, best, best_info, elapsed_before = 0, 0, -np.inf, {}, 0.0
+    done, used, best, best_info, elapsed_before, cpu_before = 0, 0, -np.inf, {}, 0.0, 0.0
     folder = None
     if resume:
         if out is None:
@@ -100,6 +100,7 @@ def optimize(
         opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
         history = _room(history, done)
         history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
+        cpu_before = state.get("cpu", np.nan)  # a checkpoint from before the cpu column: unknown from here on
         used = max(int(history["steps"][done - 1]), 0) if done else 0
         folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
         if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
@@ -118,7 +119,7 @@ def optimize(
         except BaseException:
             evaluator.close()
             raise
-    start = time.perf_counter() - elapsed_before
+    start, cpu_start = time.perf_counter() - elapsed_before, time.process_time() - cpu_before
     since_checkpoint = 0
     resumable = opt.supports_checkpoint
 
@@ -133,13 +134,14 @@ def optimize(
             fitness, infos = evaluator(batch)
             opt.tell(batch, fitness, infos)
             elapsed = time.perf_counter() - start
+            cpu = time.process_time() - cpu_start + evaluator.worker_cpu
             first, improved = done, False
             history = _room(history, done + len(fitness))
             for value, info in zip(fitness, infos):
                 if value > best:
                     best, best_info, improved = value, info, True
                 used += int(info.get("steps", episode_steps))
-                history[done] = (done, value, best, elapsed, used)
+                history[done] = (done, value, best, elapsed, used, cpu)
                 done += 1
             since_checkpoint += done - first
             if folder is not None:
@@ -149,7 +151,8 @@ def optimize(
                 if (since_checkpoint >= checkpoint_every or not more()) and resumable:
                     try:
                         folder.write_checkpoint({"optimizer": opt, "done": done, "best": best, "best_info": best_info,
-                                                 "history": history[:done].copy(), "elapsed": elapsed})
+                                                 "history": history[:done].copy(), "elapsed": elapsed,
+                                                 "cpu": cpu})
                     except (pickle.PicklingError, TypeError, AttributeError) as error:  # what pickling raises
                         resumable = False
                         warnings.warn(f"{opt.name} cannot be pickled ({error}); the run goes on and keeps its history "

@@ -116,10 +116,18 @@ def _split(results: list) -> tuple[list[float], list[dict]]:
     return [r[0] for r in results], [r[1] for r in results]
 
 
+def timed_share(env: gym.Env, vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> tuple[list, float]:
+    """:func:`run_share` in a worker, and the CPU seconds it took there (the parent counts its own)."""
+    started = time.process_time()
+    results = run_share(env, vectors, plays)
+    return results, time.process_time() - started
+
+
 class SerialEvaluator:
     """Evaluates in this process."""
 
     retried = 0
+    worker_cpu = 0.0  # CPU seconds of evaluations in other processes: none here (this process's own count them)
 
     def __init__(self, env_id: str, env_kwargs: dict | None = None) -> None:
         self.env = make_env(env_id, env_kwargs)
@@ -161,8 +169,8 @@ def _init_worker(env_id: str, env_kwargs: dict | None, parent: int) -> None:
     _worker_env = make_env(env_id, env_kwargs)
 
 
-def _run_in_worker(vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> list:
-    return run_share(_worker_env, vectors, plays)
+def _run_in_worker(vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> tuple[list, float]:
+    return timed_share(_worker_env, vectors, plays)
 
 
 def unguarded_call() -> str | None:
@@ -201,7 +209,7 @@ class ProcessEvaluator:
         check_executor(workers, "process")
         self.env_id, self.workers, self.env_kwargs = env_id, workers, env_kwargs
         self.plan = plan_for(env_id, env_kwargs, workers)
-        self.retried = 0
+        self.retried, self.worker_cpu = 0, 0.0  # worker_cpu: CPU seconds the workers spent evaluating
         self.pool = self._new_pool()
 
     def _new_pool(self) -> ProcessPoolExecutor:
@@ -226,7 +234,8 @@ class ProcessEvaluator:
             try:
                 futures = [(k, self.pool.submit(_run_in_worker, *shares[k][1:])) for k in sorted(pending)]
                 for k, future in futures:
-                    results[k] = future.result()
+                    results[k], cpu = future.result()
+                    self.worker_cpu += cpu
                     pending.discard(k)
             except BrokenProcessPool:
                 attempts[list(pending)] += 1
@@ -266,8 +275,8 @@ class EnvWorker:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         self.env = make_env(env_id, env_kwargs)
 
-    def run(self, vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> list:
-        return run_share(self.env, vectors, plays)
+    def run(self, vectors: np.ndarray, plays: list[tuple[int, int]] | None) -> tuple[list, float]:
+        return timed_share(self.env, vectors, plays)
 
     def pid(self) -> int:
         return os.getpid()
@@ -315,6 +324,7 @@ class RayEvaluator:
         if workers is None:
             workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
         self.env_id, self.env_kwargs, self.workers, self.retried = env_id, env_kwargs, workers, 0
+        self.worker_cpu = 0.0  # CPU seconds the actors spent evaluating
         self.plan = plan_for(env_id, env_kwargs, workers * max(1, int(shares_per_worker)))
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=MAX_RETRIES,
                            scheduling_strategy="SPREAD")(EnvWorker)
@@ -339,7 +349,8 @@ class RayEvaluator:
             k, actor = running.pop(done)
             free.append(actor)
             try:
-                results[k] = self.ray.get(done)
+                results[k], cpu = self.ray.get(done)
+                self.worker_cpu += cpu
             except RayActorError:  # its process or node died; Ray restarts the actor, we run the share again
                 attempts[k] += 1
                 if attempts[k] >= self.LOST_ATTEMPTS:

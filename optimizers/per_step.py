@@ -102,10 +102,13 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     vec_env = DummyVecEnv([lambda log=log: log for log in logs])
     if normalize:
         vec_env = VecNormalize(vec_env)
-    rows: list[tuple] = [] if state is None else list(state["rows"])
+    # rows of a checkpoint from before the cpu column: cpu unknown
+    rows: list[tuple] = [] if state is None else [(*row, np.nan)[:len(HISTORY_DTYPE)] for row in state["rows"]]
     best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
     used_before = 0 if state is None else int(state["used"])
     started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
+    # the envs are in this process (DummyVecEnv): its CPU time is the run's (unknown from a checkpoint before it)
+    cpu_started = time.process_time() - (0.0 if state is None else float(state.get("cpu", np.nan)))
     if folder is not None:
         folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
         if state is not None and rows:
@@ -129,7 +132,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             files[stem] = path.name
         folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best,
                                  "used": sum(log.steps for log in logs) + used_before,
-                                 "elapsed": time.perf_counter() - started, "files": files})
+                                 "elapsed": time.perf_counter() - started, "cpu": time.process_time() - cpu_started,
+                                 "files": files})
         for name in checkpointed.values():  # the checkpoint before is not needed any more
             if name not in files.values():
                 (folder.path / name).unlink(missing_ok=True)
@@ -149,7 +153,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                     improved = episode_return > best["fitness"]
                     if improved:
                         best.update(fitness=episode_return, info=info)
-                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, used))
+                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, used,
+                                 time.process_time() - cpu_started))
                     self.since_checkpoint += 1
                     if folder is not None:
                         folder.append_history(np.array(rows[first:], dtype=HISTORY_DTYPE))

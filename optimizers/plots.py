@@ -64,17 +64,22 @@ def best_so_far(runs: Mapping[str, History | str], path: str | os.PathLike, titl
 
 
 def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLike, title: str = "",
-           per_evaluation: int | None = None, wall_time: bool = False) -> Path:
+           per_evaluation: int | None = None, wall_time: bool = False, cpu_time: bool = False) -> Path:
     """Figure 4: per optimizer, the median best-so-far over seeds with the min-max band.
 
     ``per_evaluation`` (simulation steps of one full evaluation) puts every run on the axis of
     simulation steps, in evaluation-equivalents, so per-step agents and searches share a plot;
-    ``wall_time`` on the axis of seconds since the run began instead.
+    ``wall_time`` on the axis of seconds since the run began instead, ``cpu_time`` on the run's
+    CPU seconds (history's ``cpu``: what a shared machine's other work does not inflate).
     """
-    def x_of(h: History) -> np.ndarray:
-        return h["elapsed"] if wall_time else _x(h, per_evaluation)
+    if wall_time and cpu_time:
+        raise ValueError("spread: one time axis, wall_time or cpu_time")
 
-    with _figure(path, title, "best fitness so far", "wall time (s)" if wall_time else _xlabel(per_evaluation)) as ax:
+    def x_of(h: History) -> np.ndarray:
+        return h["elapsed"] if wall_time else h["cpu"] if cpu_time else _x(h, per_evaluation)
+
+    xlabel = "wall time (s)" if wall_time else "CPU time (s)" if cpu_time else _xlabel(per_evaluation)
+    with _figure(path, title, "best fitness so far", xlabel) as ax:
         for label, runs in groups.items():
             histories = [_as_history(r) for r in runs]
             end = min(x_of(h)[-1] for h in histories)

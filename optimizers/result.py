@@ -19,7 +19,7 @@ class Result:
     best_fitness: float
     best_info: dict
     controller: Any
-    history: np.ndarray  # structured: index, fitness, best (so far), elapsed (s), steps (simulation steps so far)
+    history: np.ndarray  # structured: index, fitness, best, elapsed (wall s), steps (simulation), cpu (s), each so far
     seconds: float
     retried: int = 0  # evaluations re-run because their worker died
     hyperparameters: dict = field(default_factory=dict)

@@ -2,7 +2,7 @@
 
     run/
       config.json      what was run (env, optimizer, seed, budget, hyperparameters, env kwargs)
-      history.csv      one row per evaluation: index, fitness, best, elapsed  (appended as it goes)
+      history.csv      one row per evaluation: index, fitness, best, elapsed, steps, cpu  (appended as it goes)
       best.json        the best controller so far: fitness, vector, decoded controller, info
       checkpoint.pkl   optimizer and driver state every N evaluations, for --resume (with its SHA-256)
       status.json      evaluations done, retried evaluations, finished or not, resumable or not
@@ -31,19 +31,24 @@ import numpy as np
 
 FORMAT = "bsr-gym-run/1"
 _CHECKSUM = b"sha256:"  # a checkpoint file: this, the hex digest of the pickle, a newline, the pickle
-# One row per evaluation (per episode for a per-step agent); steps = simulation steps so far.
-HISTORY_FIELDS = ("index", "fitness", "best", "elapsed", "steps")
+# One row per evaluation (per episode for a per-step agent), all "so far": elapsed = wall seconds,
+# steps = simulation steps, cpu = CPU seconds of the run's processes (the driver's and its workers':
+# on a shared machine the measure of cost that other work does not inflate).
+HISTORY_FIELDS = ("index", "fitness", "best", "elapsed", "steps", "cpu")
 HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", float), ("elapsed", float),
-                          ("steps", np.int64)])
-_FIELDS_BEFORE_STEPS = HISTORY_FIELDS[:4]  # folders written before the steps column; read with steps = -1
+                          ("steps", np.int64), ("cpu", float)])
+# columns of older folders, and what the missing ones read as: unknown (steps -1, cpu NaN)
+_OLDER_FIELDS = (HISTORY_FIELDS[:4], HISTORY_FIELDS[:5])
+_UNKNOWN = {"steps": -1, "cpu": np.nan}
 
 
 def current_history(rows: np.ndarray) -> np.ndarray:
-    """``rows`` in :data:`HISTORY_DTYPE` (from a checkpoint written before the steps column: steps -1)."""
+    """``rows`` in :data:`HISTORY_DTYPE` (from a checkpoint written before a column: that column unknown)."""
     if rows.dtype == HISTORY_DTYPE:
         return rows
     current = np.zeros(len(rows), dtype=HISTORY_DTYPE)
-    current["steps"] = -1
+    for name, value in _UNKNOWN.items():
+        current[name] = value
     for name in rows.dtype.names:
         current[name] = rows[name]
     return current
@@ -139,9 +144,9 @@ class RunFolder:
         def parse(path: Path) -> np.ndarray:
             lines = path.read_text().splitlines()
             header = tuple(lines[0].split(",")) if lines else ()
-            if header not in (HISTORY_FIELDS, _FIELDS_BEFORE_STEPS):
+            if header not in (HISTORY_FIELDS, *_OLDER_FIELDS):
                 raise ValueError(f"expected the columns {','.join(HISTORY_FIELDS)}")
-            missing = (-1.0,) * (len(HISTORY_FIELDS) - len(header))
+            missing = tuple(float(_UNKNOWN[name]) for name in HISTORY_FIELDS[len(header):])
             rows = [tuple(float(v) for v in line.split(",")) + missing for line in lines[1:] if line]
             return np.array(rows, dtype=HISTORY_DTYPE)
 

@@ -25,12 +25,24 @@ def test_every_optimizer_runs_deterministically_with_full_history(name):
     h = result.history
     np.testing.assert_array_equal(h["index"], np.arange(budget))
     np.testing.assert_array_equal(h["best"], np.maximum.accumulate(h["fitness"]))
-    assert (np.diff(h["elapsed"]) >= 0).all()
+    assert (np.diff(h["elapsed"]) >= 0).all() and (np.diff(h["cpu"]) >= 0).all() and h["cpu"][-1] > 0
     assert result.best_fitness == h["best"][-1] and np.isfinite(result.best_fitness)
     assert result.best_x.shape == (250,) and np.abs(result.best_x).max() <= 1
     assert isinstance(result.controller, MassSpringBSR)
     np.testing.assert_array_equal(runs[1].history["fitness"], h["fitness"])  # same seed, same run
     np.testing.assert_array_equal(runs[1].best_x, result.best_x)
+
+
+def test_cpu_time_counts_the_workers():
+    """``cpu`` is the run's CPU seconds, its workers' included: with 2 workers nearly all of it is
+    theirs, more than this process spent (on a shared machine wall time would count other jobs)."""
+    import time
+
+    own = time.process_time()
+    result = optimizers.optimize("BSR/BobBiped-v0", "random", budget=24, seed=0, workers=2)
+    own = time.process_time() - own
+    cpu = result.history["cpu"]
+    assert (np.diff(cpu) >= 0).all() and cpu[-1] > own
 
 
 def test_worker_count_does_not_change_the_result(tmp_path):

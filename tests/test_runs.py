@@ -96,14 +96,17 @@ def test_a_run_from_before_the_steps_column_resumes(tmp_path):
     optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP, out=out,
                         checkpoint_every=10, callback=lambda opt, h: len(h) < 20)
     state = optimizers.RunFolder(out).checkpoint()
+    del state["cpu"]
     fields = ["index", "fitness", "best", "elapsed"]
     state["history"] = state["history"][fields].astype(np.dtype([(f, state["history"].dtype[f]) for f in fields]))
     (out / "checkpoint.pkl").write_bytes(pickle.dumps(state))  # as it was written then: no checksum line
     lines = (out / "history.csv").read_text().splitlines()
     (out / "history.csv").write_text("".join(",".join(line.split(",")[:4]) + "\n" for line in lines))
-    assert optimizers.load_history(out)["steps"][0] == -1  # the old file reads, steps unknown
+    old = optimizers.load_history(out)
+    assert old["steps"][0] == -1 and np.isnan(old["cpu"]).all()  # the old file reads, steps and cpu unknown
     resumed = optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP, out=out, resume=True)
     np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
+    assert np.isnan(resumed.history["cpu"]).all()  # unknown before the resume, so unknown after it
 
 
 def test_broken_and_foreign_folders_get_clear_errors(tmp_path):
