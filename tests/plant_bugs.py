@@ -99,12 +99,16 @@ MUTANTS = (
            "        run = 0\n", ("tests/test_backends.py",), "batches_change"),
     Mutant("walk-drift-weight", "bsr_gym/tasks/__init__.py", '"walk", side_weight=0.5,', '"walk", side_weight=0.25,',
            ("tests/test_articulated.py", "tests/test_scenarios.py")),
+    Mutant("cpu-without-workers", "optimizers/driver.py", "time.process_time() - cpu_start + evaluator.worker_cpu",
+           "time.process_time() - cpu_start", ("tests/test_optimizers.py",), "cpu_time"),
+    Mutant("cpu-restarts-on-resume", "optimizers/run_folder.py", '_UNKNOWN = {"steps": -1, "cpu": np.nan}',
+           '_UNKNOWN = {"steps": -1, "cpu": 0.0}', ("tests/test_runs.py",), "cpu_column"),
 )
 
 
 def copy_repository(to: Path) -> None:
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
-    for name in files:
+    for name in filter(lambda name: (ROOT / name).exists(), files):  # the working tree: a deleted file is gone
         target = to / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, target)

@@ -109,6 +109,18 @@ def test_a_run_from_before_the_steps_column_resumes(tmp_path):
     assert np.isnan(resumed.history["cpu"]).all()  # unknown before the resume, so unknown after it
 
 
+def test_a_history_from_before_the_cpu_column_reads_with_cpu_unknown(tmp_path):
+    out = tmp_path / "run"
+    optimizers.optimize(JUMP, "random", budget=6, seed=0, workers=1, env_kwargs=CHEAP, out=out)
+    new = optimizers.load_history(out)
+    lines = (out / "history.csv").read_text().splitlines()
+    assert lines[0] == "index,fitness,best,elapsed,steps,cpu"
+    (out / "history.csv").write_text("".join(",".join(line.split(",")[:5]) + "\n" for line in lines))
+    old = optimizers.load_history(out)
+    np.testing.assert_array_equal(old["steps"], new["steps"])
+    assert np.isnan(old["cpu"]).all() and (new["cpu"] > 0).all()
+
+
 def test_broken_and_foreign_folders_get_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="not a bsr-gym run folder"):
         optimizers.optimize(JUMP, "random", budget=2, workers=1, out=tmp_path, resume=True)
