@@ -30,7 +30,8 @@ import numpy as np
 
 import bsr_gym  # noqa: F401
 from bsr_gym import optimizers
-from bsr_gym.optimizers.evaluation import RayEvaluator, SerialEvaluator, evaluate
+from bsr_gym.optimizers.evaluation import SerialEvaluator, evaluate
+from bsr_gym.optimizers.ray_evaluation import RayEvaluator
 
 
 def system_cpu_seconds() -> float:

@@ -41,6 +41,8 @@ from scipy.spatial.transform import Rotation
 
 from bsr_gym.robustness import held_out, training_scenarios
 from bsr_gym.controllers.sensor_bsr import COMMAND_TAU, steps_per_control
+from bsr_gym.controllers.genome import from_unit, to_unit
+from bsr_gym.envs.policy_search import POLICIES, PolicyGenome, act
 from bsr_gym.scenarios import as_scenarios
 from bsr_gym.optimizers.run_folder import write_atomic
 from bsr_gym.sim.senses import PybulletSenses
@@ -54,7 +56,8 @@ EVERY = 5  # physics steps between decisions: 48 Hz, the sensor controller's rat
 class FootPlacement:
     """The walker's policy for one motion (``policy(i, q, body)`` of ``play_policy``)."""
 
-    def __init__(self, gains, angle_names: list[str], lag: bool = False) -> None:
+    def __init__(self, gains, character, lag: bool = False) -> None:
+        angle_names = character.angle_names
         self.g = dict(zip(GAINS, gains))
         # with ``lag`` its targets are followed with the sensor BSR's first-order lag (COMMAND_TAU),
         # as a sensor controller imitating it would follow them
@@ -111,16 +114,16 @@ LEG = 0.8  # m, hip to point foot
 HIP = 0.1  # m, each hip's offset from the pelvis's middle
 
 
-class SenseWalker:
-    """The sense walker's policy for one motion (``policy(i, q, body)`` of ``play_policy``)."""
+class LaggedSenseReader:
+    """What a sensor BSR controller has, for a walker to use (``policy(i, q, body)`` of
+    ``play_policy``): the filtered, normalized senses every 48 Hz, and the 50 ms lag after its targets.
+    A subclass's :meth:`respond` turns the senses into joint targets."""
 
-    def __init__(self, gains, angle_names: list[str], lag: bool = True, dt: float = 1 / 240) -> None:
-        self.g = dict(zip(SENSE_GAINS, gains))
-        self.index = {name: k for k, name in enumerate(angle_names)}
+    def __init__(self, character, lag: bool = True, dt: float = 1 / 240) -> None:
         self.every = steps_per_control(dt)
         self.alpha = 1.0 - np.exp(-dt / COMMAND_TAU) if lag else 1.0
         self.senses = None
-        self.target = np.zeros(len(angle_names))  # Bob's rest pose: every angle 0
+        self.target = np.zeros(len(character.angle_names))  # Bob's rest pose: every angle 0
         self.command = self.target.copy()
 
     def __call__(self, i: int, q: np.ndarray, body) -> np.ndarray:
@@ -128,10 +131,24 @@ class SenseWalker:
             if self.senses is None:
                 self.senses = PybulletSenses(body)
                 self.senses.set_period(self.every * body.world.config.time_step)
-            s = self.senses.read(q)
-            self.target = self.decide(s / self.senses.scale + self.senses.center)
+            self.target = self.respond(self.senses.read(q))
         self.command += (self.target - self.command) * self.alpha
         return self.command
+
+    def respond(self, s: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class SenseWalker(LaggedSenseReader):
+    """The sense walker: a foot-placement law over the senses (its gains ``SENSE_GAINS``)."""
+
+    def __init__(self, gains, character, lag: bool = True, dt: float = 1 / 240) -> None:
+        super().__init__(character, lag, dt)
+        self.g = dict(zip(SENSE_GAINS, gains))
+        self.index = {name: k for k, name in enumerate(character.angle_names)}
+
+    def respond(self, s: np.ndarray) -> np.ndarray:
+        return self.decide(s / self.senses.scale + self.senses.center)
 
     def decide(self, raw: np.ndarray) -> np.ndarray:
         """The joint targets from the filtered senses (in their units: m/s, rad/s, N, rad)."""
@@ -160,6 +177,23 @@ class SenseWalker:
         return t
 
 
+class MlpSenseWalker(LaggedSenseReader):
+    """A neural sense walker: the policy-search env's MLP (``mlp``, 16 tanh units) over the same
+    normalized senses, its joint targets followed with the same 50 ms lag. Its weight vector is the
+    one ``BSR/BobBipedPolicy-v0`` takes, so a policy found there (without the lag) can seed it."""
+
+    def __init__(self, weights, character, lag: bool = True, dt: float = 1 / 240) -> None:
+        super().__init__(character, lag, dt)
+        self.low, self.high = character.angle_limits[:, 0], character.angle_limits[:, 1]
+        self.weights, self.layers = np.asarray(weights, float), None
+        self.hold = to_unit(self.command, self.low, self.high)
+
+    def respond(self, s: np.ndarray) -> np.ndarray:
+        if self.layers is None:
+            self.layers = PolicyGenome((len(s), *POLICIES["mlp"], len(self.low))).decode(self.weights)
+        return from_unit(act(self.layers, self.hold, np.nan_to_num(s)), self.low, self.high)
+
+
 _WORKER: dict = {}
 
 
@@ -178,7 +212,7 @@ def fitness(env, gains, scenarios, lag: bool = False, kind: str = "state") -> fl
     """The mean of Bob's task fitness over ``scenarios`` (the same number in any process)."""
     scores = []
     for scenario in scenarios:
-        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character.angle_names, lag), scenario)
+        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character, lag), scenario)
         scores.append(env.task.diverged_fitness if trajectory.diverged else env.task.score(trajectory)[0])
     return float(np.mean(scores))
 
@@ -208,7 +242,8 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
     if checkpoint.exists():
         es, best, spent = pickle.loads(checkpoint.read_bytes())
     else:
-        es = cma.CMAEvolutionStrategy(list(start), sigma, {"seed": seed, "popsize": 12, "verbose": -9})
+        population = {"popsize": WALKERS[kind][3]} if WALKERS[kind][3] else {}
+        es = cma.CMAEvolutionStrategy(list(start), sigma, {"seed": seed, "verbose": -9, **population})
         best, spent = (-np.inf, None), 0.0
     started = time.perf_counter() - spent
     while es.countevals < budget:
@@ -228,19 +263,47 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
 # (other seeds), and the command lag always (it is the lag a sensor controller has)
 SENSE_STAGES = (("6s-pushed", 6.0, 1500, 0.2, {"n": 8, "seed": 21}, True),
                 ("10s-pushed", 10.0, 2000, 0.1, {"n": 8, "seed": 22}, True))
-# kind: (policy class, its gain names, its hand-set start)
-WALKERS = {"state": (FootPlacement, GAINS, START), "senses": (SenseWalker, SENSE_GAINS, SENSE_START)}
+# the neural sense walker: the same, longer (900 weights, CMA-ES's own population of 24)
+MLP_STAGES = (("6s-pushed", 6.0, 4000, 0.1, {"n": 8, "seed": 21}, True),
+              ("10s-pushed", 10.0, 3000, 0.05, {"n": 8, "seed": 22}, True))
+MLP_WEIGHTS = tuple(f"w{k}" for k in range((34 + 1) * 16 + (16 + 1) * 20))  # Bob: 34 senses, 20 angles
+# kind: (policy class, its gain names, its hand-set start, CMA-ES population, stages)
+WALKERS = {"state": (FootPlacement, GAINS, START, 12, STAGES),
+           "senses": (SenseWalker, SENSE_GAINS, SENSE_START, 12, SENSE_STAGES),
+           "mlp": (MlpSenseWalker, MLP_WEIGHTS, (0.0,) * len(MLP_WEIGHTS), None, MLP_STAGES)}
+
+
+def start_weights(path: str | None) -> tuple[float, ...]:
+    """The neural walker's first weights: a ``BSR/BobBipedPolicy-v0`` run folder's best (``mlp``), or 0
+    (the policy that holds the rest pose)."""
+    if path is None:
+        return WALKERS["mlp"][2]
+    best = Path(path) / "best.json" if Path(path).is_dir() else Path(path)
+    config = json.loads((best.parent / "config.json").read_text()) if (best.parent / "config.json").exists() else {}
+    if config and (config.get("env_id") != "BSR/BobBipedPolicy-v0" or config.get("env_kwargs", {}).get("policy") != "mlp"):
+        raise ValueError(f"{best.parent} is a run of {config.get('env_id')} {config.get('env_kwargs')}, "
+                         "not of BSR/BobBipedPolicy-v0 with policy='mlp'")
+    x = [float(v) for v in json.loads(best.read_text())["x"]]
+    if len(x) != len(MLP_WEIGHTS):
+        raise ValueError(f"{best} holds {len(x)} weights; the MLP walker takes {len(MLP_WEIGHTS)}")
+    return tuple(x)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=None, help="a run folder (a kill resumes there; default runs/bob-walker, "
-                                                    "with --senses runs/bob-sense-walker)")
+                                                    "runs/bob-sense-walker or runs/bob-mlp-walker)")
     parser.add_argument("--workers", type=int, default=1, help="processes evaluating candidates")
     parser.add_argument("--lag", action="store_true", help="the sensor BSR's command lag in every stage")
-    parser.add_argument("--senses", action="store_true", help="the walker that sees only the senses (always lagged)")
+    kinds = parser.add_mutually_exclusive_group()
+    kinds.add_argument("--senses", action="store_true", help="the walker that sees only the senses (always lagged)")
+    kinds.add_argument("--mlp", action="store_true", help="the neural walker over the senses (always lagged)")
+    parser.add_argument("--start", default=None, metavar="RUN_FOLDER",
+                        help="with --mlp: start from this BSR/BobBipedPolicy-v0 (policy mlp) run's best")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
+    if args.start is not None and not args.mlp:
+        parser.exit(2, "bob_feedback_walker: --start seeds the neural walker; give it with --mlp\n")
     env = _make_env()
     if args.held is not None:
         try:
@@ -250,14 +313,19 @@ def main() -> None:
         except (OSError, ValueError, KeyError, TypeError) as error:
             parser.exit(2, f"bob_feedback_walker: {args.held} is not a walker.json of this script ({error!r})\n")
     else:
-        kind = "senses" if args.senses else "state"
-        folder = Path(args.out or ("runs/bob-sense-walker" if args.senses else "runs/bob-walker"))
+        kind = "mlp" if args.mlp else "senses" if args.senses else "state"
+        try:
+            gains = start_weights(args.start) if args.mlp else WALKERS[kind][2]
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            parser.exit(2, f"bob_feedback_walker: --start {args.start}: {error}\n")
+        folder = Path(args.out or {"state": "runs/bob-walker", "senses": "runs/bob-sense-walker",
+                                   "mlp": "runs/bob-mlp-walker"}[kind])
         folder.mkdir(parents=True, exist_ok=True)
-        gains, record = WALKERS[kind][2], {}
+        record = {}
         import multiprocessing
 
         pool = multiprocessing.get_context("fork").Pool(args.workers) if args.workers > 1 else None
-        stages = SENSE_STAGES if args.senses else LAG_STAGES if args.lag else STAGES
+        stages = LAG_STAGES if kind == "state" and args.lag else WALKERS[kind][4]
         for stage in stages:
             (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind)
             record[stage[0]] = {"fitness": score, "evaluations": stage[2], "seconds": round(seconds, 1)}
@@ -267,7 +335,7 @@ def main() -> None:
         print(f"gains: {folder / 'walker.json'}")
     survived = 0
     for scenario in held_out("flat"):
-        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character.angle_names, lag), scenario)
+        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character, lag), scenario)
         ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240)
         survived += ok
         print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "

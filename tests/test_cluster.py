@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from bsr_gym import optimizers
-from bsr_gym.optimizers.evaluation import BatchPlan, ProcessEvaluator, RayEvaluator, SerialEvaluator
+from bsr_gym.optimizers.evaluation import BatchPlan, ProcessEvaluator, SerialEvaluator
+from bsr_gym.optimizers.ray_evaluation import RayEvaluator
 
 from .conftest import evaluate_killing_a_worker
 

@@ -2,6 +2,7 @@
 import importlib.util
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 from bsr_gym.scenarios import Scenario
@@ -17,11 +18,19 @@ def _module(name: str):
 
 
 def test_the_bob_walkers_play_deterministically_and_score():
-    """Both foot-placement walkers play a pushed second on Bob's env: finite, repeatable fitness."""
+    """Every walker (the two foot-placement laws, the neural one) plays a pushed second on Bob's env:
+    finite, repeatable fitness; the neural one, without the lag, is the policy-search env's policy."""
     scenario = [Scenario(horizon=1.0, start_speed=0.25, start_direction=40.0, name="pushed")]
     walker = _module("bob_feedback_walker")
     env = walker._make_env()
-    for kind, (_, _, start) in walker.WALKERS.items():
+    for kind, (_, _, start, _, _) in walker.WALKERS.items():
         scores = [walker.fitness(env, start, scenario, True, kind) for _ in range(2)]
         assert np.isfinite(scores[0]) and scores[0] == scores[1], kind
+    weights = np.random.default_rng(3).uniform(-0.5, 0.5, len(walker.MLP_WEIGHTS))
+    trajectory = env.play_policy(walker.MlpSenseWalker(weights, env.character, lag=False), None)
+    searched = gym.make("BSR/BobBipedPolicy-v0", policy="mlp")
+    searched.reset(seed=0)
+    _, reward, *_ = searched.step(weights)
+    assert abs(env.task.score(trajectory)[0] - reward) < 1e-3  # the twin scores every second step
+    searched.close()
     env.close()
