@@ -23,6 +23,14 @@ foot with the larger filtered contact force. The swing hip aims the swing leg in
 from the stance leg's angles and the tilt; the same sideways. The swing knee folds while the
 thigh is behind its aim by more than ``knee_margin``. The stance hip rights the pelvis with rate
 damping, and the stance knee is straight.
+
+    python examples/bob_feedback_walker.py --walker linear --workers 2   # a linear policy over the senses
+    python examples/bob_feedback_walker.py --walker mlp --start runs/rl-study/BobBiped-v0/mlp-cmaes-0
+
+With ``--walker linear`` or ``mlp``, the policy of ``BSR/BobBipedPolicy-v0`` (``a = clip(a_hold +
+W s + b)``, or 16 tanh units between) over the same senses, with the same lag, from 0 (holding the
+rest pose) or from a run of that env (``--start``; found there without the lag). It trains on the
+same pushed scenarios as the sense walker, at CMA-ES's own population size.
 """
 from __future__ import annotations
 
@@ -177,10 +185,13 @@ class SenseWalker(LaggedSenseReader):
         return t
 
 
-class MlpSenseWalker(LaggedSenseReader):
-    """A neural sense walker: the policy-search env's MLP (``mlp``, 16 tanh units) over the same
-    normalized senses, its joint targets followed with the same 50 ms lag. Its weight vector is the
-    one ``BSR/BobBipedPolicy-v0`` takes, so a policy found there (without the lag) can seed it."""
+class NeuralSenseWalker(LaggedSenseReader):
+    """A neural sense walker: a policy of the policy-search env (``linear`` or ``mlp``, 16 tanh
+    units) over the same normalized senses, its joint targets followed with the same 50 ms lag. Its
+    weight vector is the one ``BSR/BobBipedPolicy-v0`` takes, so a policy found there (without the
+    lag) can seed it."""
+
+    policy = "mlp"
 
     def __init__(self, weights, character, lag: bool = True, dt: float = 1 / 240) -> None:
         super().__init__(character, lag, dt)
@@ -190,8 +201,14 @@ class MlpSenseWalker(LaggedSenseReader):
 
     def respond(self, s: np.ndarray) -> np.ndarray:
         if self.layers is None:
-            self.layers = PolicyGenome((len(s), *POLICIES["mlp"], len(self.low))).decode(self.weights)
+            self.layers = PolicyGenome((len(s), *POLICIES[self.policy], len(self.low))).decode(self.weights)
         return from_unit(act(self.layers, self.hold, np.nan_to_num(s)), self.low, self.high)
+
+
+class LinearSenseWalker(NeuralSenseWalker):
+    """The linear one: ``a = clip(a_hold + W s + b)``, as ARS searches for MuJoCo's walkers."""
+
+    policy = "linear"
 
 
 _WORKER: dict = {}
@@ -263,47 +280,57 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
 # (other seeds), and the command lag always (it is the lag a sensor controller has)
 SENSE_STAGES = (("6s-pushed", 6.0, 1500, 0.2, {"n": 8, "seed": 21}, True),
                 ("10s-pushed", 10.0, 2000, 0.1, {"n": 8, "seed": 22}, True))
-# the neural sense walker: the same, longer (900 weights, CMA-ES's own population of 24)
-MLP_STAGES = (("6s-pushed", 6.0, 4000, 0.1, {"n": 8, "seed": 21}, True),
-              ("10s-pushed", 10.0, 3000, 0.05, {"n": 8, "seed": 22}, True))
-MLP_WEIGHTS = tuple(f"w{k}" for k in range((34 + 1) * 16 + (16 + 1) * 20))  # Bob: 34 senses, 20 angles
+# the neural sense walkers: the same, longer (hundreds of weights, CMA-ES's own population)
+NEURAL_STAGES = (("6s-pushed", 6.0, 4000, 0.1, {"n": 8, "seed": 21}, True),
+                 ("10s-pushed", 10.0, 3000, 0.05, {"n": 8, "seed": 22}, True))
+
+
+def weight_names(policy: str, senses: int = 34, angles: int = 20) -> tuple[str, ...]:
+    """Names of a Bob policy's weights (34 senses, 20 angles), for its walker.json."""
+    sizes = (senses, *POLICIES[policy], angles)
+    return tuple(f"w{k}" for k in range(sum((a + 1) * b for a, b in zip(sizes[:-1], sizes[1:]))))
+
+
 # kind: (policy class, its gain names, its hand-set start, CMA-ES population, stages)
 WALKERS = {"state": (FootPlacement, GAINS, START, 12, STAGES),
            "senses": (SenseWalker, SENSE_GAINS, SENSE_START, 12, SENSE_STAGES),
-           "mlp": (MlpSenseWalker, MLP_WEIGHTS, (0.0,) * len(MLP_WEIGHTS), None, MLP_STAGES)}
+           **{policy: (walker, weight_names(policy), (0.0,) * len(weight_names(policy)), None, NEURAL_STAGES)
+              for policy, walker in (("linear", LinearSenseWalker), ("mlp", NeuralSenseWalker))}}
 
 
-def start_weights(path: str | None) -> tuple[float, ...]:
-    """The neural walker's first weights: a ``BSR/BobBipedPolicy-v0`` run folder's best (``mlp``), or 0
-    (the policy that holds the rest pose)."""
+def start_weights(kind: str, path: str | None) -> tuple[float, ...]:
+    """A neural walker's first weights: a ``BSR/BobBipedPolicy-v0`` run folder's best (of the same
+    policy), or 0 (the policy that holds the rest pose)."""
     if path is None:
-        return WALKERS["mlp"][2]
+        return WALKERS[kind][2]
     best = Path(path) / "best.json" if Path(path).is_dir() else Path(path)
     config = json.loads((best.parent / "config.json").read_text()) if (best.parent / "config.json").exists() else {}
-    if config and (config.get("env_id") != "BSR/BobBipedPolicy-v0" or config.get("env_kwargs", {}).get("policy") != "mlp"):
+    if config and (config.get("env_id") != "BSR/BobBipedPolicy-v0" or config.get("env_kwargs", {}).get("policy") != kind):
         raise ValueError(f"{best.parent} is a run of {config.get('env_id')} {config.get('env_kwargs')}, "
-                         "not of BSR/BobBipedPolicy-v0 with policy='mlp'")
+                         f"not of BSR/BobBipedPolicy-v0 with policy={kind!r}")
     x = [float(v) for v in json.loads(best.read_text())["x"]]
-    if len(x) != len(MLP_WEIGHTS):
-        raise ValueError(f"{best} holds {len(x)} weights; the MLP walker takes {len(MLP_WEIGHTS)}")
+    if len(x) != len(WALKERS[kind][1]):
+        raise ValueError(f"{best} holds {len(x)} weights; the {kind} walker takes {len(WALKERS[kind][1])}")
     return tuple(x)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--walker", choices=sorted(WALKERS), default="state",
+                        help="state: the state machine; senses: the foot-placement law over the senses; linear, mlp: "
+                             "a neural policy over the senses (the last three always lagged)")
+    parser.add_argument("--senses", action="store_true", help="the same as --walker senses")
     parser.add_argument("--out", default=None, help="a run folder (a kill resumes there; default runs/bob-walker, "
-                                                    "runs/bob-sense-walker or runs/bob-mlp-walker)")
+                                                    "runs/bob-sense-walker or runs/bob-<walker>-walker)")
     parser.add_argument("--workers", type=int, default=1, help="processes evaluating candidates")
     parser.add_argument("--lag", action="store_true", help="the sensor BSR's command lag in every stage")
-    kinds = parser.add_mutually_exclusive_group()
-    kinds.add_argument("--senses", action="store_true", help="the walker that sees only the senses (always lagged)")
-    kinds.add_argument("--mlp", action="store_true", help="the neural walker over the senses (always lagged)")
     parser.add_argument("--start", default=None, metavar="RUN_FOLDER",
-                        help="with --mlp: start from this BSR/BobBipedPolicy-v0 (policy mlp) run's best")
+                        help="a neural walker's first weights: this BSR/BobBipedPolicy-v0 run's best (same policy)")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
-    if args.start is not None and not args.mlp:
-        parser.exit(2, "bob_feedback_walker: --start seeds the neural walker; give it with --mlp\n")
+    kind = "senses" if args.senses else args.walker
+    if args.start is not None and kind not in ("linear", "mlp"):
+        parser.exit(2, "bob_feedback_walker: --start seeds a neural walker; give it with --walker linear or mlp\n")
     env = _make_env()
     if args.held is not None:
         try:
@@ -313,13 +340,12 @@ def main() -> None:
         except (OSError, ValueError, KeyError, TypeError) as error:
             parser.exit(2, f"bob_feedback_walker: {args.held} is not a walker.json of this script ({error!r})\n")
     else:
-        kind = "mlp" if args.mlp else "senses" if args.senses else "state"
         try:
-            gains = start_weights(args.start) if args.mlp else WALKERS[kind][2]
+            gains = start_weights(kind, args.start)
         except (OSError, ValueError, KeyError, TypeError) as error:
             parser.exit(2, f"bob_feedback_walker: --start {args.start}: {error}\n")
-        folder = Path(args.out or {"state": "runs/bob-walker", "senses": "runs/bob-sense-walker",
-                                   "mlp": "runs/bob-mlp-walker"}[kind])
+        folder = Path(args.out or {"state": "runs/bob-walker", "senses": "runs/bob-sense-walker"}.get(
+            kind, f"runs/bob-{kind}-walker"))
         folder.mkdir(parents=True, exist_ok=True)
         record = {}
         import multiprocessing

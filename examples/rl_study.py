@@ -176,6 +176,60 @@ def replayable(folder: Path, where: str) -> float:
     return policy_return(folder) if where == "twin" else float(load_history(folder)["best"][-1])
 
 
+BUDGETS = (100_000, 200_000, 500_000, 1_000_000, 2_000_000)  # where the report asks who leads
+
+
+def best_at(history: np.ndarray, budget: int) -> float:
+    """The best fitness found within ``budget`` simulation steps (nan before the first evaluation)."""
+    return float(np.r_[np.nan, history["best"]][np.searchsorted(history["steps"], budget, side="right")])
+
+
+def verdict(done: dict[str, list[dict]], steps: int, seeds: int) -> list[str]:
+    """The plain statement for one figure: which representation and which optimizer won, by how much,
+    and who leads at each smaller budget. ``done``: label -> that method's records. A cell of the
+    2 x 2 (representation x optimizer family) is its best method by the mean replayable fitness (what
+    a user keeps: a search's best controller, an agent's final deterministic policy)."""
+    kept = {label: float(np.mean([r["replayable"] for r in rs])) for label, rs in done.items()}
+    if not kept:
+        return []
+    lines = []
+    partial = [label for label, rs in done.items() if len(rs) < seeds]
+    if partial:
+        lines.append(f"Provisional: {', '.join(partial)} {'has' if len(partial) == 1 else 'have'} fewer than {seeds} seeds recorded.")
+
+    def best_of(**where) -> tuple[str, float] | None:
+        labels = [label for label in kept if all(METHODS[label][i] == v for i, v in
+                                                   ((0, where.get("representation")), (1, where.get("family"))) if v)]
+        return max(((label, kept[label]) for label in labels), key=lambda item: item[1], default=None)
+
+    def margin(a: tuple[str, float], b: tuple[str, float]) -> str:
+        ratio = f", {a[1] / b[1]:.1f}x" if a[1] > 0 and b[1] > 0 else ""
+        return f"**{a[0]}** {a[1]:.3f} against {b[0]} {b[1]:.3f} (by {a[1] - b[1]:.3f}{ratio})"
+
+    def compare(what: str, key: str, values: tuple[str, str], within: str, among: tuple[str, ...]) -> None:
+        for other in among:
+            first, second = (best_of(**{key: v, within: other}) for v in values)
+            if first and second:
+                a, b = sorted((first, second), key=lambda item: -item[1])
+                lines.append(f"- {what}, with {other}: {margin(a, b)}")
+            else:
+                lines.append(f"- {what}, with {other}: not all recorded")
+
+    overall = sorted(kept.items(), key=lambda item: -item[1])
+    lines.append(f"- Winner: {margin(overall[0], overall[1]) if len(overall) > 1 else overall[0][0]}")
+    compare("Representation", "representation", ("BSR", "neural"), "family", ("evolution", "RL"))
+    compare("Optimizer", "family", ("evolution", "RL"), "representation", ("BSR", "neural"))
+    leaders = []
+    for budget in (b for b in BUDGETS if b <= steps):
+        at = {label: np.mean([best_at(history_of(r), budget) for r in rs]) for label, rs in done.items()}
+        at = {label: v for label, v in at.items() if np.isfinite(v)}
+        if at:
+            label = max(at, key=at.get)
+            leaders.append(f"{budget:,}: {label} ({at[label]:.3f})")
+    lines.append(f"- Best so far (mean over seeds) leads at each budget: {'; '.join(leaders)}")
+    return lines
+
+
 def report(records: Path, steps: int, seeds: int) -> None:
     """The table (``table.md``) and the curves of every recorded run of a budget, beside their records."""
     import gymnasium as gym
@@ -191,7 +245,7 @@ def report(records: Path, steps: int, seeds: int) -> None:
         lines += [f"### {env_id} (a full evaluation: {per_evaluation} steps)", "",
                   "| method | representation | optimizer | seeds done | best | replayable | CPU (s) | wall (s) |",
                   "|---|---|---|---|---|---|---|---|"]
-        groups = {}
+        groups, by_label = {}, {}
         for label, (representation, family, _, _, _) in METHODS.items():
             paths = [record_of(records, env_id, label, s, steps) for s in range(seeds)]
             done = [json.loads(p.read_text()) for p in paths if p.is_file()]
@@ -199,7 +253,7 @@ def report(records: Path, steps: int, seeds: int) -> None:
                 lines.append(f"| {label} | {representation} | {family} | 0 | | | | |")
                 continue
             histories = [history_of(r) for r in done]
-            groups[label] = histories
+            groups[label], by_label[label] = histories, done
             best = np.array([h["best"][-1] for h in histories])
             kept = np.array([r["replayable"] for r in done])
             wall = np.mean([h["elapsed"][-1] for h in histories])
@@ -207,7 +261,7 @@ def report(records: Path, steps: int, seeds: int) -> None:
             lines.append(f"| {label} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
                          f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
                          f"{kept.max():.3f}] | {cpu:.0f} | {wall:.0f} |")
-        lines.append("")
+        lines += ["", *verdict(by_label, steps, seeds), ""]
         if groups:
             name = env_id.split("/")[1]
             plots.spread(groups, records / f"steps-{steps}" / f"steps_{name}.png", title=f"{env_id}: best so far against steps",

@@ -26,11 +26,13 @@ def test_the_bob_walkers_play_deterministically_and_score():
     for kind, (_, _, start, _, _) in walker.WALKERS.items():
         scores = [walker.fitness(env, start, scenario, True, kind) for _ in range(2)]
         assert np.isfinite(scores[0]) and scores[0] == scores[1], kind
-    weights = np.random.default_rng(3).uniform(-0.5, 0.5, len(walker.MLP_WEIGHTS))
-    trajectory = env.play_policy(walker.MlpSenseWalker(weights, env.character, lag=False), None)
-    searched = gym.make("BSR/BobBipedPolicy-v0", policy="mlp")
-    searched.reset(seed=0)
-    _, reward, *_ = searched.step(weights)
-    assert abs(env.task.score(trajectory)[0] - reward) < 1e-3  # the twin scores every second step
-    searched.close()
+    for policy in ("linear", "mlp"):
+        policy_class, names = walker.WALKERS[policy][:2]
+        weights = np.random.default_rng(3).uniform(-0.5, 0.5, len(names))
+        trajectory = env.play_policy(policy_class(weights, env.character, lag=False), None)
+        searched = gym.make("BSR/BobBipedPolicy-v0", policy=policy)
+        searched.reset(seed=0)
+        _, reward, *_ = searched.step(weights)
+        assert abs(env.task.score(trajectory)[0] - reward) < 1e-3, policy  # the twin scores every second step
+        searched.close()
     env.close()

@@ -231,3 +231,28 @@ def test_closing_the_workers_stops_them_at_once_even_mid_batch():
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_the_study_report_names_the_winner_of_each_comparison_and_the_leader_at_each_budget():
+    """examples/rl_study.py's verdict reads only records: the 2 x 2 cells by mean replayable fitness,
+    and the best-so-far leader at each budget (which changes when a slow starter overtakes)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+
+    def record(replayable, steps, best):
+        return {"replayable": replayable, "history": {"index": list(range(len(steps))), "best": best,
+                                                      "elapsed": steps, "steps": steps, "cpu": steps}}
+
+    done = {"BSR cmaes": [record(2.0, [1_000, 600_000], [0.1, 2.0])] * 3,  # late but far
+            "mlp ppo": [record(-1.0, [1_000, 150_000], [0.5, 0.9])] * 3,  # early, and its final policy keeps little
+            "linear cmaes": [record(0.5, [1_000], [0.5]), record(0.7, [1_000], [0.7])]}
+    lines = "\n".join(study.verdict(done, 2_000_000, 3))
+    assert "Provisional: linear cmaes has fewer than 3 seeds" in lines
+    assert "Winner: **BSR cmaes** 2.000 against linear cmaes 0.600 (by 1.400, 3.3x)" in lines
+    assert "Representation, with RL: not all recorded" in lines
+    assert "Optimizer, with neural: **linear cmaes** 0.600 against mlp ppo -1.000 (by 1.600)" in lines
+    assert "100,000: linear cmaes (0.600); 200,000: mlp ppo (0.900); 500,000: mlp ppo (0.900); 1,000,000: BSR cmaes" in lines
