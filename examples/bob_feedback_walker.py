@@ -127,8 +127,8 @@ class LaggedSenseReader:
     ``play_policy``): the filtered, normalized senses every 48 Hz, and the 50 ms lag after its targets.
     A subclass's :meth:`respond` turns the senses into joint targets."""
 
-    def __init__(self, character, lag: bool = True, dt: float = 1 / 240) -> None:
-        self.every = steps_per_control(dt)
+    def __init__(self, character, lag: bool = True, dt: float = 1 / 240, filtered: bool = True) -> None:
+        self.every, self.filtered = steps_per_control(dt), filtered
         self.alpha = 1.0 - np.exp(-dt / COMMAND_TAU) if lag else 1.0
         self.senses = None
         self.target = np.zeros(len(character.angle_names))  # Bob's rest pose: every angle 0
@@ -139,6 +139,8 @@ class LaggedSenseReader:
             if self.senses is None:
                 self.senses = PybulletSenses(body)
                 self.senses.set_period(self.every * body.world.config.time_step)
+                if not self.filtered:  # a control: the senses as they are now
+                    self.senses.keep = 0.0
             self.target = self.respond(self.senses.read(q))
         self.command += (self.target - self.command) * self.alpha
         return self.command
@@ -150,8 +152,8 @@ class LaggedSenseReader:
 class SenseWalker(LaggedSenseReader):
     """The sense walker: a foot-placement law over the senses (its gains ``SENSE_GAINS``)."""
 
-    def __init__(self, gains, character, lag: bool = True, dt: float = 1 / 240) -> None:
-        super().__init__(character, lag, dt)
+    def __init__(self, gains, character, lag: bool = True, dt: float = 1 / 240, filtered: bool = True) -> None:
+        super().__init__(character, lag, dt, filtered)
         self.g = dict(zip(SENSE_GAINS, gains))
         self.index = {name: k for k, name in enumerate(character.angle_names)}
 
@@ -193,8 +195,8 @@ class NeuralSenseWalker(LaggedSenseReader):
 
     policy = "mlp"
 
-    def __init__(self, weights, character, lag: bool = True, dt: float = 1 / 240) -> None:
-        super().__init__(character, lag, dt)
+    def __init__(self, weights, character, lag: bool = True, dt: float = 1 / 240, filtered: bool = True) -> None:
+        super().__init__(character, lag, dt, filtered)
         self.low, self.high = character.angle_limits[:, 0], character.angle_limits[:, 1]
         self.weights, self.layers = np.asarray(weights, float), None
         self.hold = to_unit(self.command, self.low, self.high)
@@ -225,11 +227,18 @@ def _worker_fitness(task) -> float:
     return fitness(_WORKER["env"], *task)
 
 
-def fitness(env, gains, scenarios, lag: bool = False, kind: str = "state") -> float:
+def walker_of(kind: str, gains, env, lag: bool, filtered: bool = True):
+    """A walker of ``kind`` for one motion on ``env``'s figure (``filtered`` False: a neural walker
+    reading the senses unfiltered, a control)."""
+    extra = {} if filtered or kind == "state" else {"filtered": False}
+    return WALKERS[kind][0](gains, env.character, lag, **extra)
+
+
+def fitness(env, gains, scenarios, lag: bool = False, kind: str = "state", filtered: bool = True) -> float:
     """The mean of Bob's task fitness over ``scenarios`` (the same number in any process)."""
     scores = []
     for scenario in scenarios:
-        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character, lag), scenario)
+        trajectory = env.play_policy(walker_of(kind, gains, env, lag, filtered), scenario)
         scores.append(env.task.diverged_fitness if trajectory.diverged else env.task.score(trajectory)[0])
     return float(np.mean(scores))
 
@@ -243,6 +252,9 @@ STAGES = (("6s-forward", 6.0, 1200, 0.2, {**FORWARD, "n": 4, "seed": 11}, False)
           ("10s-forward", 10.0, 3000, 0.05, {**FORWARD, "n": 4, "seed": 11}, False),
           ("10s-forward-lag", 10.0, 2000, 0.1, {**FORWARD, "n": 4, "seed": 11}, True),
           ("10s-pushed-lag", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, True))
+# --no-lag: the first two, then the held-out-like pushes without the lag (can the body walk through
+# pushes at all, given the raw state and instant commands?)
+NO_LAG_STAGES = (*STAGES[:2], ("10s-pushed", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, False))
 # --lag: the lag from the first stage on (the walker found without it falls within 2 s with even a
 # 5 ms lag, and 2,000 evaluations with the lag from there found no walk)
 LAG_STAGES = (("6s-forward-lag", 6.0, 3000, 0.2, {**FORWARD, "n": 4, "seed": 11}, True),
@@ -250,7 +262,7 @@ LAG_STAGES = (("6s-forward-lag", 6.0, 3000, 0.2, {**FORWARD, "n": 4, "seed": 11}
               ("10s-pushed-lag", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, True))
 
 
-def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "state"):
+def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "state", filtered: bool = True):
     """One stage of CMA-ES, checkpointed every generation in ``folder`` (a kill resumes there)."""
     name, horizon, budget, sigma, options, lag = stage
     options = dict(options)
@@ -265,8 +277,8 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
     started = time.perf_counter() - spent
     while es.countevals < budget:
         candidates = es.ask()
-        scores = (pool.map(_worker_fitness, [(x, scenarios, lag, kind) for x in candidates]) if pool is not None
-                  else [fitness(env, x, scenarios, lag, kind) for x in candidates])  # the same numbers either way
+        scores = (pool.map(_worker_fitness, [(x, scenarios, lag, kind, filtered) for x in candidates]) if pool is not None
+                  else [fitness(env, x, scenarios, lag, kind, filtered) for x in candidates])  # the same numbers either way
         es.tell(candidates, [-s for s in scores])
         if max(scores) > best[0]:
             best = (max(scores), [float(v) for v in candidates[int(np.argmax(scores))]])
@@ -324,11 +336,19 @@ def main() -> None:
                                                     "runs/bob-sense-walker or runs/bob-<walker>-walker)")
     parser.add_argument("--workers", type=int, default=1, help="processes evaluating candidates")
     parser.add_argument("--lag", action="store_true", help="the sensor BSR's command lag in every stage")
+    parser.add_argument("--no-lag", dest="no_lag", action="store_true",
+                        help="every stage without the command lag (the control: what the lag costs)")
+    parser.add_argument("--no-filter", dest="no_filter", action="store_true",
+                        help="a walker of the senses reading them unfiltered (the control: what the filter costs)")
     parser.add_argument("--start", default=None, metavar="RUN_FOLDER",
                         help="a neural walker's first weights: this BSR/BobBipedPolicy-v0 run's best (same policy)")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
     kind = "senses" if args.senses else args.walker
+    if args.no_filter and kind == "state":
+        parser.exit(2, "bob_feedback_walker: --no-filter is for a walker of the senses (--walker senses, linear or mlp)\n")
+    if args.no_lag and args.lag:
+        parser.exit(2, "bob_feedback_walker: give --lag or --no-lag, not both\n")
     if args.start is not None and kind not in ("linear", "mlp"):
         parser.exit(2, "bob_feedback_walker: --start seeds a neural walker; give it with --walker linear or mlp\n")
     env = _make_env()
@@ -336,6 +356,7 @@ def main() -> None:
         try:
             walker = json.loads(Path(args.held).read_text())
             kind, lag = walker.get("kind", "state"), bool(walker.get("lag", False))
+            filtered = bool(walker.get("filtered", True))
             gains = [float(walker["gains"][name]) for name in WALKERS[kind][1]]
         except (OSError, ValueError, KeyError, TypeError) as error:
             parser.exit(2, f"bob_feedback_walker: {args.held} is not a walker.json of this script ({error!r})\n")
@@ -352,16 +373,18 @@ def main() -> None:
 
         pool = multiprocessing.get_context("fork").Pool(args.workers) if args.workers > 1 else None
         stages = LAG_STAGES if kind == "state" and args.lag else WALKERS[kind][4]
+        if args.no_lag:
+            stages = NO_LAG_STAGES if kind == "state" else tuple((*stage[:5], False) for stage in stages)
         for stage in stages:
-            (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind)
+            (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind, not args.no_filter)
             record[stage[0]] = {"fitness": score, "evaluations": stage[2], "seconds": round(seconds, 1)}
-        lag = stages[-1][5]
+        lag, filtered = stages[-1][5], not args.no_filter
         write_atomic(folder / "walker.json", json.dumps({"kind": kind, "gains": dict(zip(WALKERS[kind][1], gains)),
-                                                         "lag": lag, "stages": record}, indent=1))
+                                                         "lag": lag, "filtered": filtered, "stages": record}, indent=1))
         print(f"gains: {folder / 'walker.json'}")
     survived = 0
     for scenario in held_out("flat"):
-        trajectory = env.play_policy(WALKERS[kind][0](gains, env.character, lag), scenario)
+        trajectory = env.play_policy(walker_of(kind, gains, env, lag, filtered), scenario)
         ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240)
         survived += ok
         print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "
