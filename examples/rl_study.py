@@ -271,6 +271,11 @@ def report(records: Path, steps: int, seeds: int) -> None:
             if timed:
                 plots.spread(timed, records / f"steps-{steps}" / f"cpu_{name}.png",
                              title=f"{env_id}: best so far against CPU time (one core)", cpu_time=True)
+    found = [json.loads(path.read_text()) for path in (records / f"steps-{steps}").glob("*/*.json")]
+    cpu = sum(r["history"].get("cpu", [np.nan])[-1] for r in found)
+    wall = sum(r["history"]["elapsed"][-1] for r in found)
+    lines.insert(1, f"Recorded: {len(found)} of {len(ENVS) * len(METHODS) * seeds} runs, {cpu / 3600:.1f} CPU hours "
+                    f"({wall / 3600:.1f} hours of the runs' wall clocks, on a shared machine).")
     (records / f"steps-{steps}").mkdir(parents=True, exist_ok=True)
     (records / f"steps-{steps}" / "table.md").write_text("\n".join(lines))
     print("\n".join(lines))
