@@ -262,11 +262,22 @@ LAG_STAGES = (("6s-forward-lag", 6.0, 3000, 0.2, {**FORWARD, "n": 4, "seed": 11}
               ("10s-pushed-lag", 10.0, 4000, 0.05, {"n": 8, "seed": 12}, True))
 
 
-def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "state", filtered: bool = True):
-    """One stage of CMA-ES, checkpointed every generation in ``folder`` (a kill resumes there)."""
+def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "state", filtered: bool = True,
+           resample: bool = False):
+    """One stage of CMA-ES, checkpointed every generation in ``folder`` (a kill resumes there).
+
+    ``resample`` (pushed stages only): every generation meets new pushes (its own seed, the same for
+    all its candidates), so no orbit through a fixed set pays; the stage's result is then CMA-ES's
+    mean, scored on the stage's own fixed set."""
     name, horizon, budget, sigma, options, lag = stage
     options = dict(options)
-    scenarios = as_scenarios(training_scenarios(options.pop("n"), options.pop("seed"), horizon=horizon, **options))
+    count, stage_seed = options.pop("n"), options.pop("seed")
+    resample = resample and "pushed" in name
+
+    def scenarios_of(draw: int):
+        return as_scenarios(training_scenarios(count, draw, horizon=horizon, **options))
+
+    scenarios = scenarios_of(stage_seed)
     checkpoint = folder / f"{name}.pkl"
     if checkpoint.exists():
         es, best, spent = pickle.loads(checkpoint.read_bytes())
@@ -276,6 +287,8 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
         best, spent = (-np.inf, None), 0.0
     started = time.perf_counter() - spent
     while es.countevals < budget:
+        if resample:
+            scenarios = scenarios_of(stage_seed * 100_000 + es.countiter)
         candidates = es.ask()
         scores = (pool.map(_worker_fitness, [(x, scenarios, lag, kind, filtered) for x in candidates]) if pool is not None
                   else [fitness(env, x, scenarios, lag, kind, filtered) for x in candidates])  # the same numbers either way
@@ -283,8 +296,12 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
         if max(scores) > best[0]:
             best = (max(scores), [float(v) for v in candidates[int(np.argmax(scores))]])
         write_atomic(checkpoint, pickle.dumps((es, best, time.perf_counter() - started)))
-        print(f"{name}: {es.countevals} evaluations, best {best[0]:.3f}, {time.perf_counter() - started:.0f} s",
-              flush=True)
+        print(f"{name}: {es.countevals} evaluations, best {best[0]:.3f}"
+              + (f" (this generation's pushes: mean {np.mean(scores):.3f})" if resample else "")
+              + f", {time.perf_counter() - started:.0f} s", flush=True)
+    if resample:
+        mean = [float(v) for v in es.mean]
+        best = (fitness(env, mean, scenarios_of(stage_seed), lag, kind, filtered), mean)
     return best, time.perf_counter() - started
 
 
@@ -342,6 +359,8 @@ def main() -> None:
                         help="a walker of the senses reading them unfiltered (the control: what the filter costs)")
     parser.add_argument("--start", default=None, metavar="RUN_FOLDER",
                         help="a neural walker's first weights: this BSR/BobBipedPolicy-v0 run's best (same policy)")
+    parser.add_argument("--resample", action="store_true",
+                        help="pushed stages draw new pushes every generation (against overfitting a fixed set)")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
     kind = "senses" if args.senses else args.walker
@@ -376,7 +395,8 @@ def main() -> None:
         if args.no_lag:
             stages = NO_LAG_STAGES if kind == "state" else tuple((*stage[:5], False) for stage in stages)
         for stage in stages:
-            (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind, not args.no_filter)
+            (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind, not args.no_filter,
+                                             args.resample)
             record[stage[0]] = {"fitness": score, "evaluations": stage[2], "seconds": round(seconds, 1)}
         lag, filtered = stages[-1][5], not args.no_filter
         write_atomic(folder / "walker.json", json.dumps({"kind": kind, "gains": dict(zip(WALKERS[kind][1], gains)),
