@@ -207,6 +207,8 @@ def main() -> None:
                         help="pushed stages draw new pushes every generation (against overfitting a fixed set)")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
+    if args.senses and args.walker not in ("state", "senses"):
+        parser.exit(2, f"bob_feedback_walker: --senses is --walker senses; it cannot go with --walker {args.walker}\n")
     kind = "senses" if args.senses else args.walker
     if args.no_filter and kind == "state":
         parser.exit(2, "bob_feedback_walker: --no-filter is for a walker of the senses (--walker senses, linear or mlp)\n")

@@ -181,7 +181,9 @@ BUDGETS = (100_000, 200_000, 500_000, 1_000_000, 2_000_000)  # where the report 
 
 def best_at(history: np.ndarray, budget: int) -> float:
     """The best fitness found within ``budget`` simulation steps (nan before the first evaluation)."""
-    return float(np.r_[np.nan, history["best"]][np.searchsorted(history["steps"], budget, side="right")])
+    from bsr_gym.optimizers.plots import best_until
+
+    return float(best_until(history, history["steps"], budget))
 
 
 def verdict(done: dict[str, list[dict]], steps: int, seeds: int) -> list[str]:
@@ -197,10 +199,10 @@ def verdict(done: dict[str, list[dict]], steps: int, seeds: int) -> list[str]:
     if partial:
         lines.append(f"Provisional: {', '.join(partial)} {'has' if len(partial) == 1 else 'have'} fewer than {seeds} seeds recorded.")
 
-    def best_of(**where) -> tuple[str, float] | None:
-        labels = [label for label in kept if all(METHODS[label][i] == v for i, v in
-                                                   ((0, where.get("representation")), (1, where.get("family"))) if v)]
-        return max(((label, kept[label]) for label in labels), key=lambda item: item[1], default=None)
+    def best_of(representation: str | None = None, family: str | None = None) -> tuple[str, float] | None:
+        cell = [(label, value) for label, value in kept.items()
+                if representation in (None, METHODS[label][0]) and family in (None, METHODS[label][1])]
+        return max(cell, key=lambda item: item[1], default=None)
 
     def margin(a: tuple[str, float], b: tuple[str, float]) -> str:
         ratio = f", {a[1] / b[1]:.1f}x" if a[1] > 0 and b[1] > 0 else ""
@@ -238,6 +240,7 @@ def report(records: Path, steps: int, seeds: int) -> None:
     from bsr_gym.optimizers import plots
 
     lines = [f"Budget: {steps:,} simulation steps per run; fitness over the recorded seeds: mean [min, max].", ""]
+    recorded = []  # every record the tables read
     for env_id in ENVS:
         env = gym.make(env_id)
         per_evaluation = env.unwrapped.n_steps
@@ -254,6 +257,7 @@ def report(records: Path, steps: int, seeds: int) -> None:
                 continue
             histories = [history_of(r) for r in done]
             groups[label], by_label[label] = histories, done
+            recorded += done
             best = np.array([h["best"][-1] for h in histories])
             kept = np.array([r["replayable"] for r in done])
             wall = np.mean([h["elapsed"][-1] for h in histories])
@@ -271,10 +275,9 @@ def report(records: Path, steps: int, seeds: int) -> None:
             if timed:
                 plots.spread(timed, records / f"steps-{steps}" / f"cpu_{name}.png",
                              title=f"{env_id}: best so far against CPU time (one core)", cpu_time=True)
-    found = [json.loads(path.read_text()) for path in (records / f"steps-{steps}").glob("*/*.json")]
-    cpu = sum(r["history"].get("cpu", [np.nan])[-1] for r in found)
-    wall = sum(r["history"]["elapsed"][-1] for r in found)
-    lines.insert(1, f"Recorded: {len(found)} of {len(ENVS) * len(METHODS) * seeds} runs, {cpu / 3600:.1f} CPU hours "
+    cpu = sum(r["history"].get("cpu", [np.nan])[-1] for r in recorded)
+    wall = sum(r["history"]["elapsed"][-1] for r in recorded)
+    lines.insert(1, f"Recorded: {len(recorded)} of {len(ENVS) * len(METHODS) * seeds} runs, {cpu / 3600:.1f} CPU hours "
                     f"({wall / 3600:.1f} hours of the runs' wall clocks, on a shared machine).")
     (records / f"steps-{steps}").mkdir(parents=True, exist_ok=True)
     (records / f"steps-{steps}" / "table.md").write_text("\n".join(lines))

@@ -63,6 +63,12 @@ def best_so_far(runs: Mapping[str, History | str], path: str | os.PathLike, titl
     return Path(path)
 
 
+def best_until(history: History, along: np.ndarray, at: np.ndarray | float) -> np.ndarray:
+    """The best fitness so far at each of ``at`` on the axis ``along`` (a column of ``history``: steps,
+    seconds): that of the last row at or before it, nan before the first."""
+    return np.r_[np.nan, history["best"]][np.searchsorted(along, at, side="right")]
+
+
 def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLike, title: str = "",
            per_evaluation: int | None = None, wall_time: bool = False, cpu_time: bool = False) -> Path:
     """Figure 4: per optimizer, the median best-so-far over seeds with the min-max band.
@@ -84,9 +90,7 @@ def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLik
             histories = [_as_history(r) for r in runs]
             end = min(x_of(h)[-1] for h in histories)
             x = np.linspace(end / 200, end, 200)
-            # best so far at each x: that of the last row at or before it (nan before the first)
-            curves = np.array([np.r_[np.nan, h["best"]][np.searchsorted(x_of(h), x, side="right")]
-                               for h in histories])
+            curves = np.array([best_until(h, x_of(h), x) for h in histories])
             (line,) = ax.plot(x, np.median(curves, axis=0), label=f"{label} (median of {len(curves)})")
             ax.fill_between(x, np.min(curves, axis=0), np.max(curves, axis=0), color=line.get_color(), alpha=0.2)
     return Path(path)
