@@ -214,6 +214,10 @@ def main() -> None:
         parser.exit(2, "bob_feedback_walker: --no-filter is for a walker of the senses (--walker senses, linear or mlp)\n")
     if args.no_lag and args.lag:
         parser.exit(2, "bob_feedback_walker: give --lag or --no-lag, not both\n")
+    if args.workers < 1:
+        parser.exit(2, f"bob_feedback_walker: --workers must be 1 or more, got {args.workers}\n")
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        parser.exit(2, f"bob_feedback_walker: --out {args.out} is a file, not a run folder\n")
     if args.start is not None and kind not in ("linear", "mlp"):
         parser.exit(2, "bob_feedback_walker: --start seeds a neural walker; give it with --walker linear or mlp\n")
     env = _make_env()
@@ -229,7 +233,8 @@ def main() -> None:
         try:
             gains = start_weights(kind, args.start)
         except (OSError, ValueError, KeyError, TypeError) as error:
-            parser.exit(2, f"bob_feedback_walker: --start {args.start}: {error}\n")
+            parser.exit(2, f"bob_feedback_walker: --start {args.start} is not a BSR/BobBipedPolicy-v0 run folder "
+                           f"(or its best.json) of this walker: {error}\n")
         folder = Path(args.out or {"state": "runs/bob-walker", "senses": "runs/bob-sense-walker"}.get(
             kind, f"runs/bob-{kind}-walker"))
         folder.mkdir(parents=True, exist_ok=True)

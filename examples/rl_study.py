@@ -295,8 +295,17 @@ def main() -> None:
     parser.add_argument("--records", help="the finished runs' records and the report (default: <out>/records)")
     parser.add_argument("--report", action="store_true", help="only report what has finished")
     args = parser.parse_args()
+    for name in ("steps", "seeds", "jobs"):
+        if getattr(args, name) < 1:
+            parser.exit(2, f"rl_study: --{name} must be 1 or more, got {getattr(args, name)}\n")
     out = Path(args.out)
     records = Path(args.records) if args.records else out / "records"
+    for folder in (out, records):
+        if folder.exists() and not folder.is_dir():
+            parser.exit(2, f"rl_study: {folder} is a file, not a folder of runs or records\n")
+    if args.report and not (records / f"steps-{args.steps}").is_dir():
+        parser.exit(2, f"rl_study: no records of {args.steps:,}-step runs under {records} "
+                       f"(is it the study's --records folder, e.g. docs/rl_study_results?)\n")
     if not args.report:
         # a whole table at seed 0 first (every cell of representation x optimizer), then the next seed;
         # within a seed SAC (hours a run) last
