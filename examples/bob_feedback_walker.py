@@ -149,6 +149,13 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
     return best, time.perf_counter() - started
 
 
+# --long: then the held-out horizon (20 s, a push between 2 s and 15 s, as the held-out set has; its
+# own scenario seed), for a walker whose pushes so far came between 2 s and 5 s of 10 s. Pushed
+# scenarios only: a walk of 20 s scores about 60, a fall at 2.5 s about 2, so with the unpushed
+# start in the set the search would improve that one walk and leave the pushes alone.
+LONG_STAGE = ("20s-pushed-only", 20.0, 3000, 0.05, {"n": 12, "seed": 23, "nominal": False})
+
+
 # the sense walker: pushed starts in any direction and one push mid-walk, as the held-out set has
 # (other seeds), and the command lag always (it is the lag a sensor controller has)
 SENSE_STAGES = (("6s-pushed", 6.0, 1500, 0.2, {"n": 8, "seed": 21}, True),
@@ -205,6 +212,8 @@ def main() -> None:
                         help="a neural walker's first weights: this BSR/BobBipedPolicy-v0 run's best (same policy)")
     parser.add_argument("--resample", action="store_true",
                         help="pushed stages draw new pushes every generation (against overfitting a fixed set)")
+    parser.add_argument("--long", action="store_true",
+                        help="a last pushed stage at the held-out horizon: 20 s, pushes between 2 s and 15 s")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
     if args.senses and args.walker not in ("state", "senses"):
@@ -245,6 +254,8 @@ def main() -> None:
         stages = LAG_STAGES if kind == "state" and args.lag else WALKERS[kind][4]
         if args.no_lag:
             stages = NO_LAG_STAGES if kind == "state" else tuple((*stage[:5], False) for stage in stages)
+        if args.long:
+            stages = (*stages, (*LONG_STAGE, stages[-1][5]))
         for stage in stages:
             (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind, not args.no_filter,
                                              args.resample)

@@ -308,10 +308,10 @@ def main() -> None:
                        f"(is it the study's --records folder, e.g. docs/rl_study_results?)\n")
     if not args.report:
         # a whole table at seed 0 first (every cell of representation x optimizer), then the next seed;
-        # within a seed SAC (hours a run) last
+        # SAC (hours a run) after every other run, so the other methods' seeds come in first
         jobs = [(env_id, label, seed, args.steps, str(out), str(records)) for label in args.only for seed in range(args.seeds)
                 for env_id in args.envs]
-        jobs.sort(key=lambda job: (job[2], RUN_ORDER.index(job[1])))
+        jobs.sort(key=lambda job: (job[1] == "mlp sac", job[2], RUN_ORDER.index(job[1])))
         started = time.perf_counter()
         with ProcessPoolExecutor(args.jobs) as pool:
             list(pool.map(run, jobs))

@@ -112,6 +112,25 @@ def test_compiled_kinematics_equal_numpys():
                                atol=1e-12)
 
 
+def test_compiled_twin_senses_equal_numpys_and_stay_finite():
+    """Mr. Jello's twin reads its senses compiled every control step; the numpy form is the reference."""
+    senses = gym.make("BSR/MrJelloJumpControl-v0").unwrapped.senses
+    rng = np.random.default_rng(5)
+    for k in range(200):  # near-rigid bodies up in the air, on and in the ground, squashed flat, scrambled
+        positions = senses.reference + rng.normal(0, 0.02 * (1 + k % 4), (8, 3)) + [0, 0, rng.uniform(-0.3, 1.0)]
+        if k % 9 == 0:
+            positions[:, 2] = 0.01
+        if k % 13 == 0:
+            positions = rng.normal(0, 1, (8, 3))
+        previous = positions + rng.normal(0, 0.01 * (1 + k % 3), (8, 3))
+        np.testing.assert_allclose(senses.read(positions, previous), senses.read_reference(positions, previous),
+                                   atol=1e-12)
+    broken = senses.reference.copy()
+    broken[0, 0], broken[1, 2] = np.nan, np.inf
+    read = senses.read(broken, senses.reference)
+    assert read.shape == (senses.size,) and np.all(np.isfinite(read)) and np.all(np.abs(read) <= 1)
+
+
 def test_divergence_stops_at_the_same_step_with_the_penalty():
     stiff = {"edge_stiffness": 1e7, "cross_stiffness": 1e7}
     action = np.random.default_rng(0).uniform(-1, 1, 250)

@@ -152,18 +152,20 @@ def validate_vector(action: Any, size: int, name: str, low: Any = -1.0, high: An
                     what: str = "action") -> np.ndarray:
     """``action`` as float64 in [low, high]^size (clipped), or a ValueError naming ``name``, ``what``
     it is and the problem."""
-    bounds = "[-1, 1]" if np.all(np.equal(low, -1.0)) and np.all(np.equal(high, 1.0)) else "the action space's bounds"
-    expected = f"a finite array of shape ({size},) in {bounds}"
+    def problem(text: str) -> ValueError:  # the message only when there is one: a twin validates every step
+        bounds = "[-1, 1]" if np.all(np.equal(low, -1.0)) and np.all(np.equal(high, 1.0)) else "the action space's bounds"
+        return ValueError(f"{name}: {what} must be a finite array of shape ({size},) in {bounds}; {text}")
+
     try:
         vector = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name}: {what} must be {expected}; cannot convert it to floats ({error})") from None
+        raise problem(f"cannot convert it to floats ({error})") from None
     if vector.shape != (size,):
-        raise ValueError(f"{name}: {what} must be {expected}; got shape {vector.shape}")
-    bad = np.flatnonzero(~np.isfinite(vector))
-    if bad.size:
+        raise problem(f"got shape {vector.shape}")
+    if not np.isfinite(vector).all():
+        bad = np.flatnonzero(~np.isfinite(vector))
         shown = ", ".join(f"[{i}]={vector[i]}" for i in bad[:8]) + (" ..." if bad.size > 8 else "")
-        raise ValueError(f"{name}: {what} must be {expected}; {bad.size} non-finite entries: {shown}")
+        raise problem(f"{bad.size} non-finite entries: {shown}")
     return np.clip(vector, low, high)
 
 

@@ -43,7 +43,8 @@ def _fit_rotations(positions, rest, out):
     ``out`` (n, 3, 3), as :func:`bsr_gym.sim.mass_spring.body_rotations`: the rotation is the
     transposed orthogonal polar factor of the covariance H (scaled Newton iteration, quadratic
     convergence); frames where H is not a proper rotation times a stretch (det H <= 0: reflected or
-    flat) take the SVD with the reflection removed, as body_rotations does."""
+    flat) take the SVD with the reflection removed, as body_rotations does; frames with a position
+    not finite give NaN (numpy's SVD raises there)."""
     n_masses = positions.shape[1]
     h = np.empty((3, 3))
     inverse_t = np.empty((3, 3))
@@ -58,7 +59,10 @@ def _fit_rotations(positions, rest, out):
                 for p in range(n_masses):
                     total += rest[p, i] * (positions[f, p, j] - centre)
                 h[i, j] = total
-        if _det3(h) > 0.0:
+        det = _det3(h)
+        if not np.isfinite(det):  # a position not finite: no rotation to fit (NaN, which the senses read as 0)
+            out[f] = np.nan
+        elif det > 0.0:
             x = h.copy()
             for _ in range(100):
                 _inverse_transpose3(x, inverse_t)
@@ -123,6 +127,34 @@ def _turns(rotations, out):
             factor = angle / np.sin(angle / 2.0)
         for i in range(3):
             out[k, i] = factor * q[i]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def read_mass_spring_senses(positions, previous, rest, weights, inv_dt, radius, side, scale, rotation, out):
+    """:meth:`bsr_gym.sim.senses.MassSpringSenses.read` in one compiled pass (``rest``: the rest
+    shape centred; ``rotation`` a (1, 3, 3) buffer): Mr. Jello's twin reads it every control step."""
+    n = positions.shape[0]
+    com = np.zeros(3)
+    com_velocity = np.zeros(3)
+    for m in range(n):
+        for a in range(3):
+            com[a] += weights[m] * positions[m, a]
+            com_velocity[a] += weights[m] * (positions[m, a] - previous[m, a]) * inv_dt
+    _fit_rotations(positions.reshape((1, n, 3)), rest, rotation)
+    out[0] = com[2] - side
+    for a in range(3):
+        out[1 + a] = com_velocity[a]
+        out[4 + a] = rotation[0, a, 2]
+    for m in range(n):
+        for a in range(3):
+            out[7 + 3 * m + a] = positions[m, a] - com[a]
+            out[7 + 3 * n + 3 * m + a] = (positions[m, a] - previous[m, a]) * inv_dt
+        out[7 + 6 * n + m] = 1.0 if positions[m, 2] - radius < 0.002 else -1.0
+    for k in range(out.shape[0]):
+        value = out[k] * scale[k]
+        if np.isnan(value):
+            value = 0.0
+        out[k] = min(max(value, -1.0), 1.0)
 
 
 class CompiledKinematics:

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from bsr_gym.engines import pybullet as p
+from bsr_gym.sim.kabsch_numba import read_mass_spring_senses
 from bsr_gym.sim.mass_spring import body_rotations
 
 FILTER_TAU = 0.05  # s
@@ -179,9 +180,20 @@ class MassSpringSenses:
                       + [f"velocity.{m}.{a}" for m in range(n) for a in "xyz"] + [f"contact.{m}" for m in range(n)])
         self.scale = np.concatenate([[1.0 / self.side], [1 / 3.0] * 3, [1.0] * 3, [1.0 / self.side] * 3 * n,
                                      [1 / 3.0] * 3 * n, [1.0] * n])
+        self._rest = np.ascontiguousarray(self.reference - self.reference.mean(axis=0), dtype=float)
+        self._rotation = np.empty((1, 3, 3))
 
     def read(self, positions: np.ndarray, previous: np.ndarray) -> np.ndarray:
-        """The senses at ``positions`` (n, 3), one physics step after ``previous``."""
+        """The senses at ``positions`` (n, 3), one physics step after ``previous`` (compiled: the
+        twin reads them every control step; the numpy form is :meth:`read_reference`)."""
+        out = np.empty(self.size)
+        read_mass_spring_senses(np.ascontiguousarray(positions, dtype=float), np.ascontiguousarray(previous, dtype=float),
+                                self._rest, self.weights, self.inv_dt, self.radius, self.side, self.scale,
+                                self._rotation, out)
+        return out
+
+    def read_reference(self, positions: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """:meth:`read` in numpy (SVD Kabsch fit): equal to it to about 1e-12."""
         com = self.weights @ positions
         velocity = (positions - previous) * self.inv_dt
         up = body_rotations(positions[None], self.reference)[0][:, 2]
