@@ -48,6 +48,7 @@ import cma
 import gymnasium as gym
 import numpy as np
 
+from bsr_gym.controllers.sensor_bsr import COMMAND_TAU
 from bsr_gym.robustness import held_out, training_scenarios
 from bsr_gym.envs.policy_search import POLICIES
 from bsr_gym.scenarios import as_scenarios
@@ -71,14 +72,14 @@ def _worker_fitness(task) -> float:
     return fitness(_WORKER["env"], *task)
 
 
-def walker_of(kind: str, gains, env, lag: bool, filtered: bool = True):
+def walker_of(kind: str, gains, env, lag: bool | float, filtered: bool = True):
     """A walker of ``kind`` for one motion on ``env``'s figure (``filtered`` False: a neural walker
     reading the senses unfiltered, a control)."""
     extra = {} if filtered or kind == "state" else {"filtered": False}
     return WALKERS[kind][0](gains, env.character, lag, **extra)
 
 
-def fitness(env, gains, scenarios, lag: bool = False, kind: str = "state", filtered: bool = True) -> float:
+def fitness(env, gains, scenarios, lag: bool | float = False, kind: str = "state", filtered: bool = True) -> float:
     """The mean of Bob's task fitness over ``scenarios`` (the same number in any process)."""
     scores = []
     for scenario in scenarios:
@@ -154,6 +155,10 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
 # scenarios only: a walk of 20 s scores about 60, a fall at 2.5 s about 2, so with the unpushed
 # start in the set the search would improve that one walk and leave the pushes alone.
 LONG_STAGE = ("20s-pushed-only", 20.0, 3000, 0.05, {"n": 12, "seed": 23, "nominal": False})
+# --ease-lag: then the same at the held-out horizon with the command lag brought in by steps (time
+# constants 10, 25, then the sensor BSR's 50 ms; a walker found without any lag falls with 5 ms)
+EASED_LAG_STAGES = tuple((f"20s-pushed-lag{round(tau * 1000)}ms", 20.0, 1500, 0.05,
+                          {"n": 12, "seed": 24, "nominal": False}, tau) for tau in (0.01, 0.025, COMMAND_TAU))
 
 
 # the sense walker: pushed starts in any direction and one push mid-walk, as the held-out set has
@@ -214,6 +219,8 @@ def main() -> None:
                         help="pushed stages draw new pushes every generation (against overfitting a fixed set)")
     parser.add_argument("--long", action="store_true",
                         help="a last pushed stage at the held-out horizon: 20 s, pushes between 2 s and 15 s")
+    parser.add_argument("--ease-lag", dest="ease_lag", action="store_true",
+                        help="then 20 s pushed stages with the command lag brought in by steps: 10, 25, 50 ms")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
     if args.senses and args.walker not in ("state", "senses"):
@@ -233,7 +240,9 @@ def main() -> None:
     if args.held is not None:
         try:
             walker = json.loads(Path(args.held).read_text())
-            kind, lag = walker.get("kind", "state"), bool(walker.get("lag", False))
+            kind, lag = walker.get("kind", "state"), walker.get("lag", False)  # a bool, or a time constant (s)
+            if not isinstance(lag, (bool, int, float)):
+                raise TypeError(f"lag must be true, false or a time constant in seconds, got {lag!r}")
             filtered = bool(walker.get("filtered", True))
             gains = [float(walker["gains"][name]) for name in WALKERS[kind][1]]
         except (OSError, ValueError, KeyError, TypeError) as error:
@@ -256,6 +265,8 @@ def main() -> None:
             stages = NO_LAG_STAGES if kind == "state" else tuple((*stage[:5], False) for stage in stages)
         if args.long:
             stages = (*stages, (*LONG_STAGE, stages[-1][5]))
+        if args.ease_lag:
+            stages = (*stages, *EASED_LAG_STAGES)
         for stage in stages:
             (score, gains), seconds = search(env, gains, stage, folder, 1, pool, kind, not args.no_filter,
                                              args.resample)

@@ -32,15 +32,23 @@ START = (0.2, 0.5, 0.2, 0.05, 0.5, 0.2, 0.6, 0.35, 0.5, 0.5, 0.0, 0.05)
 EVERY = 5  # physics steps between decisions: 48 Hz, the sensor controller's rate
 
 
+def lag_alpha(lag: bool | float, dt: float = 1 / 240) -> float:
+    """The per-step weight of a first-order command lag: ``True`` is the sensor BSR's
+    (COMMAND_TAU, 50 ms), a number its time constant in seconds (a curriculum's smaller lags),
+    ``False`` or 0 none (1.0: the command is the target)."""
+    tau = COMMAND_TAU if lag is True else float(lag)
+    return 1.0 - np.exp(-dt / tau) if tau > 0 else 1.0
+
+
 class FootPlacement:
     """The walker's policy for one motion (``policy(i, q, body)`` of ``play_policy``)."""
 
-    def __init__(self, gains, character, lag: bool = False) -> None:
+    def __init__(self, gains, character, lag: bool | float = False) -> None:
         angle_names = character.angle_names
         self.g = dict(zip(GAINS, gains))
         # with ``lag`` its targets are followed with the sensor BSR's first-order lag (COMMAND_TAU),
         # as a sensor controller imitating it would follow them
-        self.alpha = 1.0 - np.exp(-(1 / 240) / COMMAND_TAU) if lag else 1.0
+        self.alpha = lag_alpha(lag)
         self.command = None
         self.g["swing_time"] = float(np.clip(self.g["swing_time"], 0.15, 0.8))
         self.index = {name: k for k, name in enumerate(angle_names)}
@@ -98,9 +106,9 @@ class LaggedSenseReader(ABC):
     ``play_policy``): the filtered, normalized senses every 48 Hz, and the 50 ms lag after its targets.
     A subclass's :meth:`respond` turns the senses into joint targets."""
 
-    def __init__(self, character, lag: bool = True, dt: float = 1 / 240, filtered: bool = True) -> None:
+    def __init__(self, character, lag: bool | float = True, dt: float = 1 / 240, filtered: bool = True) -> None:
         self.every, self.filtered = steps_per_control(dt), filtered
-        self.alpha = 1.0 - np.exp(-dt / COMMAND_TAU) if lag else 1.0
+        self.alpha = lag_alpha(lag, dt)
         self.senses = None
         self.target = np.zeros(len(character.angle_names))  # Bob's rest pose: every angle 0
         self.command = self.target.copy()
@@ -124,7 +132,7 @@ class LaggedSenseReader(ABC):
 class SenseWalker(LaggedSenseReader):
     """The sense walker: a foot-placement law over the senses (its gains ``SENSE_GAINS``)."""
 
-    def __init__(self, gains, character, lag: bool = True, dt: float = 1 / 240, filtered: bool = True) -> None:
+    def __init__(self, gains, character, lag: bool | float = True, dt: float = 1 / 240, filtered: bool = True) -> None:
         super().__init__(character, lag, dt, filtered)
         self.g = dict(zip(SENSE_GAINS, gains))
         self.index = {name: k for k, name in enumerate(character.angle_names)}
@@ -167,7 +175,7 @@ class NeuralSenseWalker(LaggedSenseReader):
 
     policy = "mlp"
 
-    def __init__(self, weights, character, lag: bool = True, dt: float = 1 / 240, filtered: bool = True) -> None:
+    def __init__(self, weights, character, lag: bool | float = True, dt: float = 1 / 240, filtered: bool = True) -> None:
         super().__init__(character, lag, dt, filtered)
         self.low, self.high = character.angle_limits[:, 0], character.angle_limits[:, 1]
         self.weights, self.layers = np.asarray(weights, float), None

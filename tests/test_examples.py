@@ -36,3 +36,19 @@ def test_the_bob_walkers_play_deterministically_and_score():
         assert abs(env.task.score(trajectory)[0] - reward) < 1e-3, policy  # the twin scores every second step
         searched.close()
     env.close()
+
+
+def test_a_walker_lag_is_a_switch_or_a_time_constant():
+    """The walkers' command lag: True is the sensor BSR's 50 ms, a number its time constant (an
+    eased-lag curriculum's steps), 0 or False none; the 50 ms number plays as True does."""
+    walkers = _module("bob_walkers")
+    from bsr_gym.controllers.sensor_bsr import COMMAND_TAU
+
+    assert walkers.lag_alpha(False) == walkers.lag_alpha(0.0) == 1.0
+    assert walkers.lag_alpha(True) == walkers.lag_alpha(COMMAND_TAU) < walkers.lag_alpha(0.01) < 1.0
+    walker = _module("bob_feedback_walker")
+    env = walker._make_env()
+    scenario = [Scenario(horizon=1.0, start_speed=0.2, name="pushed")]
+    scores = {lag: walker.fitness(env, walkers.START, scenario, lag) for lag in (True, COMMAND_TAU, 0.01, False)}
+    assert scores[True] == scores[COMMAND_TAU] and len({scores[True], scores[0.01], scores[False]}) == 3
+    env.close()
