@@ -155,10 +155,12 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
 # scenarios only: a walk of 20 s scores about 60, a fall at 2.5 s about 2, so with the unpushed
 # start in the set the search would improve that one walk and leave the pushes alone.
 LONG_STAGE = ("20s-pushed-only", 20.0, 3000, 0.05, {"n": 12, "seed": 23, "nominal": False})
-# --ease-lag: then the same at the held-out horizon with the command lag brought in by steps (time
-# constants 10, 25, then the sensor BSR's 50 ms; a walker found without any lag falls with 5 ms)
-EASED_LAG_STAGES = tuple((f"20s-pushed-lag{round(tau * 1000)}ms", 20.0, 1500, 0.05,
-                          {"n": 12, "seed": 24, "nominal": False}, tau) for tau in (0.01, 0.025, COMMAND_TAU))
+# --ease-lag: then the held-out horizon with the command lag brought in by steps (time constants 2, 5,
+# 10, 25, then the sensor BSR's 50 ms): the walker found without any lag survives 12 of the 24
+# held-out scenarios, and 2 with a 2 ms lag. The unpushed start is back in the set (the walker of
+# pushes only falls there at 3.8 s), now that pushed walks score as much as it does.
+EASED_LAG_STAGES = tuple((f"20s-pushed-lag{tau * 1000:g}ms", 20.0, 1000, 0.05,
+                          {"n": 12, "seed": 24}, tau) for tau in (0.002, 0.005, 0.01, 0.025, COMMAND_TAU))
 
 
 # the sense walker: pushed starts in any direction and one push mid-walk, as the held-out set has
@@ -220,7 +222,7 @@ def main() -> None:
     parser.add_argument("--long", action="store_true",
                         help="a last pushed stage at the held-out horizon: 20 s, pushes between 2 s and 15 s")
     parser.add_argument("--ease-lag", dest="ease_lag", action="store_true",
-                        help="then 20 s pushed stages with the command lag brought in by steps: 10, 25, 50 ms")
+                        help="then 20 s pushed stages with the command lag brought in by steps: 2, 5, 10, 25, 50 ms")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
     args = parser.parse_args()
     if args.senses and args.walker not in ("state", "senses"):
