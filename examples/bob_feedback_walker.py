@@ -11,6 +11,13 @@ with the centre of mass's offset from the stance foot and its velocity (``theta 
 stance hip turns the pelvis back toward upright (pitch and roll). It plays through
 :meth:`ArticulatedEnv.play_policy`, on the env's own figure, pushes and task.
 
+    python examples/bob_feedback_walker.py --no-lag --resample --long --workers 2   # at the held-out horizon
+    python examples/bob_feedback_walker.py --no-lag --resample --long --ease-lag --workers 2   # then the lag by steps
+
+``--resample`` draws new pushes every generation (a fixed set of pushes is learnt as orbits through
+it), ``--long`` adds 20 s pushed scenarios as the held-out set has (its walker survives 12 of the 24
+without the lag), and ``--ease-lag`` then brings the sensor controller's lag in: 2, 5, 10, 25, 50 ms.
+
     python examples/bob_feedback_walker.py --senses --workers 2   # the walker that sees only the senses
 
 With ``--senses``, a walker a bank of sensor rules could copy exactly (:class:`SenseWalker`):
@@ -243,8 +250,8 @@ def main() -> None:
         try:
             walker = json.loads(Path(args.held).read_text())
             kind, lag = walker.get("kind", "state"), walker.get("lag", False)  # a bool, or a time constant (s)
-            if not isinstance(lag, (bool, int, float)):
-                raise TypeError(f"lag must be true, false or a time constant in seconds, got {lag!r}")
+            if not isinstance(lag, (bool, int, float)) or lag < 0:
+                raise ValueError(f"lag must be true, false or a time constant of 0 s or more, got {lag!r}")
             filtered = bool(walker.get("filtered", True))
             gains = [float(walker["gains"][name]) for name in WALKERS[kind][1]]
         except (OSError, ValueError, KeyError, TypeError) as error:
