@@ -166,8 +166,10 @@ LONG_STAGE = ("20s-pushed-only", 20.0, 3000, 0.05, {"n": 12, "seed": 23, "nomina
 # 10, 25, then the sensor BSR's 50 ms): the walker found without any lag survives 12 of the 24
 # held-out scenarios, and 2 with a 2 ms lag. The unpushed start is back in the set (the walker of
 # pushes only falls there at 3.8 s), now that pushed walks score as much as it does.
-EASED_LAG_STAGES = tuple((f"20s-pushed-lag{tau * 1000:g}ms", 20.0, 1000, 0.05,
-                          {"n": 12, "seed": 24}, tau) for tau in (0.002, 0.005, 0.01, 0.025, COMMAND_TAU))
+# The last, at the sensor controller's lag, gets the budget: at 1,000 evaluations its generations
+# were still climbing (mean 0.1 to 7), while those of 5-25 ms had stalled.
+EASED_LAG_STAGES = tuple((f"20s-pushed-lag{tau * 1000:g}ms", 20.0, budget, 0.05, {"n": 12, "seed": 24}, tau)
+                         for tau, budget in ((0.002, 1000), (0.005, 1000), (0.01, 1000), (0.025, 1000), (COMMAND_TAU, 6000)))
 
 
 # the sense walker: pushed starts in any direction and one push mid-walk, as the held-out set has
