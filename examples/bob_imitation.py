@@ -77,7 +77,7 @@ class Lesson:
 
     def __init__(self, env, gains, rules: list[SensorRule] | None, beta: float, rng: np.random.Generator) -> None:
         senses = env._stage(Ground()).senses
-        self.teacher = walker.FootPlacement(gains, env.character.angle_names)
+        self.teacher = walker.FootPlacement(gains, env.character)
         self.limits = env.character.angle_limits
         dt, start = env.world.config.time_step, env.start_state.command
         full = SensorRule((-1.0,) * senses.size, (1.0,) * senses.size, tuple(start))

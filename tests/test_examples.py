@@ -52,3 +52,22 @@ def test_a_walker_lag_is_a_switch_or_a_time_constant():
     scores = {lag: walker.fitness(env, walkers.START, scenario, lag) for lag in (True, COMMAND_TAU, 0.01, False)}
     assert scores[True] == scores[COMMAND_TAU] and len({scores[True], scores[0.01], scores[False]}) == 3
     env.close()
+
+
+def test_the_imitation_lessons_play_teacher_and_student():
+    """examples/bob_imitation.py's DAgger lessons (its tree needs scikit-learn, not installed here):
+    the teacher alone, and a one-rule student mixed with it, each label every sense point read."""
+    imitation = _module("bob_imitation")
+    walkers = _module("bob_walkers")
+    from bsr_gym.controllers.sensor_bsr import SensorRule
+
+    env = gym.make("BSR/BobBiped-v0", n_rules=2, horizon=1.0).unwrapped
+    scenarios = [Scenario(horizon=1.0, start_speed=0.2, name="pushed")]
+    points, labels, lasted = imitation.lessons(env, walkers.START, None, 1.0, scenarios, 0)
+    assert len(points) == len(labels) > 0 and points.shape[1] == 34 and labels.shape[1] == 20
+    assert np.all(np.abs(labels) <= 1) and 0 < lasted[0] <= 1.0
+    rest = tuple(env.start_state.command)
+    rules = [SensorRule((-1.0,) * 34, (1.0,) * 34, rest)] * 2
+    again = imitation.lessons(env, walkers.START, rules, 0.5, scenarios, 1)
+    assert len(again[0]) == len(again[1]) > 0 and np.isfinite(again[2][0])
+    env.close()
