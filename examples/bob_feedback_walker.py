@@ -118,13 +118,13 @@ def search(env, start, stage, folder: Path, seed: int, pool=None, kind: str = "s
            resample: bool = False):
     """One stage of CMA-ES, checkpointed every generation in ``folder`` (a kill resumes there).
 
-    ``resample`` (pushed stages only): every generation meets new pushes (its own seed, the same for
-    all its candidates), so no orbit through a fixed set pays; the stage's result is then CMA-ES's
-    mean, scored on the stage's own fixed set."""
+    ``resample`` (stages with pushes during the walk only): every generation meets new pushes (its
+    own seed, the same for all its candidates), so no orbit through a fixed set pays; the stage's
+    result is then CMA-ES's mean, scored on the stage's own fixed set."""
     name, horizon, budget, sigma, options, lag = stage
     options = dict(options)
     count, stage_seed = options.pop("n"), options.pop("seed")
-    resample = resample and "pushed" in name
+    resample = resample and options.get("pushes", 1) > 0  # stages with pushes during the walk
 
     def scenarios_of(draw: int):
         return as_scenarios(training_scenarios(count, draw, horizon=horizon, **options))
