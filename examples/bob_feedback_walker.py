@@ -16,7 +16,8 @@ stance hip turns the pelvis back toward upright (pitch and roll). It plays throu
 
 ``--resample`` draws new pushes every generation (a fixed set of pushes is learnt as orbits through
 it), ``--long`` adds 20 s pushed scenarios as the held-out set has (its walker survives 12 of the 24
-without the lag), and ``--ease-lag`` then brings the sensor controller's lag in: 2, 5, 10, 25, 50 ms.
+without the lag), and ``--ease-lag`` then brings the sensor controller's lag in: 2, 5, 10, 25, 50 ms
+(its walker survives 23 of the 24 under the 50 ms lag: the teacher of examples/bob_imitation.py).
 
     python examples/bob_feedback_walker.py --senses --workers 2   # the walker that sees only the senses
 
@@ -167,9 +168,10 @@ LONG_STAGE = ("20s-pushed-only", 20.0, 3000, 0.05, {"n": 12, "seed": 23, "nomina
 # held-out scenarios, and 2 with a 2 ms lag. The unpushed start is back in the set (the walker of
 # pushes only falls there at 3.8 s), now that pushed walks score as much as it does.
 # The last, at the sensor controller's lag, gets the budget: at 1,000 evaluations its generations
-# were still climbing (mean 0.1 to 7), while those of 5-25 ms had stalled.
+# were still climbing (mean 0.1 to 7), while those of 5-25 ms had stalled; by 1,728 its mean
+# survives all 24 held-out flat scenarios under the lag (docs/reproduction.md).
 EASED_LAG_STAGES = tuple((f"20s-pushed-lag{tau * 1000:g}ms", 20.0, budget, 0.05, {"n": 12, "seed": 24}, tau)
-                         for tau, budget in ((0.002, 1000), (0.005, 1000), (0.01, 1000), (0.025, 1000), (COMMAND_TAU, 6000)))
+                         for tau, budget in ((0.002, 1000), (0.005, 1000), (0.01, 1000), (0.025, 1000), (COMMAND_TAU, 2000)))
 
 
 # the sense walker: pushed starts in any direction and one push mid-walk, as the held-out set has

@@ -1,6 +1,6 @@
 """A sensor BSR controller for Bob that imitates the foot-placement walker: DAgger with a tree.
 
-    python examples/bob_imitation.py --teacher runs/bob-walker/walker.json --out runs/bob-imitation
+    python examples/bob_imitation.py --teacher examples/walkers/bob-state-walker-lag50ms.json --out runs/bob-imitation
     python examples/bob_imitation.py ... --rules 24 --iterations 8
 
 The walker of examples/bob_feedback_walker.py balances Bob by foot placement, a continuous

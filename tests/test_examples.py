@@ -71,3 +71,24 @@ def test_the_imitation_lessons_play_teacher_and_student():
     again = imitation.lessons(env, walkers.START, rules, 0.5, scenarios, 1)
     assert len(again[0]) == len(again[1]) > 0 and np.isfinite(again[2][0])
     env.close()
+
+
+def test_the_walker_found_under_the_sensor_lag_walks_through_a_held_out_push():
+    """examples/walkers/: the state walkers that `bob_feedback_walker.py --long --ease-lag` found
+    (its end, and its checkpoint at 1,728 evaluations) walk a held-out scenario's 20 s under the
+    sensor BSR's 50 ms lag, the push mid-walk included, with many alternating forward footfalls."""
+    import json
+
+    from bsr_gym.robustness import held_out
+
+    walker = _module("bob_feedback_walker")
+    env = walker._make_env()
+    scenario = held_out("flat")[0]
+    for name in ("bob-state-walker-lag50ms", "bob-state-walker-lag50ms-1728"):
+        found = json.loads((EXAMPLES / "walkers" / f"{name}.json").read_text())
+        assert found["lag"] == 0.05 and found["kind"] == "state"
+        gains = [found["gains"][g] for g in walker.WALKERS["state"][1]]
+        trajectory = env.play_policy(walker.walker_of("state", gains, env, found["lag"]), scenario)
+        assert not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240), name
+        assert env.task.score(trajectory)[1]["forward_steps"] >= 40, name
+    env.close()
