@@ -42,7 +42,7 @@ class Stage:
 @dataclass(frozen=True)
 class Task:
     env_id: str
-    start_from: str | None  # a shipped controller, or None: from scratch
+    start_from: str | None  # a shipped controller, a .json vector beside this script, or None: from scratch
     stages: tuple[Stage, ...]
     env_kwargs: dict = field(default_factory=dict)
     task_options: dict = field(default_factory=dict)
@@ -72,6 +72,12 @@ TASKS = {
         Stage(10.0, 6, "shc", 4000, seed=2, scenario_options=BOB_WIDER),
         Stage(20.0, 8, "shc", 4000, seed=3),
     )),
+    # Bob from a copy of the state walker that walks through the held-out pushes under the 50 ms lag
+    # (examples/bob_imitation.py, 24 rules: its students fall at 1.2-2.8 s), on held-out-like pushes
+    "bob-imitated": Task("BSR/BobBiped-v0", "walkers/bob-imitation-seed-24-rules.json", (
+        Stage(10.0, 8, "shc", 4000, seed=2),
+        Stage(20.0, 8, "shc", 4000, seed=3),
+    ), env_kwargs={"n_rules": 24}),
     "bob-time": Task("BSR/BobBiped-v0", "bob-biped-time", (
         Stage(6.0, 4, "cmaes", 3000, {"sigma0": 0.05}, scenario_options=BOB_FORWARD),
         Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
@@ -137,10 +143,17 @@ def stage_kwargs(task: Task, stage: Stage) -> dict:
             "scenarios": training_scenarios(stage.n_scenarios, stage.seed, horizon=stage.horizon, **stage.scenario_options)}
 
 
+def start_vector(start_from: str) -> np.ndarray:
+    """A shipped controller's vector, or that of a .json file (its ``x``) relative to this script."""
+    if start_from.endswith(".json"):
+        return np.array(json.loads((Path(__file__).parent / start_from).read_text())["x"], float)
+    return pretrained.load(start_from).x
+
+
 def run_task(name: str, out: Path, workers: int) -> Path:
     """Every stage of a task in turn (resuming the unfinished one); the last stage's folder."""
     task = TASKS[name]
-    x0 = None if task.start_from is None else pretrained.load(task.start_from).x
+    x0 = None if task.start_from is None else start_vector(task.start_from)
     if task.seeded_from is not None:
         x0 = sensor_seed(name, out)
     folder = None
@@ -184,7 +197,8 @@ SHIPPED_AS = {"rex-time": "rex-walk-robust", "cujo-time": "cujo-bound-robust", "
               "rex-sensor": "rex-walk-sensor-robust", "cujo-sensor": "cujo-bound-sensor-robust",
               "bob-sensor-mujoco": "bob-biped-mujoco-robust", "bob-time-mujoco": "bob-biped-time-mujoco-robust",
               "rex-time-bumpy": "rex-walk-bumpy-robust",
-              "bob-sensor-long": "bob-biped-long-robust", "bob-time-long": "bob-biped-time-long-robust", "cujo-time-bumpy": "cujo-bound-bumpy-robust"}
+              "bob-sensor-long": "bob-biped-long-robust", "bob-time-long": "bob-biped-time-long-robust",
+              "cujo-time-bumpy": "cujo-bound-bumpy-robust", "bob-imitated": "bob-biped-imitated-robust"}
 
 
 def stage_folders(out: Path, name: str) -> list[Path]:
