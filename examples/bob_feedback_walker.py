@@ -212,6 +212,20 @@ def start_weights(kind: str, path: str | None) -> tuple[float, ...]:
     return tuple(x)
 
 
+def load_walker(path) -> tuple[str, list[float], bool | float, bool]:
+    """A walker.json of this script: its kind, gains, lag and whether its senses are filtered.
+    Raises ValueError naming the file and what is wrong with it."""
+    try:
+        walker = json.loads(Path(path).read_text())
+        kind, lag = walker.get("kind", "state"), walker.get("lag", False)  # a bool, or a time constant (s)
+        if not isinstance(lag, (bool, int, float)) or lag < 0:
+            raise ValueError(f"lag must be true, false or a time constant of 0 s or more, got {lag!r}")
+        gains = [float(walker["gains"][name]) for name in WALKERS[kind][1]]
+        return kind, gains, lag, bool(walker.get("filtered", True))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+        raise ValueError(f"{path} is not a walker.json of this script ({error!r})") from None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--walker", choices=sorted(WALKERS), default="state",
@@ -252,14 +266,9 @@ def main() -> None:
     env = _make_env()
     if args.held is not None:
         try:
-            walker = json.loads(Path(args.held).read_text())
-            kind, lag = walker.get("kind", "state"), walker.get("lag", False)  # a bool, or a time constant (s)
-            if not isinstance(lag, (bool, int, float)) or lag < 0:
-                raise ValueError(f"lag must be true, false or a time constant of 0 s or more, got {lag!r}")
-            filtered = bool(walker.get("filtered", True))
-            gains = [float(walker["gains"][name]) for name in WALKERS[kind][1]]
-        except (OSError, ValueError, KeyError, TypeError) as error:
-            parser.exit(2, f"bob_feedback_walker: {args.held} is not a walker.json of this script ({error!r})\n")
+            kind, gains, lag, filtered = load_walker(args.held)
+        except ValueError as error:
+            parser.exit(2, f"bob_feedback_walker: {error}\n")
     else:
         try:
             gains = start_weights(kind, args.start)

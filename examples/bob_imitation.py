@@ -125,16 +125,26 @@ def main() -> None:
     parser.add_argument("--horizon", type=float, default=10.0)
     parser.add_argument("--min-leaf", type=int, default=20, help="fewest sense points in a leaf")
     args = parser.parse_args()
+    for name, value, least in (("--rules", args.rules, 2), ("--iterations", args.iterations, 1),
+                               ("--scenarios", args.scenarios, 1), ("--min-leaf", args.min_leaf, 1)):
+        if value < least:
+            parser.exit(2, f"bob_imitation: {name} must be {least} or more, got {value}\n")
+    if not args.horizon > 0:
+        parser.exit(2, f"bob_imitation: --horizon must be a duration > 0 (s), got {args.horizon}\n")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        parser.exit(2, f"bob_imitation: --out {out} is a file, not a folder\n")
+    try:
+        kind, gains, _, _ = walker.load_walker(args.teacher)
+    except ValueError as error:
+        parser.exit(2, f"bob_imitation: --teacher {error}\n")
+    if kind != "state":  # the sense walker's decide() takes senses, not (i, q, body)
+        parser.exit(2, f"bob_imitation: {args.teacher} is a {kind!r} walker; the teacher is the state "
+                       "walker of examples/bob_feedback_walker.py (without --senses)\n")
     try:
         from sklearn.tree import DecisionTreeRegressor
     except ImportError:
         parser.exit(2, "bob_imitation: the regression tree is scikit-learn's: pip install scikit-learn\n")
-    teacher = json.loads(Path(args.teacher).read_text())
-    if teacher.get("kind", "state") != "state":  # the sense walker's decide() takes senses, not (i, q, body)
-        parser.exit(2, f"bob_imitation: {args.teacher} is a {teacher['kind']!r} walker; the teacher is the state "
-                       "walker of examples/bob_feedback_walker.py (without --senses)\n")
-    gains = [teacher["gains"][name] for name in walker.GAINS]
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     env = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon).unwrapped
     scenarios = as_scenarios(training_scenarios(args.scenarios, 12, horizon=args.horizon))

@@ -92,3 +92,26 @@ def test_the_walker_found_under_the_sensor_lag_walks_through_a_held_out_push():
         assert not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240), name
         assert env.task.score(trajectory)[1]["forward_steps"] >= 40, name
     env.close()
+
+
+def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_path):
+    """bob_imitation.py and bob_feedback_walker.py --held-out: a missing or broken walker.json, an
+    --out that is a file, counts below their least: exit 2, one line naming it, no folder made."""
+    import subprocess
+    import sys
+
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"kind": "state", "gains": {}}')
+    teacher = str(EXAMPLES / "walkers" / "bob-state-walker-lag50ms.json")
+    out = str(tmp_path / "out")
+    cases = [("bob_imitation", ["--teacher", str(tmp_path / "missing.json"), "--out", out], "missing.json"),
+             ("bob_imitation", ["--teacher", str(broken), "--out", out], "broken.json"),
+             ("bob_imitation", ["--teacher", teacher, "--out", str(broken)], "is a file"),
+             ("bob_imitation", ["--teacher", teacher, "--out", out, "--rules", "1"], "--rules"),
+             ("bob_imitation", ["--teacher", teacher, "--out", out, "--horizon", "nan"], "--horizon"),
+             ("bob_feedback_walker", ["--held-out", str(broken)], "broken.json")]
+    for script, args, named in cases:
+        done = subprocess.run([sys.executable, str(EXAMPLES / f"{script}.py"), *args], capture_output=True, text=True)
+        assert done.returncode == 2 and named in done.stderr and len(done.stderr.strip().splitlines()) == 1, (script, args,
+                                                                                                               done.stderr)
+        assert not (tmp_path / "out").exists()
