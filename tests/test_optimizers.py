@@ -68,8 +68,8 @@ def cheap_runs():
     Measured: every search's median best is 2.5-14 times random search's, and each beats it at
     p <= 0.001 (one-sided Mann-Whitney U, 8 seeds against 8), ten times below the test's bar. With
     150 steps (0.6 s, too short to leave the ground) or 6 seeds the margins were too thin to test.
-    On the compiled backend (the same motions to 1e-9, 15 times faster): the suite's slowest part
-    was these 19,200 evaluations on PyBullet (about 290 s on 2 cores).
+    On the compiled backend (the same motions to 1e-9, 15 times faster, the same margins): on
+    PyBullet these 19,200 evaluations were the suite's slowest part (441 s in a run beside a search).
     """
     # aperiodic over the short episode
     env_kwargs = {"n_steps": 300, "n_rules": 3, "t_per": 300 / 240, "backend": "numba"}
