@@ -272,6 +272,10 @@ def main() -> None:
     parser.add_argument("--media", default=None, help="a folder for a GIF of a survived held-out push per task")
     args = parser.parse_args()
     out = Path(args.out)
+    if args.workers < 1:
+        parser.exit(2, f"robust_gaits: --workers must be 1 or more, got {args.workers}\n")
+    if out.exists() and not out.is_dir():
+        parser.exit(2, f"robust_gaits: --out {out} is a file, not a folder of run folders\n")
     if not args.report:
         for name in args.only:
             run_task(name, out, args.workers)

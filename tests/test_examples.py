@@ -95,8 +95,9 @@ def test_the_walker_found_under_the_sensor_lag_walks_through_a_held_out_push():
 
 
 def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_path):
-    """bob_imitation.py and bob_feedback_walker.py --held-out: a missing or broken walker.json, an
-    --out that is a file, counts below their least: exit 2, one line naming it, no folder made."""
+    """bob_imitation.py, bob_feedback_walker.py --held-out and robust_gaits.py: a missing or broken
+    walker.json, an --out that is a file, counts below their least: exit 2, one line naming it, no
+    folder made."""
     import subprocess
     import sys
 
@@ -109,7 +110,9 @@ def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_pa
              ("bob_imitation", ["--teacher", teacher, "--out", str(broken)], "is a file"),
              ("bob_imitation", ["--teacher", teacher, "--out", out, "--rules", "1"], "--rules"),
              ("bob_imitation", ["--teacher", teacher, "--out", out, "--horizon", "nan"], "--horizon"),
-             ("bob_feedback_walker", ["--held-out", str(broken)], "broken.json")]
+             ("bob_feedback_walker", ["--held-out", str(broken)], "broken.json"),
+             ("robust_gaits", ["--only", "bob-imitated", "--workers", "0", "--out", out], "--workers"),
+             ("robust_gaits", ["--only", "bob-imitated", "--out", str(broken)], "is a file")]
     for script, args, named in cases:
         done = subprocess.run([sys.executable, str(EXAMPLES / f"{script}.py"), *args], capture_output=True, text=True)
         assert done.returncode == 2 and named in done.stderr and len(done.stderr.strip().splitlines()) == 1, (script, args,
