@@ -18,6 +18,7 @@ executor never change a run's outcome.
 from __future__ import annotations
 
 import ast
+import functools
 import multiprocessing as mp
 import os
 import sys
@@ -186,7 +187,17 @@ def unguarded_call() -> str | None:
         frame = frame.f_back
     if frame is None:
         return None
-    line = frame.f_lineno
+    line, guards = frame.f_lineno, _main_guards(path)
+    if guards is None:
+        return None
+    return None if any(first <= line <= last for first, last in guards) else f"{path}:{line}"
+
+
+@functools.lru_cache(maxsize=None)
+def _main_guards(path: str) -> tuple[tuple[int, int], ...] | None:
+    """The line spans of the script's ``if __name__ == "__main__":`` blocks (None: unreadable),
+    read once: the running code is the script as it was, so an edit during a long run (a later
+    stage's search asking again) must not move the lines it is checked against."""
     try:
         tree = ast.parse(open(path).read())
     except (OSError, SyntaxError, ValueError):
@@ -196,9 +207,8 @@ def unguarded_call() -> str | None:
         return (isinstance(test, ast.Compare) and len(test.comparators) == 1
                 and {ast.unparse(test.left), ast.unparse(test.comparators[0])} == {"__name__", "'__main__'"})
 
-    guarded = any(isinstance(node, ast.If) and is_main_test(node.test) and node.lineno <= line <= node.end_lineno
-                  for node in ast.walk(tree))
-    return None if guarded else f"{path}:{line}"
+    return tuple((node.lineno, node.end_lineno) for node in ast.walk(tree)
+                 if isinstance(node, ast.If) and is_main_test(node.test))
 
 
 class ProcessEvaluator:

@@ -167,6 +167,20 @@ def test_workers_from_a_script_without_a_main_guard_are_refused_with_what_to_add
     assert subprocess.run([sys.executable, str(script)], capture_output=True, timeout=120, cwd=tmp_path).returncode == 0
 
 
+
+def test_a_script_edited_while_it_runs_still_starts_its_next_search_on_workers(tmp_path):
+    """A long script (stage after stage) whose file is edited during the run: the main-guard check
+    reads the script as it was when it first checked, not the edited lines (it once refused the
+    next stage's workers after 24 minutes of the first)."""
+    script = tmp_path / "stages.py"
+    script.write_text("import pathlib\nfrom bsr_gym.optimizers.evaluation import check_executor\n\n\n"
+                      "def stage():\n    return check_executor(2, 'process')\n\n\n"
+                      "if __name__ == '__main__':\n    stage()\n    path = pathlib.Path(__file__)\n"
+                      "    path.write_text('\\n' * 40 + path.read_text())  # edited during the run\n"
+                      "    print(stage())\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 0 and out.stdout.strip() == "2", out.stderr
+
 def test_mr_jellos_camera_keeps_the_ground_in_view():
     """The camera follows him along the ground, not up: lifted, he is drawn higher in the frame."""
     import gymnasium as gym
