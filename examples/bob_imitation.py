@@ -21,12 +21,21 @@ leaves are disjoint boxes that cover the sense space, each with a constant respo
 
 The seed (``seed.json``: the vector for ``BSR/BobBiped-v0`` with ``n_rules=--rules``) starts a
 search (``bsr-gym train BSR/BobBiped-v0 --x0 runs/bob-imitation/seed.json --env-kwarg n_rules=24``).
+The script ends by playing the best student alone on the held-out flat set (20 s).
+
+    python examples/bob_imitation.py --teacher ... --student mlp --out runs/bob-imitation-mlp
+
+``--student mlp`` is the control: the same DAgger with a 256x256 MLP of the same senses, read and
+followed the same way, in place of the tree. It is not a BSR controller; it asks whether the senses
+hold what the teacher needs (docs/reproduction.md: they do; the boxes are what fail).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import sys
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -39,7 +48,7 @@ import bsr_gym  # noqa: E402,F401
 from bsr_gym.controllers.genome import from_unit, to_unit  # noqa: E402
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_control  # noqa: E402
 from bsr_gym.optimizers.run_folder import write_atomic  # noqa: E402
-from bsr_gym.robustness import training_scenarios  # noqa: E402
+from bsr_gym.robustness import held_out, training_scenarios  # noqa: E402
 from bsr_gym.scenarios import Ground, as_scenarios  # noqa: E402
 
 
@@ -73,16 +82,20 @@ class Lesson:
     The loop is the sensor controller's own (:class:`bsr_gym.controllers.sensor_bsr.SensorPolicy`):
     senses read every control period, a rule chosen, its posture followed with the command lag;
     a reading that is the teacher's takes the teacher's target instead. With ``beta=0`` it plays
-    exactly what the env plays for the student's vector (the script checks it)."""
+    exactly what the env plays for the student's vector (the script checks it).
 
-    def __init__(self, env, gains, rules: list[SensorRule] | None, beta: float, rng: np.random.Generator) -> None:
+    ``model`` (``--student mlp``, the control): a regressor of the same senses (unit targets) answers
+    instead of the rules; it is not a BSR controller, but it reads and acts exactly as one does."""
+
+    def __init__(self, env, gains, rules: list[SensorRule] | None, beta: float, rng: np.random.Generator,
+                 model=None) -> None:
         senses = env._stage(Ground()).senses
         self.teacher = walker.FootPlacement(gains, env.character)
         self.limits = env.character.angle_limits
         dt, start = env.world.config.time_step, env.start_state.command
         full = SensorRule((-1.0,) * senses.size, (1.0,) * senses.size, tuple(start))
         self.student = SensorBSR(tuple(rules or [full])).policy(senses, start, dt)  # resets the senses' filter
-        self.alone, self.beta, self.rng = rules is None, beta, rng
+        self.alone, self.beta, self.rng, self.model = rules is None and model is None, beta, rng, model
         self.senses, self.every = senses, steps_per_control(dt)
         self.command, self.target = np.array(start, float), np.array(start, float)
         self.points: list[np.ndarray] = []
@@ -96,18 +109,21 @@ class Lesson:
             self.labels.append(to_unit(teacher, self.limits[:, 0], self.limits[:, 1]))
             if self.alone or self.rng.random() < self.beta:
                 self.target = teacher
+            elif self.model is not None:
+                unit = np.clip(self.model.predict(s.reshape(1, -1))[0], -1.0, 1.0)
+                self.target = from_unit(unit, self.limits[:, 0], self.limits[:, 1])
             elif (rule := self.student.choose(s)) >= 0:
                 self.target = self.student.targets[rule]
         self.command += (self.target - self.command) * self.student.alpha
         return self.command
 
 
-def lessons(env, gains, rules, beta: float, scenarios, seed: int) -> tuple[np.ndarray, np.ndarray, list[float]]:
+def lessons(env, gains, rules, beta: float, scenarios, seed: int, model=None) -> tuple[np.ndarray, np.ndarray, list[float]]:
     """Sense points, labels, and how long each scenario lasted (s), over ``scenarios``."""
     rng = np.random.default_rng(seed)
     points, labels, lasted = [], [], []
     for scenario in scenarios:
-        lesson = Lesson(env, gains, rules, beta, rng)
+        lesson = Lesson(env, gains, rules, beta, rng, model)
         trajectory = env.play_policy(lesson, scenario)
         points += lesson.points
         labels += lesson.labels
@@ -124,6 +140,9 @@ def main() -> None:
     parser.add_argument("--scenarios", type=int, default=12, help="training scenarios per iteration")
     parser.add_argument("--horizon", type=float, default=10.0)
     parser.add_argument("--min-leaf", type=int, default=20, help="fewest sense points in a leaf")
+    parser.add_argument("--student", choices=("tree", "mlp"), default="tree",
+                        help="tree: the sensor BSR controller (a regression tree's leaves, --rules of them); "
+                             "mlp: the control, a 256x256 MLP of the same senses read the same way (not a BSR)")
     args = parser.parse_args()
     for name, value, least in (("--rules", args.rules, 2), ("--iterations", args.iterations, 1),
                                ("--scenarios", args.scenarios, 1), ("--min-leaf", args.min_leaf, 1)):
@@ -142,6 +161,8 @@ def main() -> None:
         parser.exit(2, f"bob_imitation: {args.teacher} is a {kind!r} walker; the teacher is the state "
                        "walker of examples/bob_feedback_walker.py (without --senses)\n")
     try:
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.neural_network import MLPRegressor
         from sklearn.tree import DecisionTreeRegressor
     except ImportError:
         parser.exit(2, "bob_imitation: the regression tree is scikit-learn's: pip install scikit-learn\n")
@@ -151,30 +172,57 @@ def main() -> None:
     points, labels, lasted = lessons(env, gains, None, 1.0, scenarios, 0)
     log = [{"iteration": "teacher", "lasted": lasted}]
     print(f"teacher: lasted {np.round(lasted, 1).tolist()} s", flush=True)
-    best = (-np.inf, None)
+    best = (-np.inf, None, None)  # mean seconds up alone, and the student: its rules, or the regressor
     for iteration in range(args.iterations):
-        tree = DecisionTreeRegressor(max_leaf_nodes=args.rules, min_samples_leaf=args.min_leaf, random_state=0)
-        rules = tree_rules(tree.fit(points, labels), points.shape[1], env.character.angle_limits)
-        rules += [rules[-1]] * (args.rules - len(rules))  # a tree with fewer leaves: repeat one (it never wins a tie)
-        vector = env.genome.encode(SensorBSR(tuple(rules)))
-        _, _, alone = lessons(env, gains, rules, 0.0, scenarios, 0)
+        rules, model = None, None
+        if args.student == "tree":
+            tree = DecisionTreeRegressor(max_leaf_nodes=args.rules, min_samples_leaf=args.min_leaf, random_state=0)
+            rules = tree_rules(tree.fit(points, labels), points.shape[1], env.character.angle_limits)
+            rules += [rules[-1]] * (args.rules - len(rules))  # a tree with fewer leaves: repeat one (it never wins a tie)
+        else:
+            with warnings.catch_warnings():  # 200 epochs are the budget, converged or not
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                model = MLPRegressor(hidden_layer_sizes=(256, 256), max_iter=200, early_stopping=True,
+                                     random_state=0).fit(points, labels)
+        _, _, alone = lessons(env, gains, rules, 0.0, scenarios, 0, model)
         score = float(np.mean(alone))
         if score > best[0]:
-            best = (score, vector)
+            best = (score, rules, model)
         beta = max(0.0, 0.5 * (1 - iteration / max(1, args.iterations - 2)))
-        new_points, new_labels, _ = lessons(env, gains, rules, beta, scenarios, iteration + 1)
+        new_points, new_labels, _ = lessons(env, gains, rules, beta, scenarios, iteration + 1, model)
         points, labels = np.concatenate([points, new_points]), np.concatenate([labels, new_labels])
         log.append({"iteration": iteration, "beta": beta, "points": len(points), "student_lasted": alone})
         print(f"{iteration}: student alone lasted {np.round(alone, 1).tolist()} s (mean {score:.2f}); "
               f"then beta {beta:.2f}, {len(points)} points", flush=True)
-    made = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon)
-    made.reset(seed=0)
-    fitness = made.step(best[1])[1]
-    write_atomic(out / "seed.json", json.dumps({"env_id": "BSR/BobBiped-v0", "env_kwargs": {"n_rules": args.rules},
-                                                "x": best[1].tolist(), "fitness": fitness,
-                                                "mean_seconds_lasted": best[0], "log": log}, indent=1))
-    print(f"seed: {out / 'seed.json'} (fitness {fitness:.3f} on the nominal {args.horizon:g} s)")
+    _, rules, model = best
+    if rules is not None:
+        vector = env.genome.encode(SensorBSR(tuple(rules)))
+        made = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon)
+        made.reset(seed=0)
+        fitness = made.step(vector)[1]
+        write_atomic(out / "seed.json", json.dumps({"env_id": "BSR/BobBiped-v0", "env_kwargs": {"n_rules": args.rules},
+                                                    "x": vector.tolist(), "fitness": fitness,
+                                                    "mean_seconds_lasted": best[0], "log": log}, indent=1))
+        print(f"seed: {out / 'seed.json'} (fitness {fitness:.3f} on the nominal {args.horizon:g} s)")
+    else:  # the control is not a controller of this suite: kept only to be played again
+        write_atomic(out / "student.pkl", pickle.dumps(model))
+        write_atomic(out / "log.json", json.dumps({"mean_seconds_lasted": best[0], "log": log}, indent=1))
+        print(f"student: {out / 'student.pkl'}")
+    held_out_test(gains, rules, model)
 
+
+def held_out_test(gains, rules, model) -> int:
+    """The student alone on the held-out flat set (20 s, the sensor controller's loop): survivors."""
+    env = gym.make("BSR/BobBiped-v0", n_rules=max(2, len(rules or ())), horizon=20.0).unwrapped
+    survived = 0
+    for scenario in held_out("flat"):
+        trajectory = env.play_policy(Lesson(env, gains, rules, 0.0, np.random.default_rng(0), model), scenario)
+        ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, env.world.config.time_step)
+        survived += ok
+        print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "
+              f"{env.task.score(trajectory)[1]['forward_steps']:.0f} alternating forward footfalls", flush=True)
+    print(f"student: survived {survived} of {len(held_out('flat'))} held-out flat scenarios")
+    return survived
 
 if __name__ == "__main__":
     main()

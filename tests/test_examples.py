@@ -70,6 +70,16 @@ def test_the_imitation_lessons_play_teacher_and_student():
     rules = [SensorRule((-1.0,) * 34, (1.0,) * 34, rest)] * 2
     again = imitation.lessons(env, walkers.START, rules, 0.5, scenarios, 1)
     assert len(again[0]) == len(again[1]) > 0 and np.isfinite(again[2][0])
+
+    class MiddleOfEveryRange:  # a regressor of the senses (--student mlp's place): unit 0 for every angle
+        def predict(self, senses):
+            assert senses.shape == (1, 34)
+            return np.zeros((1, 20))
+
+    lesson = imitation.Lesson(env, walkers.START, None, 0.0, np.random.default_rng(0), MiddleOfEveryRange())
+    env.play_policy(lesson, scenarios[0])
+    limits = env.character.angle_limits
+    assert len(lesson.points) > 0 and np.allclose(lesson.target, limits.mean(axis=1))  # it, not the teacher, acted
     env.close()
 
 
