@@ -27,7 +27,8 @@ The script ends by playing the best student alone on the held-out flat set (20 s
 
 ``--student mlp`` is the control: the same DAgger with a 256x256 MLP of the same senses, read and
 followed the same way, in place of the tree. It is not a BSR controller; it asks whether the senses
-hold what the teacher needs (docs/reproduction.md: they do; the boxes are what fail).
+hold what the teacher needs (docs/reproduction.md: enough to stay up through the held-out pushes,
+where the boxes fall; not yet its forward walk).
 """
 from __future__ import annotations
 
@@ -118,7 +119,8 @@ class Lesson:
         return self.command
 
 
-def lessons(env, gains, rules, beta: float, scenarios, seed: int, model=None) -> tuple[np.ndarray, np.ndarray, list[float]]:
+def lessons(env, gains, rules, beta: float, scenarios, seed: int,
+            model=None) -> tuple[np.ndarray, np.ndarray, list[float]]:
     """Sense points, labels, and how long each scenario lasted (s), over ``scenarios``."""
     rng = np.random.default_rng(seed)
     points, labels, lasted = [], [], []
