@@ -297,14 +297,21 @@ def main() -> None:
         write_atomic(folder / "walker.json", json.dumps({"kind": kind, "gains": dict(zip(WALKERS[kind][1], gains)),
                                                          "lag": lag, "filtered": filtered, "stages": record}, indent=1))
         print(f"gains: {folder / 'walker.json'}")
+    held_out_test(env, lambda: walker_of(kind, gains, env, lag, filtered))
+
+
+def held_out_test(env, new_policy) -> int:
+    """Play a fresh ``new_policy()`` on each held-out flat scenario (20 s) and print whether it
+    survived and its footfalls; the number that survived."""
     survived = 0
     for scenario in held_out("flat"):
-        trajectory = env.play_policy(walker_of(kind, gains, env, lag, filtered), scenario)
-        ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, 1 / 240)
+        trajectory = env.play_policy(new_policy(), scenario)
+        ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, env.world.config.time_step)
         survived += ok
         print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "
-              f"{env.task.score(trajectory)[1]['forward_steps']:.0f} alternating forward footfalls")
+              f"{env.task.score(trajectory)[1]['forward_steps']:.0f} alternating forward footfalls", flush=True)
     print(f"survived {survived} of {len(held_out('flat'))} held-out flat scenarios")
+    return survived
 
 
 if __name__ == "__main__":

@@ -49,7 +49,7 @@ import bsr_gym  # noqa: E402,F401
 from bsr_gym.controllers.genome import from_unit, to_unit  # noqa: E402
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_control  # noqa: E402
 from bsr_gym.optimizers.run_folder import write_atomic  # noqa: E402
-from bsr_gym.robustness import held_out, training_scenarios  # noqa: E402
+from bsr_gym.robustness import training_scenarios  # noqa: E402
 from bsr_gym.scenarios import Ground, as_scenarios  # noqa: E402
 
 
@@ -216,15 +216,9 @@ def main() -> None:
 def held_out_test(gains, rules, model) -> int:
     """The student alone on the held-out flat set (20 s, the sensor controller's loop): survivors."""
     env = gym.make("BSR/BobBiped-v0", n_rules=max(2, len(rules or ())), horizon=20.0).unwrapped
-    survived = 0
-    for scenario in held_out("flat"):
-        trajectory = env.play_policy(Lesson(env, gains, rules, 0.0, np.random.default_rng(0), model), scenario)
-        ok = not trajectory.fell and trajectory.steps == scenario.n_steps(env.n_steps, env.world.config.time_step)
-        survived += ok
-        print(f"{scenario.name}: {'survived' if ok else 'fell at %.2f s' % trajectory.times[-1]}, "
-              f"{env.task.score(trajectory)[1]['forward_steps']:.0f} alternating forward footfalls", flush=True)
-    print(f"student: survived {survived} of {len(held_out('flat'))} held-out flat scenarios")
-    return survived
+    print("student:", flush=True)
+    return walker.held_out_test(env, lambda: Lesson(env, gains, rules, 0.0, np.random.default_rng(0), model))
+
 
 if __name__ == "__main__":
     main()
