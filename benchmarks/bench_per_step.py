@@ -56,11 +56,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=5)
     args = parser.parse_args()
-    cases = {
-        "BSR/RexWalk-v0": (lambda one: one.genome.holding(), lambda twin: to_unit(np.zeros(twin.low.size), twin.low, twin.high)),
-        "BSR/MrJelloJump-v0": (lambda one: np.tile(np.r_[0.0, np.zeros(24)], one.genome.n_rules),
-                               lambda twin: np.zeros(twin.low.size)),
-    }
+    hold_rods = (lambda one: one.genome.holding(), lambda twin: to_unit(np.zeros(twin.low.size), twin.low, twin.high))
+    hold_cube = (lambda one: np.tile(np.r_[0.0, np.zeros(24)], one.genome.n_rules), lambda twin: np.zeros(twin.low.size))
+    # Rex and Mr. Jello's jump are the study's; Cujo another figure; the tumble a task whose
+    # reward needs the cube's rotation every frame (a Kabsch fit of the new frames each step)
+    cases = {"BSR/RexWalk-v0": hold_rods, "BSR/CujoBound-v0": hold_rods,
+             "BSR/MrJelloJump-v0": hold_cube, "BSR/MrJelloTumble-v0": hold_cube}
     print(f"{'env':22s} {'one-step ms':>11s} {'twin':>6s} {'ms':>8s} {'ratio':>6s} {'outside':>8s}")
     for env_id, (vector_of, action_of) in cases.items():
         one = gym.make(env_id).unwrapped

@@ -10,6 +10,8 @@ import bsr_gym
 from bsr_gym import optimizers
 from bsr_gym.sim.articulated import ArticulatedMotion
 from bsr_gym.sim.mass_spring import MassSpringMotion
+from bsr_gym.sim.rods import Records
+from bsr_gym.tasks import TASKS, make_task
 
 from .conftest import ENV_IDS
 
@@ -204,3 +206,70 @@ def test_a_killed_agent_resumes_from_its_checkpoint(tmp_path):
     np.testing.assert_array_equal(history["fitness"], results[1].history["fitness"])
     np.testing.assert_array_equal(optimizers.load_history(out)["fitness"], history["fitness"])
     assert (out / "policy.zip").is_file() and (out / "vecnormalize.pkl").is_file()
+
+
+class _Records(Records):
+    """An articulated motion's records without a body: a trajectory given a sample at a time."""
+
+    def __init__(self) -> None:
+        self.samples, self.feet, self.poses, self.dt = [], [], [], 1 / 240
+        self.track_feet, self.fell, self.diverged = True, False, False
+
+
+def _spinning_walk(n: int = 400, seed: int = 0):
+    """Samples of a made-up walk that turns three times round each way (the heading wraps past
+    +-pi), wobbles, steps its two feet forward in turn with contact chatter, and falls at the end."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / n
+    yaw = 6 * np.pi * np.sin(2 * np.pi * t) + 0.05 * rng.normal(size=n)
+    tilt = 0.2 * rng.normal(size=(n, 2))
+    quats = Rotation.from_euler("zyx", np.column_stack([yaw, tilt])).as_quat()
+    com = np.cumsum(np.column_stack([0.01 * np.cos(yaw), 0.01 * np.sin(yaw), 0.001 * rng.normal(size=n)]), axis=0)
+    feet = np.zeros((n, 2, 3))
+    for k in range(n):
+        swing = (k // 10) % 2  # each foot swings for 10 samples, then stands
+        feet[k, :, :2] = com[k, :2]
+        feet[k, swing, 2] = 0.03 * np.sin(np.pi * (k % 10) / 10) + 0.002 * rng.random()
+        feet[k, swing, :2] += 0.1 * (k % 10) / 10 * np.array([np.cos(yaw[k]), np.sin(yaw[k])])
+    return [(10 * k, com[k], tuple(com[k]), tuple(quats[k])) for k in range(n)], feet
+
+
+@pytest.mark.parametrize("name", [n for n, entry in TASKS.items() if entry.figure == "articulated"])
+def test_an_articulated_tasks_running_score_is_its_score_of_the_motion_so_far_bit_for_bit(name):
+    task = make_task(name)
+    samples, feet = _spinning_walk()
+    records, running = _Records(), task.running()
+    assert running is not None  # every articulated task scores a twin's motion a sample at a time
+    turns, steps = [], []
+    for k, (sample, foot) in enumerate(zip(samples, feet)):
+        records.samples.append(sample)
+        records.feet.append(foot)
+        records.fell = k >= len(samples) - 3
+        kept = running.score(records)
+        assert kept == task.score(records.trajectory(with_final=False)), k  # the same floats, every term
+        turns.append(kept[1]["turn_deg"])
+        steps.append(kept[1].get("forward_steps", 0))
+    assert max(turns) > 720 and min(turns) < -360  # the heading wrapped past +-pi, both ways
+    assert not task.needs_feet or max(steps) >= 4  # and runs of forward footfalls were counted
+
+
+@pytest.mark.parametrize("twin_id", ["BSR/RexWalkControl-v0", "BSR/BobBipedControl-v0", "BSR/MrJelloJumpControl-v0",
+                                     "BSR/MrJelloTumbleControl-v0", "BSR/CujoBoundControl-v0"])
+def test_a_twins_reward_is_the_increase_of_its_tasks_score_of_the_motion_so_far(twin_id):
+    """The class of the running scores: at every step the twin's fitness is the task's score of the whole motion."""
+    env = gym.make(twin_id)
+    twin = env.unwrapped
+    rng = np.random.default_rng(1)
+    for episode, scale in enumerate((0.0, 0.3)):
+        env.reset(seed=episode)
+        hold, done, total = twin.hold_action(), False, 0.0
+        while not done:
+            action = np.clip(hold + scale * rng.normal(size=hold.shape), -1, 1).astype(env.action_space.dtype)
+            _, reward, terminated, truncated, info = env.step(action)
+            total, done = total + reward, terminated or truncated
+            if not twin.motion.diverged:
+                assert info["fitness"] == twin.task.score(twin._trajectory())[0]
+        assert total == pytest.approx(info["fitness"], abs=1e-12)
+    env.close()

@@ -175,6 +175,7 @@ class MassSpringMotion:
         self.diverged = self.ended = False
         self.fell = False  # a cube has no fall (the per-step twins ask every motion)
         self._fitted: dict = {}  # body rotations of the frames so far, for every trajectory() view
+        self.kinematics = Kinematics  # how its trajectories fit body rotations (a twin, scoring every step, compiles them)
 
     def advance(self, rest_lengths: np.ndarray) -> bool:
         """One physics step with these spring rest lengths; True when the motion has ended (the
@@ -207,7 +208,7 @@ class MassSpringMotion:
         """The positions so far (a view: the motion keeps writing into it)."""
         body = self.body
         return MassSpringTrajectory(self.positions[: self.steps + 1], body.masses, body.world.config.time_step,
-                                    self.diverged, self._fitted)
+                                    self.diverged, self._fitted, self.kinematics)
 
 
 class MassSpringPainter:

@@ -233,6 +233,7 @@ class NumbaMotion:
         self.ends = np.full(candidates, n_steps, np.int64)
         self.fell = False  # a lattice has no fall (the per-step twins ask every motion)
         self._fitted: dict = {}
+        self.kinematics = CompiledKinematics  # as MassSpringMotion's attribute
 
     def run(self, rest_lengths: np.ndarray, first: int = 0) -> None:
         """Steps ``first .. first + len`` of every candidate under ``rest_lengths`` (C, len, S)."""
@@ -267,7 +268,7 @@ class NumbaMotion:
         steps = int(self.all_steps[candidate])
         return MassSpringTrajectory(self.all_positions[candidate, : steps + 1], self.engine.masses,
                                     self.engine.time_step, bool(self.all_diverged[candidate]),
-                                    self._fitted if candidate == 0 else {}, CompiledKinematics)
+                                    self._fitted if candidate == 0 else {}, self.kinematics)
 
     def trajectories(self) -> list[MassSpringTrajectory]:
         return [self.trajectory(c) for c in range(len(self.all_steps))]

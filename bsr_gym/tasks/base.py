@@ -21,3 +21,21 @@ class Task(ABC):
     @abstractmethod
     def score(self, trajectory: Any) -> tuple[float, dict[str, float]]:
         """(fitness, {term name: value})."""
+
+    def running(self) -> RunningScore | None:
+        """A fresh scorer of one motion as it is simulated, or None (then a per-step twin
+        scores the whole trajectory so far at every control step, O(samples) a step)."""
+        return None
+
+
+class RunningScore(ABC):
+    """A task's :meth:`Task.score` of one motion as it grows, reading each sample once.
+
+    A per-step twin asks for the score of its motion every control step. A running score
+    keeps what the task needs from the samples read so far, with the same numpy operations as
+    ``score``, so it gives the same floats (tested for every task that has one).
+    """
+
+    @abstractmethod
+    def score(self, motion: Any) -> tuple[float, dict[str, float]]:
+        """The task's (fitness, terms) of ``motion`` so far; samples not read yet are read now."""

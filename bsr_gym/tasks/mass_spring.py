@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from bsr_gym.sim.mass_spring import MassSpringTrajectory
-from bsr_gym.tasks.base import Task
+from bsr_gym.tasks.base import RunningScore, Task
 
 
 def tilt_angles(rotations: np.ndarray) -> np.ndarray:
@@ -46,6 +46,32 @@ class Jump(Task):
         clearance = float(heights.min(axis=1).max() - self.radius)
         com_z = trajectory.com[:, 2]
         rise = float(com_z.max() - com_z[0])
+        return clearance + 0.1 * rise, {"clearance": clearance, "com_rise": rise}
+
+    def running(self) -> RunningJump:
+        return RunningJump(self)
+
+
+class RunningJump(RunningScore):
+    """:meth:`Jump.score` of a mass-spring motion as it grows: the highest lowest mass and the
+    highest centre of mass so far, from the frames not read yet (the same floats: maxima of
+    the same per-frame values)."""
+
+    def __init__(self, task: Jump) -> None:
+        self.radius, self.frames = task.radius, 0
+
+    def score(self, motion) -> tuple[float, dict[str, float]]:
+        trajectory = motion.trajectory()
+        new = trajectory.positions[self.frames:]
+        if len(new):
+            lowest = new[:, :, 2].min(axis=1).max()
+            com_z = (np.einsum("npi,p->ni", new, trajectory.masses) / trajectory.masses.sum())[:, 2]
+            if self.frames == 0:
+                self.lowest, self.com_start, self.com_top = lowest, com_z[0], com_z.max()
+            else:
+                self.lowest, self.com_top = max(self.lowest, lowest), max(self.com_top, com_z.max())
+            self.frames += len(new)
+        clearance, rise = float(self.lowest - self.radius), float(self.com_top - self.com_start)
         return clearance + 0.1 * rise, {"clearance": clearance, "com_rise": rise}
 
 
