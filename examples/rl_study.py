@@ -1,6 +1,7 @@
 """RL against evolution at budgets where both learn: representation x optimizer, 2,000,000 steps a run.
 
-    python examples/rl_study.py                      # the study: 3 figures x 9 methods x 3 seeds, resumable
+    python examples/rl_study.py                      # the study: 3 figures x 9 methods x 3 seeds, resumable,
+                                                     # then 5x the budget for the methods still rising
     python examples/rl_study.py --steps 20000 --seeds 1 --out runs/rl-study-smoke   # a smoke-sized run
     python examples/rl_study.py --report             # the table and the curves of what has finished
     python examples/rl_study.py --records docs/rl_study_results   # the study's records (what the docs report)
@@ -26,6 +27,11 @@ with what the report needs (the best-so-far curve at every improvement, which is
 the replayable fitness, the wall and CPU seconds). The report reads only records, and a run whose record
 exists is done: the records of the repository (``docs/rl_study_results``) carry the study from one
 machine or session to the next without the run folders (checkpoints, replay buffers).
+
+More where a curve is still rising: a method whose best so far rose more than ``RISING`` (10 %) in
+the second half of the budget runs again from the start at ``EXTEND`` (5) times it, in folders and
+records of that budget, unless such a run would cost over ``EXTEND_CPU_HOURS``; the longer budget's
+report lets the other methods stand in with their runs, marked (``--no-extend``: only the budget).
 
 Hyperparameters of PPO and SAC on the twins: rl-baselines3-zoo's tuned PyBullet locomotion
 settings (hyperparams/ppo.yml and sac.yml, ``AntBulletEnv-v0``: a quadruped in PyBullet, the
@@ -176,7 +182,10 @@ def replayable(folder: Path, where: str) -> float:
     return policy_return(folder) if where == "twin" else float(load_history(folder)["best"][-1])
 
 
-BUDGETS = (100_000, 200_000, 500_000, 1_000_000, 2_000_000)  # where the report asks who leads
+BUDGETS = (100_000, 200_000, 500_000, 1_000_000, 2_000_000, 5_000_000, 10_000_000)  # where the report asks who leads
+RISING = 0.1  # a method whose best so far rose more than this share in the budget's second half is still learning
+EXTEND = 5  # a method still rising at the budget runs again, from the start, at 5x it (its own run folders)
+EXTEND_CPU_HOURS = 2.0  # unless such a run would cost more than this (SAC: about 11 CPU hours at 10,000,000 steps)
 
 
 def best_at(history: np.ndarray, budget: int) -> float:
@@ -228,12 +237,40 @@ def verdict(done: dict[str, list[dict]], steps: int, seeds: int) -> list[str]:
         if at:
             label = max(at, key=at.get)
             leaders.append(f"{budget:,}: {label} ({at[label]:.3f})")
-    lines.append(f"- Best so far (mean over seeds) leads at each budget: {'; '.join(leaders)}")
+    if leaders:
+        lines.append(f"- Best so far (mean over seeds) leads at each budget: {'; '.join(leaders)}")
+    rising = [f"{label} ({half:.3f} at {steps // 2:,}, {end:.3f} at {steps:,})"
+              for label, rs in done.items() for half, end in [rise_of(rs, steps)] if end - half > RISING * abs(end)]
+    lines.append(f"- Still rising (best so far up more than {RISING:.0%} in the second half of the budget): "
+                 f"{'; '.join(rising) or 'none'}")
     return lines
 
 
-def report(records: Path, steps: int, seeds: int) -> None:
-    """The table (``table.md``) and the curves of every recorded run of a budget, beside their records."""
+def rise_of(runs: list[dict], steps: int) -> tuple[float, float]:
+    """The mean over seeds of the best so far at half the budget and at the budget (nan, nan for a
+    run not yet past half)."""
+    half, end = (float(np.mean([best_at(history_of(r), b) for r in runs])) for b in (steps // 2, steps))
+    return (half, end) if np.isfinite(half) else (np.nan, np.nan)
+
+
+def extended(records: Path, env_id: str, label: str, steps: int, seeds: int) -> bool:
+    """Whether ``label`` on ``env_id`` runs again at ``EXTEND`` x ``steps``: every seed is recorded at
+    ``steps``, its best so far was still rising there, and a run EXTEND times as long would cost at most
+    ``EXTEND_CPU_HOURS`` (from its own CPU time)."""
+    paths = [record_of(records, env_id, label, seed, steps) for seed in range(seeds)]
+    if not all(path.is_file() for path in paths):
+        return False
+    runs = [json.loads(path.read_text()) for path in paths]
+    half, end = rise_of(runs, steps)
+    cpu = np.mean([history_of(r)["cpu"][-1] for r in runs])  # nan for records from before the cpu column
+    return end - half > RISING * abs(end) and EXTEND * cpu <= EXTEND_CPU_HOURS * 3600
+
+
+def report(records: Path, steps: int, seeds: int, base: int | None = None) -> None:
+    """The table (``table.md``) and the curves of every recorded run of a budget, beside their records.
+
+    ``base``: ``steps`` is the extension of the ``base`` budget, so a method not run again (it had
+    stopped rising at ``base``, or a longer run costs too much) stands in with its ``base`` runs."""
     import gymnasium as gym
 
     import bsr_gym  # noqa: F401
@@ -248,10 +285,19 @@ def report(records: Path, steps: int, seeds: int) -> None:
         lines += [f"### {env_id} (a full evaluation: {per_evaluation} steps)", "",
                   "| method | representation | optimizer | seeds done | best | replayable | CPU (s) | wall (s) |",
                   "|---|---|---|---|---|---|---|---|"]
-        groups, by_label = {}, {}
+        groups, by_label, marks = {}, {}, set()
         for label, (representation, family, _, _, _) in METHODS.items():
             paths = [record_of(records, env_id, label, s, steps) for s in range(seeds)]
             done = [json.loads(p.read_text()) for p in paths if p.is_file()]
+            shown = label
+            if not done and base is not None and not extended(records, env_id, label, base, seeds):
+                done = [json.loads(p.read_text()) for s in range(seeds)
+                        if (p := record_of(records, env_id, label, s, base)).is_file()]
+                if done:
+                    half, end = rise_of(done, base)
+                    mark = "‡" if end - half > RISING * abs(end) else "†"  # ‡: still rising, too costly to run again
+                    shown = f"{label} {mark}"
+                    marks.add(mark)
             if not done:
                 lines.append(f"| {label} | {representation} | {family} | 0 | | | | |")
                 continue
@@ -262,10 +308,14 @@ def report(records: Path, steps: int, seeds: int) -> None:
             kept = np.array([r["replayable"] for r in done])
             wall = np.mean([h["elapsed"][-1] for h in histories])
             cpu = np.mean([h["cpu"][-1] for h in histories])  # nan for a record without the cpu column
-            lines.append(f"| {label} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
+            lines.append(f"| {shown} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
                          f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
                          f"{kept.max():.3f}] | {cpu:.0f} | {wall:.0f} |")
-        lines += ["", *verdict(by_label, steps, seeds), ""]
+        notes = {"†": f"† not run at {steps:,}: its best so far had stopped rising at {base:,}, so its {base:,}-step "
+                      "runs stand in (holding their last value)",
+                 "‡": f"‡ still rising at {base:,}, not run again (a run of {steps:,} steps would cost over "
+                      f"{EXTEND_CPU_HOURS:g} CPU hours): its {base:,}-step result is a lower bound"} if marks else {}
+        lines += [""] + [notes[mark] for mark in sorted(marks)] + ["", *verdict(by_label, steps, seeds), ""]
         if groups:
             name = env_id.split("/")[1]
             plots.spread(groups, records / f"steps-{steps}" / f"steps_{name}.png", title=f"{env_id}: best so far against steps",
@@ -294,6 +344,8 @@ def main() -> None:
     parser.add_argument("--out", default="runs/rl-study", help="the run folders (checkpoints)")
     parser.add_argument("--records", help="the finished runs' records and the report (default: <out>/records)")
     parser.add_argument("--report", action="store_true", help="only report what has finished")
+    parser.add_argument("--no-extend", dest="extend", action="store_false",
+                        help=f"only the budget: not the {EXTEND}x longer runs of the methods still rising at it")
     args = parser.parse_args()
     for name in ("steps", "seeds", "jobs"):
         if getattr(args, name) < 1:
@@ -306,17 +358,29 @@ def main() -> None:
     if args.report and not (records / f"steps-{args.steps}").is_dir():
         parser.exit(2, f"rl_study: no records of {args.steps:,}-step runs under {records} "
                        f"(is it the study's --records folder, e.g. docs/rl_study_results?)\n")
+    longer = args.steps * EXTEND
     if not args.report:
         # a whole table at seed 0 first (every cell of representation x optimizer), then the next seed;
         # SAC (hours a run) after every other run, so the other methods' seeds come in first
         jobs = [(env_id, label, seed, args.steps, str(out), str(records)) for label in args.only for seed in range(args.seeds)
                 for env_id in args.envs]
         jobs.sort(key=lambda job: (job[1] == "mlp sac", job[2], RUN_ORDER.index(job[1])))
+        first, sac = [job for job in jobs if job[1] != "mlp sac"], [job for job in jobs if job[1] == "mlp sac"]
         started = time.perf_counter()
         with ProcessPoolExecutor(args.jobs) as pool:
-            list(pool.map(run, jobs))
-        print(f"{len(jobs)} runs in {time.perf_counter() - started:.0f} s")
+            list(pool.map(run, first))
+            # more where a curve is still rising: those methods again at EXTEND x the budget, in their own
+            # folders, after SAC's first seed and before its others
+            again = [(env_id, label, seed, longer, str(out / f"steps-{longer}"), str(records))
+                     for label in args.only for env_id in args.envs
+                     if args.extend and extended(records, env_id, label, args.steps, args.seeds) for seed in range(args.seeds)]
+            later = sorted(sac + again, key=lambda job: (0 if job[2] == 0 and job in sac else 1 if job in again else 2,
+                                                        job[2], RUN_ORDER.index(job[1])))
+            list(pool.map(run, later))
+        print(f"{len(jobs) + len(again)} runs in {time.perf_counter() - started:.0f} s")
     report(records, args.steps, args.seeds)
+    if (records / f"steps-{longer}").is_dir():
+        report(records, longer, args.seeds, base=args.steps)
 
 
 if __name__ == "__main__":

@@ -256,3 +256,38 @@ def test_the_study_report_names_the_winner_of_each_comparison_and_the_leader_at_
     assert "Representation, with RL: not all recorded" in lines
     assert "Optimizer, with neural: **linear cmaes** 0.600 against mlp ppo -1.000 (by 1.600)" in lines
     assert "100,000: linear cmaes (0.600); 200,000: mlp ppo (0.900); 500,000: mlp ppo (0.900); 1,000,000: BSR cmaes" in lines
+
+
+def test_the_study_runs_again_longer_what_was_still_rising_and_reports_the_rest_as_standing_in(tmp_path):
+    """More budget where a curve is still rising: a method whose best so far rose over 10 % in the
+    budget's second half runs again at 5x it, unless that costs over 2 CPU hours a run (then its
+    result is a lower bound, ‡); one that had stopped rising stands in with its runs (†)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    env_id, short, long = "BSR/RexWalk-v0", 2_000_000, 10_000_000
+
+    def write(label, steps, best, cpu, budget=short):
+        for seed in range(3):
+            path = study.record_of(tmp_path, env_id, label, seed, budget)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            history = {"index": list(range(len(steps))), "best": best, "elapsed": [cpu] * len(steps),
+                       "steps": steps, "cpu": [cpu] * len(steps)}
+            path.write_text(json.dumps({"replayable": best[-1], "history": history}))
+
+    write("BSR cmaes", [1_000, 900_000, 1_900_000], [0.1, 1.0, 2.0], 100.0)  # rising, cheap: runs again
+    write("mlp ppo", [1_000, 100_000], [0.5, 1.0], 600.0)  # flat since 100,000 steps
+    write("mlp sac", [1_000, 900_000, 1_900_000], [0.1, 0.5, 1.5], 8_000.0)  # rising, but 5 x 8,000 s > 2 h
+    assert [study.extended(tmp_path, env_id, label, short, 3) for label in ("BSR cmaes", "mlp ppo", "mlp sac")] == [
+        True, False, False]
+    assert not study.extended(tmp_path, env_id, "BSR cmaes", short, 4)  # a seed not recorded yet: not decided
+    write("BSR cmaes", [1_000, 9_000_000], [0.1, 3.0], 500.0, budget=long)
+    study.report(tmp_path, long, 3, base=short)
+    table = (tmp_path / f"steps-{long}" / "table.md").read_text()
+    assert "| BSR cmaes | BSR | evolution | 3 | 3.000" in table
+    assert "| mlp ppo † | neural | RL | 3 | 1.000" in table and "| mlp sac ‡ | neural | RL | 3 | 1.500" in table
+    assert "its 2,000,000-step result is a lower bound" in table and "stand in (holding their last value)" in table
+    assert "Winner: **BSR cmaes** 3.000 against mlp sac 1.500" in table
