@@ -2,7 +2,8 @@
 
 An env looks its task up here (``ArticulatedEnv(task="walk")``, ``MassSpringEnv(task="crawl")``);
 :func:`bsr_gym.metrics.motion_report` checks a motion against the bars listed here. Adding a
-task is one class in this package and one entry below.
+task is one class in this package and one entry below; its ``running()`` (optional, see
+:class:`bsr_gym.tasks.base.RunningScore`) lets a per-step twin score it a sample at a time.
 """
 from __future__ import annotations
 
