@@ -277,7 +277,8 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
     from bsr_gym.optimizers import plots
 
     lines = [f"Budget: {steps:,} simulation steps per run; fitness over the recorded seeds: mean [min, max].", ""]
-    recorded = []  # every record the tables read
+    recorded = []  # every record of this budget the tables read (not the stand-ins)
+    summary = {label: {} for label in METHODS}  # label -> env id -> its cell in the table of every figure
     for env_id in ENVS:
         env = gym.make(env_id)
         per_evaluation = env.unwrapped.n_steps
@@ -303,7 +304,7 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
                 continue
             histories = [history_of(r) for r in done]
             groups[label], by_label[label] = histories, done
-            recorded += done
+            recorded += done if shown == label else []
             best = np.array([h["best"][-1] for h in histories])
             kept = np.array([r["replayable"] for r in done])
             wall = np.mean([h["elapsed"][-1] for h in histories])
@@ -311,6 +312,7 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
             lines.append(f"| {shown} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
                          f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
                          f"{kept.max():.3f}] | {cpu:.0f} | {wall:.0f} |")
+            summary[label][env_id] = f"{kept.mean():.3f}{shown[len(label):]}" + (f" ({len(done)} of {seeds})" if len(done) < seeds else "")
         notes = {"†": f"† not run at {steps:,}: its best so far had stopped rising at {base:,}, so its {base:,}-step "
                       "runs stand in (holding their last value)",
                  "‡": f"‡ still rising at {base:,}, not run again (a run of {steps:,} steps would cost over "
@@ -327,8 +329,12 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
                              title=f"{env_id}: best so far against CPU time (one core)", cpu_time=True)
     cpu = sum(r["history"].get("cpu", [np.nan])[-1] for r in recorded)
     wall = sum(r["history"]["elapsed"][-1] for r in recorded)
-    lines.insert(1, f"Recorded: {len(recorded)} of {len(ENVS) * len(METHODS) * seeds} runs, {cpu / 3600:.1f} CPU hours "
-                    f"({wall / 3600:.1f} hours of the runs' wall clocks, on a shared machine).")
+    overview = ["", "Every figure at once: the replayable fitness (a search's best controller, an agent's final policy "
+                "acting deterministically), mean over seeds:", "",
+                "| method | " + " | ".join(e.split("/")[1] for e in ENVS) + " |", "|---" * (len(ENVS) + 1) + "|",
+                *[f"| {label} | " + " | ".join(cells.get(e, "") for e in ENVS) + " |" for label, cells in summary.items()]]
+    lines[1:1] = [f"Recorded: {len(recorded)} of {len(ENVS) * len(METHODS) * seeds} runs, {cpu / 3600:.1f} CPU hours "
+                  f"({wall / 3600:.1f} hours of the runs' wall clocks, on a shared machine).", *overview]
     (records / f"steps-{steps}").mkdir(parents=True, exist_ok=True)
     (records / f"steps-{steps}" / "table.md").write_text("\n".join(lines))
     print("\n".join(lines))
