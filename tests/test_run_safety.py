@@ -73,6 +73,7 @@ def test_two_processes_cannot_own_one_folder(tmp_path):
     out = tmp_path / "run"
     first = subprocess.Popen(train(out, budget=400), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wait_for_rows(out, 2, first)
+    first.send_signal(signal.SIGSTOP)  # the owner holds the folder however long the second takes to start
     second = run(train(out, budget=400, extra=["--resume"]))
     assert second.returncode == 2 and "in use by process" in second.stderr, second.stderr
     first.kill()
