@@ -91,10 +91,10 @@ class RunningMotionScore(RunningScore):
     too, for a task that counts them)."""
 
     def __init__(self, task: "MotionTask") -> None:
-        self.task, self.terms, self.steps = task, RunningTerms(), None
+        self.task, self.so_far, self.steps = task, RunningTerms(), None
 
     def score(self, motion) -> tuple[float, dict[str, float]]:
-        terms, feet = self.terms, self.task.needs_feet
+        terms, feet = self.so_far, self.task.needs_feet
         for k in range(terms.n, len(motion.samples)):
             step, com, _, orientation = motion.samples[k]
             terms.add(step * motion.dt, com, orientation)
