@@ -116,6 +116,21 @@ def first_returns(vector_env, actions: np.ndarray) -> np.ndarray:
     return totals
 
 
+def sb3_first_returns(vec_env, actions: np.ndarray) -> np.ndarray:
+    """:func:`first_returns` for an SB3 VecEnv (it resets a sub-env itself when its episode ends); closes it."""
+    vec_env.reset()
+    totals, done = np.zeros(actions.shape[1]), np.zeros(actions.shape[1], bool)
+    for step_actions in actions:
+        _, reward, dones, _ = vec_env.step(step_actions)
+        totals += np.where(done, 0.0, reward)
+        done |= dones
+        if done.all():
+            break
+    vec_env.close()
+    assert done.all()
+    return totals
+
+
 def serial_returns(env_id: str, actions: np.ndarray, **kwargs) -> np.ndarray:
     env = gym.make(env_id, **kwargs)
     out = []
@@ -149,13 +164,24 @@ def test_twins_in_gymnasium_and_sb3_vector_envs_give_the_serial_returns(twin):
         envs.close()
     # SB3's subprocesses start by forkserver: the id names the module that registers it
     sb3 = make_vec_env(f"bsr_gym:{twin}", n_envs=2, env_kwargs=kwargs, vec_env_cls=SubprocVecEnv)
-    sb3.reset()
-    totals, done = np.zeros(2), np.zeros(2, bool)
-    for step_actions in actions:
-        _, reward, dones, _ = sb3.step(step_actions)
-        totals += np.where(done, 0.0, reward)
-        done |= dones
-        if done.all():
-            break
-    sb3.close()
-    np.testing.assert_allclose(totals, expected, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(sb3_first_returns(sb3, actions), expected, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("twin", list(bsr_gym.CONTROL_SPECS))
+def test_every_twin_in_a_gymnasium_vector_env_gives_the_serial_returns(twin):
+    """Every twin, in-process (the two above also in subprocesses, Gymnasium's and SB3's)."""
+    kwargs = {"n_steps": 60}  # 12 control steps
+    probe = gym.make(twin, **kwargs)
+    steps = probe.unwrapped.n_steps // probe.unwrapped.frame_skip + 2
+    hold = probe.unwrapped.hold_action()
+    probe.close()
+    actions = np.clip(hold + np.random.default_rng(1).normal(0, 0.2, (steps, 2, len(hold))), -1, 1).astype(np.float32)
+    expected = serial_returns(twin, actions, **kwargs)
+    envs = gym.make_vec(twin, num_envs=2, vectorization_mode="sync", **kwargs)
+    envs.reset(seed=0)
+    np.testing.assert_allclose(first_returns(envs, actions), expected, rtol=0, atol=1e-6)
+    envs.close()
+    from stable_baselines3.common.env_util import make_vec_env
+
+    sb3 = make_vec_env(twin, n_envs=2, env_kwargs=kwargs)  # SB3's in-process DummyVecEnv
+    np.testing.assert_allclose(sb3_first_returns(sb3, actions), expected, rtol=0, atol=1e-5)
