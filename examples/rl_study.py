@@ -117,9 +117,9 @@ def record_of(records: Path, env_id: str, label: str, seed: int, steps: int) -> 
 def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     """Write a finished run's record: the history rows where the best so far changed, and the last
     (the best-so-far curve exactly, a few hundred rows at most), and its replayable fitness."""
-    from bsr_gym.optimizers import load_history
+    from bsr_gym import optimizers
 
-    history = load_history(folder)
+    history = optimizers.load_history(folder)
     if not len(history):  # a budget under one episode per env records none
         return
     best = history["best"]
@@ -127,6 +127,8 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     rows = np.union1d(rows, [len(history) - 1])
     columns = {name: history[name][rows].tolist() for name in ("index", "best", "elapsed", "steps", "cpu")}
     record = dict(job, evaluations=len(history), replayable=replayable(folder, where), history=columns)
+    if where == "twin":  # an agent's policy acting deterministically at each checkpoint (optimizers/per_step.py)
+        record["policy"] = optimizers.RunFolder(folder).evaluations()
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(".part")
     partial.write_text(json.dumps(record, indent=1))
@@ -141,6 +143,19 @@ def history_of(record: dict) -> np.ndarray:
     for name, values in columns.items():  # a record from before the cpu column: cpu nan
         history[name] = values
     return history
+
+
+def policy_curve(record: dict, label: str) -> np.ndarray | None:
+    """The return of the policy a run would leave, against its steps, as a history whose ``best``
+    is that return: a search's best controller so far (its best so far), an agent's current
+    policy acting deterministically (None for an agent's record from before these were kept)."""
+    if METHODS[label][3] != "twin":
+        return history_of(record)
+    policy = record.get("policy") or {}
+    if not policy.get("return"):
+        return None
+    return history_of({"history": {"index": policy["episodes"], "best": policy["return"], "elapsed": policy["elapsed"],
+                                   "steps": policy["steps"], "cpu": policy["cpu"]}})
 
 
 def run(job: tuple) -> str:
@@ -327,6 +342,12 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
             if timed:
                 plots.spread(timed, records / f"steps-{steps}" / f"cpu_{name}.png",
                              title=f"{env_id}: best so far against CPU time (one core)", cpu_time=True)
+            # what each run would leave if it stopped there: RL's deterministic policy, a search's best controller
+            left = {label: [policy_curve(r, label) for r in rs] for label, rs in by_label.items()}
+            left = {label: curves for label, curves in left.items() if all(c is not None for c in curves)}
+            plots.spread(left, records / f"steps-{steps}" / f"policy_{name}.png", per_evaluation=per_evaluation,
+                         title=f"{env_id}: the policy a run leaves (agents: deterministic, at each checkpoint)",
+                         ylabel="return of the policy left")
     cpu = sum(r["history"].get("cpu", [np.nan])[-1] for r in recorded)
     wall = sum(r["history"]["elapsed"][-1] for r in recorded)
     overview = ["", "Every figure at once: the replayable fitness (a search's best controller, an agent's final policy "

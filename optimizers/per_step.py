@@ -15,7 +15,10 @@ Checkpoints and resume: every ``checkpoint_every`` finished episodes the agent (
 its replay buffer (off-policy agents, ``replay_buffer.pkl``) and observation statistics
 (``normalize=True``: SB3's ``VecNormalize``, ``vecnormalize.pkl``) are written, each file
 atomically and named by the episode count, then ``checkpoint.pkl`` (history, best, steps used)
-naming them, so a kill at any moment leaves a consistent checkpoint. ``resume=True`` loads it
+naming them, so a kill at any moment leaves a consistent checkpoint. At every checkpoint and at
+the end, the policy of the moment also acts deterministically for one episode on a twin of its
+own (:func:`deterministic_return`; ``evaluations.json``): the curve of what the run would leave if
+it stopped there, which does not touch the learning (no random draw, no statistics updated). ``resume=True`` loads it
 and learns on for the steps left. A learner is live mid-episode, so the episodes in flight at
 the checkpoint are dropped and the envs start new ones, reseeded by the episode count: a resumed
 run is deterministic given its checkpoint, but it is not bit for bit the run that was not killed.
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import copy
 import os
+import pickle
 import time
 from typing import Any, Callable
 
@@ -104,6 +108,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         vec_env = VecNormalize(vec_env)
     # rows of a checkpoint from before the cpu column: cpu unknown
     rows: list[tuple] = [] if state is None else [(*row, np.nan)[:len(HISTORY_DTYPE)] for row in state["rows"]]
+    evaluations: list[tuple] = [] if state is None else list(state.get("evaluations", []))  # none before they were kept
     best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
     used_before = 0 if state is None else int(state["used"])
     started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
@@ -111,13 +116,22 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     cpu_started = time.process_time() - (0.0 if state is None else float(state.get("cpu", np.nan)))
     if folder is not None:
         folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
+        folder.write_evaluations(evaluations)
         if state is not None and rows:
             folder.write_best(best["fitness"], None, best["info"], {"algorithm": algorithm, "policy": "policy.zip"})
 
     checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
 
+    def evaluate(model) -> None:
+        """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
+        policy = deterministic_return(model, env_id, env_kwargs or {}, pickle.dumps(vec_env) if normalize else None)
+        evaluations.append((len(rows), sum(log.steps for log in logs) + used_before, time.perf_counter() - started,
+                            time.process_time() - cpu_started, policy))
+        folder.write_evaluations(evaluations)
+
     def save_checkpoint(model) -> None:
-        """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
+        """The policy's evaluation, the agent's files (named by the episode count), then checkpoint.pkl naming them."""
+        evaluate(model)
         tag, files = len(rows), {}
         writers = {"agent.zip": model.save}
         if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
@@ -133,7 +147,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best,
                                  "used": sum(log.steps for log in logs) + used_before,
                                  "elapsed": time.perf_counter() - started, "cpu": time.process_time() - cpu_started,
-                                 "files": files})
+                                 "files": files, "evaluations": evaluations})
         for name in checkpointed.values():  # the checkpoint before is not needed any more
             if name not in files.values():
                 (folder.path / name).unlink(missing_ok=True)
@@ -186,6 +200,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         model.learn(total_timesteps=max(left, 1), callback=Recorder(), reset_num_timesteps=state is None)
         used = sum(log.steps for log in logs) + used_before
         if folder is not None:
+            if not evaluations or evaluations[-1][0] != len(rows):  # the final policy, unless just evaluated
+                evaluate(model)
             model.save(folder.path / "policy.zip")
             if normalize:
                 vec_env.save(str(folder.path / "vecnormalize.pkl"))
@@ -201,25 +217,39 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                   hyperparameters=shown)
 
 
-def policy_return(folder: str | os.PathLike) -> float:
-    """The return of one episode of a per-step run's final policy (``policy.zip``, and its
-    ``vecnormalize.pkl`` statistics if it learned with ``normalize=True``) acting deterministically
-    on the run's twin: what the run leaves to replay (its best episode was a sample)."""
-    import stable_baselines3
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes | None = None) -> float:
+    """The return of one episode of ``model`` acting deterministically on a twin of its own (reset
+    with seed 0), seeing observations through ``statistics`` (a pickled ``VecNormalize``, as
+    ``vecnormalize.pkl`` holds it, if it learned with one) frozen: the learner's envs and
+    statistics are not touched."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    folder = RunFolder(folder)
-    config = folder.config
-    algorithm = sb3_agents()[config["optimizer"]].algorithm
-    model = getattr(stable_baselines3, algorithm).load(folder.path / "policy.zip", device="cpu")
-    env = DummyVecEnv([lambda: EpisodeLog(gym.make(config["env_id"], **config.get("env_kwargs", {})))])
-    if (folder.path / "vecnormalize.pkl").is_file():
-        env = VecNormalize.load(str(folder.path / "vecnormalize.pkl"), env)
-        env.training, env.norm_reward = False, False  # statistics frozen; the reward as the task gives it
+    env = DummyVecEnv([lambda: EpisodeLog(gym.make(env_id, **env_kwargs))])
+    log = env.envs[0]
+    if statistics is not None:
+        frozen = pickle.loads(statistics)  # as VecNormalize.load makes it
+        frozen.set_venv(env)
+        frozen.training, frozen.norm_reward = False, False  # the reward as the task gives it
+        env = frozen
     env.seed(0)
-    observation, log = env.reset(), env.envs[0] if hasattr(env, "envs") else env.venv.envs[0]
+    observation = env.reset()
     while not log.finished:
         action, _ = model.predict(observation, deterministic=True)
         observation, _, _, _ = env.step(action)
     env.close()
     return float(log.finished[0][0])
+
+
+def policy_return(folder: str | os.PathLike) -> float:
+    """The return of one episode of a per-step run's final policy (``policy.zip``, and its
+    ``vecnormalize.pkl`` statistics if it learned with ``normalize=True``) acting deterministically
+    on the run's twin: what the run leaves to replay (its best episode was a sample)."""
+    import stable_baselines3
+
+    folder = RunFolder(folder)
+    config = folder.config
+    algorithm = sb3_agents()[config["optimizer"]].algorithm
+    model = getattr(stable_baselines3, algorithm).load(folder.path / "policy.zip", device="cpu")
+    statistics = folder.path / "vecnormalize.pkl"
+    return deterministic_return(model, config["env_id"], config.get("env_kwargs", {}),
+                                statistics.read_bytes() if statistics.is_file() else None)

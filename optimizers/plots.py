@@ -70,8 +70,10 @@ def best_until(history: History, along: np.ndarray, at: np.ndarray | float) -> n
 
 
 def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLike, title: str = "",
-           per_evaluation: int | None = None, wall_time: bool = False, cpu_time: bool = False) -> Path:
-    """Figure 4: per optimizer, the median best-so-far over seeds with the min-max band.
+           per_evaluation: int | None = None, wall_time: bool = False, cpu_time: bool = False,
+           ylabel: str = "best fitness so far") -> Path:
+    """Figure 4: per optimizer, the median best-so-far over seeds with the min-max band (``ylabel``:
+    for histories whose ``best`` column is another curve of the run, read the same way).
 
     ``per_evaluation`` (simulation steps of one full evaluation) puts every run on the axis of
     simulation steps, in evaluation-equivalents, so per-step agents and searches share a plot;
@@ -85,7 +87,7 @@ def spread(groups: Mapping[str, Sequence[History | str]], path: str | os.PathLik
         return h["elapsed"] if wall_time else h["cpu"] if cpu_time else _x(h, per_evaluation)
 
     xlabel = "wall time (s)" if wall_time else "CPU time (s)" if cpu_time else _xlabel(per_evaluation)
-    with _figure(path, title, "best fitness so far", xlabel) as ax:
+    with _figure(path, title, ylabel, xlabel) as ax:
         for label, runs in groups.items():
             histories = [_as_history(r) for r in runs]
             end = min(x_of(h)[-1] for h in histories)

@@ -6,6 +6,7 @@
       best.json        the best controller so far: fitness, vector, decoded controller, info
       checkpoint.pkl   optimizer and driver state every N evaluations, for --resume (with its SHA-256)
       status.json      evaluations done, retried evaluations, finished or not, resumable or not
+      evaluations.json per-step agents: the current policy acting deterministically, at every checkpoint
       lock             held (flock) by the process that runs in the folder
 
 Whole files are written atomically (a temporary file renamed over the old one), so a kill never
@@ -37,6 +38,9 @@ _CHECKSUM = b"sha256:"  # a checkpoint file: this, the hex digest of the pickle,
 HISTORY_FIELDS = ("index", "fitness", "best", "elapsed", "steps", "cpu")
 HISTORY_DTYPE = np.dtype([("index", np.int64), ("fitness", float), ("best", float), ("elapsed", float),
                           ("steps", np.int64), ("cpu", float)])
+# A per-step agent's policy acting deterministically for one episode, at every checkpoint and at the
+# end (its episodes in history.csv are samples of a stochastic policy): when, and its return.
+EVALUATION_FIELDS = ("episodes", "steps", "elapsed", "cpu", "return")
 # columns of older folders, and what the missing ones read as: unknown (steps -1, cpu NaN)
 _OLDER_FIELDS = (HISTORY_FIELDS[:4], HISTORY_FIELDS[:5])
 _UNKNOWN = {"steps": -1, "cpu": np.nan}
@@ -156,6 +160,17 @@ class RunFolder:
         """The best so far; ``x`` is None for a per-step agent (its controller is its policy file)."""
         best = {"fitness": fitness, "x": None if x is None else np.asarray(x).tolist(), "info": info, "controller": controller}
         write_atomic(self.path / "best.json", json.dumps(best, indent=1, default=jsonable))
+
+    def write_evaluations(self, rows: list[tuple]) -> None:
+        """A per-step agent's deterministic evaluations so far: (episodes, steps, elapsed, cpu, return) rows."""
+        columns = dict(zip(EVALUATION_FIELDS, map(list, zip(*rows)))) if rows else {name: [] for name in EVALUATION_FIELDS}
+        write_atomic(self.path / "evaluations.json", json.dumps(columns, default=jsonable))
+
+    def evaluations(self) -> dict:
+        """{column: values} of :meth:`write_evaluations` (every column empty for a run that has none)."""
+        if not (self.path / "evaluations.json").is_file():
+            return {name: [] for name in EVALUATION_FIELDS}
+        return self._read("evaluations.json", "evaluations", "", lambda path: json.loads(path.read_text()))
 
     def best(self) -> dict:
         return self._read("best.json", "best controller", "has no best.json yet", lambda path: json.loads(path.read_text()))

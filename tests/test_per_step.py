@@ -273,3 +273,21 @@ def test_a_twins_reward_is_the_increase_of_its_tasks_score_of_the_motion_so_far(
                 assert info["fitness"] == twin.task.score(twin._trajectory())[0]
         assert total == pytest.approx(info["fitness"], abs=1e-12)
     env.close()
+
+
+@pytest.mark.parametrize("agent, options", [("ppo", {"n_steps": 64, "batch_size": 32, "normalize": True}),
+                                            ("sac", {"learning_starts": 100, "buffer_size": 2000, "use_sde": True})])
+def test_an_agents_policy_is_evaluated_deterministically_at_every_checkpoint_without_touching_its_learning(
+        tmp_path, agent, options):
+    from bsr_gym.optimizers.per_step import policy_return
+
+    steps = 670 * 6
+    runs = {every: optimizers.optimize("BSR/MrJelloJumpControl-v0", agent, steps=steps, seed=4, out=tmp_path / str(every),
+                                       checkpoint_every=every, **options) for every in (2, 1000)}
+    # evaluating at every second episode (and checkpointing) changes no episode of the learning
+    np.testing.assert_array_equal(runs[2].history["fitness"], runs[1000].history["fitness"])
+    often, once = (optimizers.RunFolder(tmp_path / str(every)).evaluations() for every in (2, 1000))
+    assert often["episodes"] == [2, 4, 6] and once["episodes"] == [6]  # and the final policy
+    assert often["steps"] == [670 * 2, 670 * 4, steps] and np.all(np.diff(often["cpu"]) > 0)
+    # the last evaluation is the policy the run leaves, as it replays from its files
+    assert often["return"][-1] == once["return"][0] == policy_return(tmp_path / "2") == policy_return(tmp_path / "1000")
