@@ -18,10 +18,11 @@ atomically and named by the episode count, then ``checkpoint.pkl`` (history, bes
 naming them, so a kill at any moment leaves a consistent checkpoint. At every checkpoint and at
 the end, the policy of the moment also acts deterministically for one episode on a twin of its
 own (:func:`deterministic_return`; ``evaluations.json``): the curve of what the run would leave if
-it stopped there, which does not touch the learning (no random draw, no statistics updated). ``resume=True`` loads it
-and learns on for the steps left. A learner is live mid-episode, so the episodes in flight at
-the checkpoint are dropped and the envs start new ones, reseeded by the episode count: a resumed
-run is deterministic given its checkpoint, but it is not bit for bit the run that was not killed.
+it stopped there, which does not touch the learning (no random draw, no statistics updated).
+``resume=True`` loads the checkpoint and learns on for the steps left. A learner is live
+mid-episode, so the episodes in flight at the checkpoint are dropped and the envs start new ones,
+reseeded by the episode count: a resumed run is deterministic given its checkpoint, but it is not
+bit for bit the run that was not killed.
 """
 from __future__ import annotations
 
