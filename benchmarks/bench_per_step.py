@@ -56,6 +56,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=5)
     args = parser.parse_args()
+    if args.episodes < 1:
+        parser.exit(2, f"bench_per_step: --episodes must be 1 or more, got {args.episodes}\n")
     hold_rods = (lambda one: one.genome.holding(), lambda twin: to_unit(np.zeros(twin.low.size), twin.low, twin.high))
     hold_cube = (lambda one: np.tile(np.r_[0.0, np.zeros(24)], one.genome.n_rules), lambda twin: np.zeros(twin.low.size))
     # Rex and Mr. Jello's jump are the study's; Cujo another figure; the tumble a task whose
