@@ -254,18 +254,18 @@ def verdict(done: dict[str, list[dict]], steps: int, seeds: int) -> list[str]:
             leaders.append(f"{budget:,}: {label} ({at[label]:.3f})")
     if leaders:
         lines.append(f"- Best so far (mean over seeds) leads at each budget: {'; '.join(leaders)}")
-    rising = [f"{label} ({half:.3f} at {steps // 2:,}, {end:.3f} at {steps:,})"
-              for label, rs in done.items() for half, end in [rise_of(rs, steps)] if end - half > RISING * abs(end)]
+    rising = [f"{label} ({rise[0]:.3f} at {steps // 2:,}, {rise[1]:.3f} at {steps:,})"
+              for label, rs in done.items() if (rise := still_rising(rs, steps))]
     lines.append(f"- Still rising (best so far up more than {RISING:.0%} in the second half of the budget): "
                  f"{'; '.join(rising) or 'none'}")
     return lines
 
 
-def rise_of(runs: list[dict], steps: int) -> tuple[float, float]:
-    """The mean over seeds of the best so far at half the budget and at the budget (nan, nan for a
-    run not yet past half)."""
+def still_rising(runs: list[dict], steps: int) -> tuple[float, float] | None:
+    """(best so far at half the budget, at the budget), means over seeds, when it rose more than
+    ``RISING`` of the final value in between; None when it did not (or a run is not past half)."""
     half, end = (float(np.mean([best_at(history_of(r), b) for r in runs])) for b in (steps // 2, steps))
-    return (half, end) if np.isfinite(half) else (np.nan, np.nan)
+    return (half, end) if end - half > RISING * abs(end) else None  # False for nan
 
 
 def extended(records: Path, env_id: str, label: str, steps: int, seeds: int) -> bool:
@@ -276,9 +276,8 @@ def extended(records: Path, env_id: str, label: str, steps: int, seeds: int) -> 
     if not all(path.is_file() for path in paths):
         return False
     runs = [json.loads(path.read_text()) for path in paths]
-    half, end = rise_of(runs, steps)
     cpu = np.mean([history_of(r)["cpu"][-1] for r in runs])  # nan for records from before the cpu column
-    return end - half > RISING * abs(end) and EXTEND * cpu <= EXTEND_CPU_HOURS * 3600
+    return still_rising(runs, steps) is not None and EXTEND * cpu <= EXTEND_CPU_HOURS * 3600
 
 
 def report(records: Path, steps: int, seeds: int, base: int | None = None) -> None:
@@ -310,8 +309,7 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
                 done = [json.loads(p.read_text()) for s in range(seeds)
                         if (p := record_of(records, env_id, label, s, base)).is_file()]
                 if done:
-                    half, end = rise_of(done, base)
-                    mark = "‡" if end - half > RISING * abs(end) else "†"  # ‡: still rising, too costly to run again
+                    mark = "‡" if still_rising(done, base) else "†"  # ‡: still rising, too costly to run again
                     shown = f"{label} {mark}"
                     marks.add(mark)
             if not done:

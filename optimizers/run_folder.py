@@ -163,7 +163,7 @@ class RunFolder:
 
     def write_evaluations(self, rows: list[tuple]) -> None:
         """A per-step agent's deterministic evaluations so far: (episodes, steps, elapsed, cpu, return) rows."""
-        columns = dict(zip(EVALUATION_FIELDS, map(list, zip(*rows)))) if rows else {name: [] for name in EVALUATION_FIELDS}
+        columns = {name: [row[k] for row in rows] for k, name in enumerate(EVALUATION_FIELDS)}
         write_atomic(self.path / "evaluations.json", json.dumps(columns, default=jsonable))
 
     def evaluations(self) -> dict:
