@@ -11,24 +11,29 @@ Determinism: SB3's seed seeds torch, numpy and the envs, and torch runs on one t
 learning (multi-threaded CPU kernels may sum in a different order), so a seed gives the same run.
 Per-step agents do not use worker processes.
 
-Checkpoints and resume: every ``checkpoint_every`` finished episodes the agent (``agent.zip``),
-its replay buffer (off-policy agents, ``replay_buffer.pkl``) and observation statistics
-(``normalize=True``: SB3's ``VecNormalize``, ``vecnormalize.pkl``) are written, each file
-atomically and named by the episode count, then ``checkpoint.pkl`` (history, best, steps used)
-naming them, so a kill at any moment leaves a consistent checkpoint. At every checkpoint and at
-the end, the policy of the moment also acts deterministically for one episode on a twin of its
-own (:func:`deterministic_return`; ``evaluations.json``): the curve of what the run would leave if
-it stopped there, which does not touch the learning (no random draw, no statistics updated).
-``resume=True`` loads the checkpoint and learns on for the steps left. A learner is live
-mid-episode, so the episodes in flight at the checkpoint are dropped and the envs start new ones,
-reseeded by the episode count: a resumed run is deterministic given its checkpoint, but it is not
-bit for bit the run that was not killed.
+Evaluations: every ``checkpoint_every`` finished episodes, and at the end, the policy of the
+moment acts deterministically for one episode on a twin of its own (:func:`deterministic_return`;
+``evaluations.json``): the curve of what the run would leave if it stopped there, which does not
+touch the learning (no random draw, no statistics updated).
+
+Checkpoints and exact resume: after each evaluation, at the start of the next rollout (between
+two of SB3's updates, where no rollout is half collected), the learner is checkpointed: the agent
+(``agent.zip``, with its last observation), its replay buffer (off-policy agents,
+``replay_buffer.pkl``) and observation statistics (``normalize=True``: SB3's ``VecNormalize``,
+``vecnormalize.pkl``), each file atomically and named by the episode count, then
+``checkpoint.pkl`` naming them, with the history, the random states (torch, numpy, python, the
+action space's) and, per env, how its episode in flight began (its generator's state, the reset's
+arguments) and its actions since. A kill at any moment leaves a consistent checkpoint.
+``resume=True`` replays the episodes in flight on new twins (the physics is deterministic), loads
+the rest and learns on: a killed and resumed run is the run that was not killed, bit for bit
+(tested with SIGKILL: PPO with ``VecNormalize``, SAC with gSDE, TD3; PyBullet and MuJoCo).
 """
 from __future__ import annotations
 
 import copy
 import os
 import pickle
+import random
 import time
 from typing import Any, Callable
 
@@ -37,22 +42,45 @@ import numpy as np
 
 from bsr_gym.optimizers.result import Result
 from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run
-from bsr_gym.optimizers.sb3 import sb3_agents
+from bsr_gym.optimizers.sb3 import sb3_agents, silent_logger
 
 class EpisodeLog(gym.Wrapper):
-    """Sums each episode's rewards in float64 (SB3 keeps float32) and counts simulation steps."""
+    """Sums each episode's rewards in float64 (SB3 keeps float32), counts simulation steps, and
+    keeps what the episode in flight needs to be replayed on a new twin (:meth:`state`, :meth:`restore`)."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         self.finished: list[tuple[float, dict, int]] = []  # (return, last info, steps so far in this env)
         self.steps = 0  # simulation steps taken in this env, all episodes
         self._return = self._episode_steps = 0
+        self._episode: dict | None = None  # the generator's state before the reset, its arguments, the actions since
 
     def reset(self, **kwargs):
+        generator = getattr(self.unwrapped, "_np_random", None)  # None until first seeded
+        self._episode = {"generator": None if generator is None else copy.deepcopy(generator.bit_generator.state),
+                         "reset": kwargs, "actions": []}
         self._return = self._episode_steps = 0
         return self.env.reset(**kwargs)
 
+    def state(self) -> dict:
+        return {"steps": self.steps, "episode": copy.deepcopy(self._episode)}
+
+    def restore(self, state: dict) -> None:
+        """Bring a new twin to where :meth:`state` was taken: the same reset, the same actions."""
+        episode = state["episode"]
+        if episode is not None:
+            if episode["generator"] is not None:
+                bit_generator = getattr(np.random, episode["generator"]["bit_generator"])()
+                bit_generator.state = episode["generator"]
+                self.unwrapped._np_random = np.random.Generator(bit_generator)
+            self.reset(**episode["reset"])
+            for action in episode["actions"]:
+                self.step(action)
+        self.steps = state["steps"]
+        self.finished.clear()
+
     def step(self, action):
+        self._episode["actions"].append(np.array(action, copy=True))
         observation, reward, terminated, truncated, info = self.env.step(action)
         self._return += float(reward)
         self.steps += info["steps"] - self._episode_steps
@@ -104,17 +132,23 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         folder = RunFolder.create(out, config) if out is not None else None
     logs = [EpisodeLog(gym.make(env_id, **(env_kwargs or {}))) for _ in range(int(n_envs))]
     frame_skip = logs[0].unwrapped.frame_skip
+    learner = None if state is None else state.get("learner")
+    if state is not None and learner is None:
+        raise ValueError(f"cannot resume {out}: its checkpoint was written by an older bsr-gym, which could not "
+                         "resume an agent exactly; start the run again in a new folder")
+    for log, saved in zip(logs, [] if learner is None else learner["envs"]):
+        log.restore(saved)  # the episodes in flight, replayed
     vec_env = DummyVecEnv([lambda log=log: log for log in logs])
     if normalize:
         vec_env = VecNormalize(vec_env)
-    # rows of a checkpoint from before the cpu column: cpu unknown
-    rows: list[tuple] = [] if state is None else [(*row, np.nan)[:len(HISTORY_DTYPE)] for row in state["rows"]]
-    evaluations: list[tuple] = [] if state is None else list(state.get("evaluations", []))  # none before they were kept
+    rows: list[tuple] = [] if state is None else list(state["rows"])
+    evaluations: list[tuple] = [] if state is None else list(state["evaluations"])
     best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
-    used_before = 0 if state is None else int(state["used"])
     started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
-    # the envs are in this process (DummyVecEnv): its CPU time is the run's (unknown from a checkpoint before it)
-    cpu_started = time.process_time() - (0.0 if state is None else float(state.get("cpu", np.nan)))
+    # the envs are in this process (DummyVecEnv): its CPU time is the run's
+    cpu_started = time.process_time() - (0.0 if state is None else float(state["cpu"]))
+    # SB3's steps: every agent step is frame_skip simulation steps, or fewer where an episode ends
+    total = max(-(-int(steps) // frame_skip), 1) if learner is None else learner["total"]
     if folder is not None:
         folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
         folder.write_evaluations(evaluations)
@@ -123,16 +157,17 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
 
     checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
 
+    def used() -> int:
+        return sum(log.steps for log in logs)
+
     def evaluate(model) -> None:
         """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
         policy = deterministic_return(model, env_id, env_kwargs or {}, pickle.dumps(vec_env) if normalize else None)
-        evaluations.append((len(rows), sum(log.steps for log in logs) + used_before, time.perf_counter() - started,
-                            time.process_time() - cpu_started, policy))
+        evaluations.append((len(rows), used(), time.perf_counter() - started, time.process_time() - cpu_started, policy))
         folder.write_evaluations(evaluations)
 
     def save_checkpoint(model) -> None:
-        """The policy's evaluation, the agent's files (named by the episode count), then checkpoint.pkl naming them."""
-        evaluate(model)
+        """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
         tag, files = len(rows), {}
         writers = {"agent.zip": model.save}
         if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
@@ -145,10 +180,14 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
             os.replace(f"{path}.tmp", path)
             files[stem] = path.name
-        folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best,
-                                 "used": sum(log.steps for log in logs) + used_before,
+        randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+                      "action_space": model.action_space.np_random.bit_generator.state}
+        folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best, "used": used(),
                                  "elapsed": time.perf_counter() - started, "cpu": time.process_time() - cpu_started,
-                                 "files": files, "evaluations": evaluations})
+                                 "files": files, "evaluations": evaluations,
+                                 "learner": {"total": total, "since_evaluation": recorder.since_evaluation,
+                                             "random": randomness, "envs": [log.state() for log in logs],
+                                             "returns": vec_env.returns.copy() if normalize else None}})
         for name in checkpointed.values():  # the checkpoint before is not needed any more
             if name not in files.values():
                 (folder.path / name).unlink(missing_ok=True)
@@ -156,21 +195,22 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         checkpointed.update(files)
 
     class Recorder(BaseCallback):
-        """Turns finished episodes into history rows, checkpoints, and stops learning when the budget is spent."""
+        """Turns finished episodes into history rows, evaluates, and stops learning when the budget is spent."""
 
-        since_checkpoint = 0
+        since_evaluation = 0
+        checkpoint_due = False  # an evaluation since the last checkpoint: one at the next rollout
 
         def _on_step(self) -> bool:
-            used = sum(log.steps for log in logs) + used_before
+            spent = used()
             for log in logs:
                 for episode_return, info, _ in log.finished:
                     first = len(rows)
                     improved = episode_return > best["fitness"]
                     if improved:
                         best.update(fitness=episode_return, info=info)
-                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, used,
+                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent,
                                  time.process_time() - cpu_started))
-                    self.since_checkpoint += 1
+                    self.since_evaluation += 1
                     if folder is not None:
                         folder.append_history(np.array(rows[first:], dtype=HISTORY_DTYPE))
                         if improved:
@@ -178,35 +218,52 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                     if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
                         return False
                 log.finished.clear()
-            if folder is not None and self.since_checkpoint >= checkpoint_every and used < steps:
-                save_checkpoint(self.model)
-                self.since_checkpoint = 0
-            return used < steps
+            if folder is not None and self.since_evaluation >= checkpoint_every and spent < steps:
+                evaluate(self.model)
+                self.since_evaluation, self.checkpoint_due = 0, True
+            return spent < steps
+
+    recorder = Recorder()
+
+    class Checkpointing(getattr(stable_baselines3, algorithm)):
+        """The agent, checkpointed at the start of a rollout when one is due: the learner is whole there."""
+
+        def collect_rollouts(self, *args, **kwargs):
+            if recorder.checkpoint_due:
+                save_checkpoint(self)
+                recorder.checkpoint_due = False
+            return super().collect_rollouts(*args, **kwargs)
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        cls = getattr(stable_baselines3, algorithm)
-        if state is None:
-            model = cls("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **settings)
+        if learner is None:
+            model = Checkpointing("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **settings)
         else:
             files = state["files"]
             if normalize:
                 vec_env = VecNormalize.load(str(folder.path / files["vecnormalize"]), vec_env.venv)
-            model = cls.load(folder.path / files["agent"], env=vec_env, device="cpu")
+                vec_env.returns = learner["returns"]  # not pickled with it: the discounted returns in flight
+            model = Checkpointing.load(folder.path / files["agent"], env=vec_env, device="cpu", force_reset=False)
             if "replay_buffer" in files:
                 model.load_replay_buffer(folder.path / files["replay_buffer"])
-            model.set_random_seed(seed + len(rows))  # new episodes from here, the same for every resume
-        left = -(-(int(steps) - used_before) // frame_skip)
-        model.learn(total_timesteps=max(left, 1), callback=Recorder(), reset_num_timesteps=state is None)
-        used = sum(log.steps for log in logs) + used_before
+            randomness = learner["random"]  # loading reseeded them
+            torch.set_rng_state(randomness["torch"])
+            np.random.set_state(randomness["numpy"])
+            random.setstate(randomness["python"])
+            model.action_space.np_random.bit_generator.state = randomness["action_space"]
+            recorder.since_evaluation = learner["since_evaluation"]
+        model.set_logger(silent_logger())
+        # learn() adds the steps already taken back to this: the same total, so the same schedules
+        model.learn(total_timesteps=total - model.num_timesteps, callback=recorder, reset_num_timesteps=learner is None)
+        spent = used()
         if folder is not None:
             if not evaluations or evaluations[-1][0] != len(rows):  # the final policy, unless just evaluated
                 evaluate(model)
             model.save(folder.path / "policy.zip")
             if normalize:
                 vec_env.save(str(folder.path / "vecnormalize.pkl"))
-            folder.write_status(done=len(rows), steps=used, retried=0, finished=used >= steps)
+            folder.write_status(done=len(rows), steps=spent, retried=0, finished=spent >= steps)
     finally:
         torch.set_num_threads(threads)
         vec_env.close()

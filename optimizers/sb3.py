@@ -27,6 +27,14 @@ from bsr_gym.optimizers.base import Optimizer, register
 _STOP, _FINISHED = object(), object()
 
 
+def silent_logger():
+    """An SB3 logger with no outputs. SB3's own, even at ``verbose=0``, makes a folder in the
+    temp dir at every ``learn()``: a folder the user did not give to the run."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
+
+
 class _Stopped(Exception):
     """Raised inside the learner thread to end ``learn`` when the optimizer closes."""
 
@@ -100,6 +108,7 @@ class SB3Agent(Optimizer):
         settings.update(self.algorithm_settings(settings, budget))
         cls = getattr(stable_baselines3, self.algorithm)
         self.model = cls("MlpPolicy", env, seed=self.seed, device="cpu", verbose=0, **settings)
+        self.model.set_logger(silent_logger())
         self._total = int(budget) if budget else 10**9
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None

@@ -174,38 +174,68 @@ def test_one_step_searches_take_a_budget_in_simulation_steps():
     assert np.all(np.diff(steps) <= 200) and np.all(np.diff(steps) > 0)
 
 
-def test_a_killed_agent_resumes_from_its_checkpoint(tmp_path):
-    """SIGKILL after a checkpoint; resume learns on to the budget, its history picks up at the
-    checkpoint, and two resumes of the same checkpoint give the same run."""
-    import shutil
+KILLED_AGENTS = {  # small settings that still take every path: normalization, gSDE, a replay buffer, noise
+    "ppo": {"n_envs": 2, "normalize": True, "use_sde": True, "n_steps": 64, "batch_size": 32},
+    "sac": {"n_envs": 2, "use_sde": True, "learning_starts": 150, "train_freq": 8, "gradient_steps": 8, "buffer_size": 3000},
+    "td3": {"n_envs": 2, "learning_starts": 150, "train_freq": 4, "gradient_steps": 4, "buffer_size": 3000},
+}
+
+
+@pytest.mark.parametrize("agent, engine", [(agent, "pybullet") for agent in sorted(KILLED_AGENTS)] + [("ppo", "mujoco")])
+def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(tmp_path, agent, engine):
+    """SIGKILL at a checkpoint with an episode in flight, resume: the history, the evaluations and
+    the final policy are those of the run left alone. Rex falls, so episodes end at different
+    steps and the envs are at different points of theirs."""
     import signal
     import subprocess
     import sys
     import time
 
-    out, steps = tmp_path / "ppo", 670 * 16
-    code = ("from bsr_gym import optimizers\n"
-            f"optimizers.optimize('BSR/MrJelloJumpControl-v0', 'ppo', steps={steps}, seed=2, out={str(out)!r}, "
-            "checkpoint_every=3, n_steps=64, batch_size=32, normalize=True)\n")
+    import torch
+
+    if engine == "mujoco":
+        pytest.importorskip("mujoco")
+    twin, steps, settings = "BSR/RexWalkControl-v0", 6000, KILLED_AGENTS[agent]
+    run = dict(steps=steps, seed=3, checkpoint_every=4, env_kwargs={"backend": engine}, **settings)
+    whole = optimizers.optimize(twin, agent, out=tmp_path / "whole", **run)
+    killed = tmp_path / "killed"
+    code = f"from bsr_gym import optimizers\noptimizers.optimize({twin!r}, {agent!r}, out={str(killed)!r}, **{run!r})\n"
     child = subprocess.Popen([sys.executable, "-c", code])
-    deadline = time.time() + 240
-    while not (out / "checkpoint.pkl").exists() and time.time() < deadline and child.poll() is None:
-        time.sleep(0.1)
+    checkpoint, deadline = None, time.time() + 240
+    while checkpoint is None and time.time() < deadline and child.poll() is None:
+        if (killed / "checkpoint.pkl").exists():
+            child.send_signal(signal.SIGSTOP)  # it writes nothing while we look
+            state = optimizers.RunFolder(killed).checkpoint()
+            if any(len(env["episode"]["actions"]) for env in state["learner"]["envs"]):
+                checkpoint = state  # an episode is in flight: replaying it is what this tests
+            else:
+                child.send_signal(signal.SIGCONT)
+        time.sleep(0.02)
     child.send_signal(signal.SIGKILL)
     child.wait()
-    checkpoint = optimizers.RunFolder(out).checkpoint()
-    kept = len(checkpoint["rows"])
-    assert 3 <= kept < 16 and set(checkpoint["files"]) == {"agent", "vecnormalize"}
-    shutil.copytree(out, tmp_path / "copy")
-    results = [optimizers.optimize("BSR/MrJelloJumpControl-v0", "ppo", steps=steps, seed=2, out=folder, resume=True,
-                                   checkpoint_every=3, n_steps=64, batch_size=32, normalize=True)
-               for folder in (out, tmp_path / "copy")]
-    history = results[0].history
-    assert list(history["index"]) == list(range(len(history))) and history["steps"][-1] >= steps
-    np.testing.assert_array_equal(history["fitness"][:kept], [row[1] for row in checkpoint["rows"]])
-    np.testing.assert_array_equal(history["fitness"], results[1].history["fitness"])
-    np.testing.assert_array_equal(optimizers.load_history(out)["fitness"], history["fitness"])
-    assert (out / "policy.zip").is_file() and (out / "vecnormalize.pkl").is_file()
+    assert checkpoint is not None, "no checkpoint with an episode in flight before the run ended"
+    assert 4 <= len(checkpoint["rows"]) < len(whole.history)
+    resumed = optimizers.optimize(twin, agent, out=killed, resume=True, **run)
+    for column in ("fitness", "best", "steps"):
+        np.testing.assert_array_equal(resumed.history[column], whole.history[column])
+    evaluations = [optimizers.RunFolder(folder).evaluations() for folder in (killed, tmp_path / "whole")]
+    assert evaluations[0]["return"] == evaluations[1]["return"] and evaluations[0]["steps"] == evaluations[1]["steps"]
+    for (name, kept), (_, left_alone) in zip(resumed.controller.policy.state_dict().items(),
+                                             whole.controller.policy.state_dict().items()):
+        assert torch.equal(kept, left_alone), name
+    assert optimizers.load_history(killed)["fitness"].tolist() == whole.history["fitness"].tolist()
+
+
+def test_a_checkpoint_that_cannot_resume_exactly_is_refused_with_a_clear_error(tmp_path):
+    run = dict(steps=3000, seed=0, checkpoint_every=2, n_steps=64, batch_size=32)
+    optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", **run)
+    folder = optimizers.RunFolder(tmp_path / "run")
+    state = folder.checkpoint()
+    del state["learner"], state["format"]  # as an older bsr-gym wrote it
+    folder.write_checkpoint(state)
+    (tmp_path / "run" / "status.json").unlink()  # unfinished, as if killed
+    with pytest.raises(ValueError, match="older bsr-gym.*start the run again"):
+        optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", resume=True, **run)
 
 
 class _Records(Records):

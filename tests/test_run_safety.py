@@ -204,3 +204,21 @@ def test_a_full_disk_at_the_first_checkpoint_leaves_a_folder_that_resumes(tmp_pa
     resumed = optimizers.optimize(JUMP, "sa", budget=30, seed=3, workers=1, env_kwargs=CHEAP, out=out, resume=True)
     np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
     np.testing.assert_array_equal(optimizers.load_history(out)["fitness"], reference.history["fitness"])
+
+
+@pytest.mark.parametrize("env_id, agent", [("BSR/MrJelloJumpControl-v0", "ppo"), (JUMP, "ppo")])
+def test_an_sb3_agent_writes_nothing_outside_its_run_folder(tmp_path, env_id, agent):
+    """Not in the temp dir (SB3's default logger made a folder there at every learn(), 811 on this
+    machine), not in the working directory: per step on a twin, and on the one-step env."""
+    temp, cwd = tmp_path / "temp", tmp_path / "cwd"
+    temp.mkdir()
+    cwd.mkdir()
+    budget = ["--steps", "1340", "--hp", "n_steps=64"] if "Control" in env_id else ["--budget", "40"]
+    result = run([sys.executable, "-m", "bsr_gym.cli", "train", env_id, "--optimizer", agent, *budget, "--seed", "0",
+                  "--out", str(tmp_path / "run"), "--quiet", "--no-media"],
+                 cwd=cwd, env={**os.environ, "TMPDIR": str(temp)})
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "run" / "history.csv").is_file()
+    # torch's per-user compile cache (made by torch.optim, one folder reused by every run) is torch's own
+    made = [path.name for path in temp.iterdir() if not path.name.startswith("torchinductor_")]
+    assert made == [] and list(cwd.iterdir()) == []
