@@ -49,7 +49,8 @@ def optimize(
     stops after the batch that used them up (evaluations that end early, by a fall, cost less),
     and the optimizer plans for ``steps / n_steps`` evaluations unless ``budget`` says otherwise.
     On a per-step twin (``BSR/RexWalkControl-v0``) ``optimizer`` is an SB3 agent (``ppo``, ``sac``,
-    ``td3``) acting at every control step; see :mod:`bsr_gym.optimizers.per_step`. The history has a row
+    ``td3``) acting at every control step, in this process (``workers`` and ``executor`` do not apply); see
+    :mod:`bsr_gym.optimizers.per_step`. The history has a row
     per evaluation (per episode on a twin) with the simulation steps used so far.
 
     ``out`` writes a run folder (``bsr_gym.optimizers.run_folder``) as the run goes, with a checkpoint
@@ -63,19 +64,23 @@ def optimize(
         import bsr_gym
 
         raise ValueError(f"unknown env {env_id!r}; valid: {', '.join([*bsr_gym.ENV_SPECS, *bsr_gym.CONTROL_SPECS])}")
-    check_executor(workers, executor, address)  # before anything is made, so a bad start leaves nothing behind
-    if isinstance(optimizer, str) and not resume:  # a resumed run's optimizer comes from its checkpoint
-        check_name(optimizer)
     probe = make_probe(env_id, env_kwargs)
     episode_steps = probe.unwrapped.n_steps
-    if hasattr(probe.unwrapped, "motion_env"):  # a per-step twin
+    if hasattr(probe.unwrapped, "motion_env"):  # a per-step twin: an SB3 agent learning in this process
         probe.close()
+        if (workers is not None and workers != 1) or executor != "process":
+            raise ValueError(f"a per-step agent learns on {env_id} in this process: workers and executors do not "
+                             f"apply (got workers={workers}, executor={executor!r}); more twins are n_envs, and "
+                             "more cores are more runs at once (examples/rl_study.py --jobs)")
         from bsr_gym.optimizers.per_step import learn_per_step
 
         return learn_per_step(env_id, optimizer, steps or (budget or 1000) * episode_steps, seed, callback,
                               env_kwargs, out, resume, checkpoint_every=checkpoint_every, **hyperparameters)
     genome = probe.unwrapped.genome
     probe.close()
+    check_executor(workers, executor, address)  # before anything is made, so a bad start leaves nothing behind
+    if isinstance(optimizer, str) and not resume:  # a resumed run's optimizer comes from its checkpoint
+        check_name(optimizer)
     if budget is None:
         budget = -(-int(steps) // episode_steps) if steps is not None else 1000
     config = {"env_id": env_id, "optimizer": optimizer if isinstance(optimizer, str) else optimizer.name,

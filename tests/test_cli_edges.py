@@ -168,6 +168,20 @@ def test_workers_from_a_script_without_a_main_guard_are_refused_with_what_to_add
 
 
 
+def test_a_per_step_agent_says_workers_do_not_apply_and_needs_no_main_guard(tmp_path):
+    """An agent learns in its own process: --workers 2 is one line, not silently ignored; and a
+    script without a main guard runs it, since no worker imports the script again."""
+    twin = "BSR/MrJelloJumpControl-v0"
+    one_line_error(bsr_gym("train", twin, "--optimizer", "ppo", "--steps", "670", "--workers", "2",
+                           "--out", tmp_path / "run"), "workers and executors do not apply")
+    assert not (tmp_path / "run").exists()
+    script = tmp_path / "agent.py"
+    script.write_text(f"from bsr_gym import optimizers\nprint(optimizers.optimize({twin!r}, 'ppo', steps=670, "
+                      "n_steps=64, batch_size=32).best_fitness)\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+
+
 def test_a_script_edited_while_it_runs_still_starts_its_next_search_on_workers(tmp_path):
     """A long script (stage after stage) whose file is edited during the run: the main-guard check
     reads the script as it was when it first checked, not the edited lines (it once refused the
