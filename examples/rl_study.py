@@ -200,7 +200,7 @@ def replayable(folder: Path, where: str) -> float:
 BUDGETS = (100_000, 200_000, 500_000, 1_000_000, 2_000_000, 5_000_000, 10_000_000)  # where the report asks who leads
 RISING = 0.1  # a method whose best so far rose more than this share in the budget's second half is still learning
 EXTEND = 5  # a method still rising at the budget runs again, from the start, at 5x it (its own run folders)
-EXTEND_CPU_HOURS = 2.0  # unless such a run would cost more than this (SAC: about 11 CPU hours at 10,000,000 steps)
+EXTEND_CPU_HOURS = 2.0  # unless such a run would cost more than this (SAC: about 16 CPU hours at 10,000,000 steps)
 
 
 def best_at(history: np.ndarray, budget: int) -> float:
