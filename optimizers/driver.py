@@ -100,30 +100,36 @@ def optimize(
                              "for checkpoints (its history and best.json are complete as far as it ran)")
         check_same_run(saved, config)
         folder.lock()
-    if folder is not None and folder.has_checkpoint:
-        state = folder.checkpoint()
-        opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
-        history = _room(history, done)
-        history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
-        cpu_before = state.get("cpu", np.nan)  # a checkpoint from before the cpu column: unknown from here on
-        used = max(int(history["steps"][done - 1]), 0) if done else 0
-        folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
-        if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
-            folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
-    else:  # a new run, or one killed before its first checkpoint: from the start
-        opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget, **hyperparameters)
+    try:  # a resume that fails here (a damaged checkpoint, workers that do not start) frees the folder
+        if folder is not None and folder.has_checkpoint:
+            state = folder.checkpoint()
+            opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
+            history = _room(history, done)
+            history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
+            cpu_before = state.get("cpu", np.nan)  # a checkpoint from before the cpu column: unknown from here on
+            used = max(int(history["steps"][done - 1]), 0) if done else 0
+            folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
+            if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
+                folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
+        else:  # a new run, or one killed before its first checkpoint: from the start
+            opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget,
+                                                                          **hyperparameters)
+            if folder is not None:
+                folder.rewrite_history(history[:0])
+        if opt.needs_infos and "record_senses" not in (env_kwargs or {}):
+            env_kwargs = {**(env_kwargs or {}), "record_senses": True}  # for the relevance heuristic
+        # the workers before a new folder: a start that fails (workers, a cluster) leaves nothing behind
+        evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
+        if folder is None and out is not None:
+            try:
+                folder = RunFolder.create(out, config)
+            except BaseException:
+                evaluator.close()
+                raise
+    except BaseException:
         if folder is not None:
-            folder.rewrite_history(history[:0])
-    if opt.needs_infos and "record_senses" not in (env_kwargs or {}):
-        env_kwargs = {**(env_kwargs or {}), "record_senses": True}  # for the relevance heuristic
-    # the workers before a new folder: a start that fails (workers, a cluster) leaves nothing behind
-    evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
-    if folder is None and out is not None:
-        try:
-            folder = RunFolder.create(out, config)
-        except BaseException:
-            evaluator.close()
-            raise
+            folder.unlock()
+        raise
     start, cpu_start = time.perf_counter() - elapsed_before, time.process_time() - cpu_before
     since_checkpoint = 0
     resumable = opt.supports_checkpoint

@@ -44,6 +44,9 @@ from bsr_gym.optimizers.result import Result
 from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run
 from bsr_gym.optimizers.sb3 import sb3_agents, silent_logger
 
+CHECKPOINT_FILES = ("agent.zip", "replay_buffer.pkl", "vecnormalize.pkl")  # each named by the episode count
+
+
 class EpisodeLog(gym.Wrapper):
     """Sums each episode's rewards in float64 (SB3 keeps float32), counts simulation steps, and
     keeps what the episode in flight needs to be replayed on a new twin (:meth:`state`, :meth:`restore`)."""
@@ -125,118 +128,133 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         folder = RunFolder(out)
         check_same_run(folder.config, config)
         folder.lock()
-        if folder.status().get("finished"):
-            raise ValueError(f"cannot resume {out}: it learned its {steps} simulation steps (its policy: policy.zip)")
-        state = folder.checkpoint() if folder.has_checkpoint else None  # none: killed before the first, start again
+        try:
+            if folder.status().get("finished"):
+                raise ValueError(f"cannot resume {out}: it learned its {steps} simulation steps "
+                                 "(its policy: policy.zip)")
+            state = folder.checkpoint() if folder.has_checkpoint else None  # none: killed before the first, start again
+            if state is not None and "learner" not in state:
+                raise ValueError(f"cannot resume {out}: its checkpoint was written by an older bsr-gym, which could "
+                                 "not resume an agent exactly; start the run again in a new folder")
+        except BaseException:
+            folder.unlock()  # the folder is free again for whatever the caller does next
+            raise
     else:
         folder = RunFolder.create(out, config) if out is not None else None
-    logs = [EpisodeLog(gym.make(env_id, **(env_kwargs or {}))) for _ in range(int(n_envs))]
-    frame_skip = logs[0].unwrapped.frame_skip
-    learner = None if state is None else state.get("learner")
-    if state is not None and learner is None:
-        raise ValueError(f"cannot resume {out}: its checkpoint was written by an older bsr-gym, which could not "
-                         "resume an agent exactly; start the run again in a new folder")
-    for log, saved in zip(logs, [] if learner is None else learner["envs"]):
-        log.restore(saved)  # the episodes in flight, replayed
-    vec_env = DummyVecEnv([lambda log=log: log for log in logs])
-    if normalize:
-        vec_env = VecNormalize(vec_env)
-    rows: list[tuple] = [] if state is None else list(state["rows"])
-    evaluations: list[tuple] = [] if state is None else list(state["evaluations"])
-    best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
-    started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
-    # the envs are in this process (DummyVecEnv): its CPU time is the run's
-    cpu_started = time.process_time() - (0.0 if state is None else float(state["cpu"]))
-    # SB3's steps: every agent step is frame_skip simulation steps, or fewer where an episode ends
-    total = max(-(-int(steps) // frame_skip), 1) if learner is None else learner["total"]
-    if folder is not None:
-        folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
-        folder.write_evaluations(evaluations)
-        if state is not None and rows:
-            folder.write_best(best["fitness"], None, best["info"], {"algorithm": algorithm, "policy": "policy.zip"})
-
-    checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
-
-    def used() -> int:
-        return sum(log.steps for log in logs)
-
-    def evaluate(model) -> None:
-        """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
-        policy = deterministic_return(model, env_id, env_kwargs or {}, pickle.dumps(vec_env) if normalize else None)
-        evaluations.append((len(rows), used(), time.perf_counter() - started, time.process_time() - cpu_started, policy))
-        folder.write_evaluations(evaluations)
-
-    def save_checkpoint(model) -> None:
-        """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
-        tag, files = len(rows), {}
-        writers = {"agent.zip": model.save}
-        if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
-            writers["replay_buffer.pkl"] = model.save_replay_buffer
-        if normalize:
-            writers["vecnormalize.pkl"] = vec_env.save
-        for kind, write in writers.items():
-            stem, suffix = kind.split(".")
-            path = folder.path / f"{stem}-{tag}.{suffix}"
-            write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
-            os.replace(f"{path}.tmp", path)
-            files[stem] = path.name
-        randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
-                      "action_space": model.action_space.np_random.bit_generator.state}
-        folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best, "used": used(),
-                                 "elapsed": time.perf_counter() - started, "cpu": time.process_time() - cpu_started,
-                                 "files": files, "evaluations": evaluations,
-                                 "learner": {"total": total, "since_evaluation": recorder.since_evaluation,
-                                             "random": randomness, "envs": [log.state() for log in logs],
-                                             "returns": vec_env.returns.copy() if normalize else None}})
-        for name in checkpointed.values():  # the checkpoint before is not needed any more
-            if name not in files.values():
-                (folder.path / name).unlink(missing_ok=True)
-        checkpointed.clear()
-        checkpointed.update(files)
-
-    class Recorder(BaseCallback):
-        """Turns finished episodes into history rows, evaluates, and stops learning when the budget is spent."""
-
-        since_evaluation = 0
-        checkpoint_due = False  # an evaluation since the last checkpoint: one at the next rollout
-
-        def _on_step(self) -> bool:
-            spent = used()
-            for log in logs:
-                for episode_return, info, _ in log.finished:
-                    first = len(rows)
-                    improved = episode_return > best["fitness"]
-                    if improved:
-                        best.update(fitness=episode_return, info=info)
-                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent,
-                                 time.process_time() - cpu_started))
-                    self.since_evaluation += 1
-                    if folder is not None:
-                        folder.append_history(np.array(rows[first:], dtype=HISTORY_DTYPE))
-                        if improved:
-                            folder.write_best(episode_return, None, info, {"algorithm": algorithm, "policy": "policy.zip"})
-                    if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
-                        return False
-                log.finished.clear()
-            if folder is not None and self.since_evaluation >= checkpoint_every and spent < steps:
-                evaluate(self.model)
-                self.since_evaluation, self.checkpoint_due = 0, True
-            return spent < steps
-
-    recorder = Recorder()
-
-    class Checkpointing(getattr(stable_baselines3, algorithm)):
-        """The agent, checkpointed at the start of a rollout when one is due: the learner is whole there."""
-
-        def collect_rollouts(self, *args, **kwargs):
-            if recorder.checkpoint_due:
-                save_checkpoint(self)
-                recorder.checkpoint_due = False
-            return super().collect_rollouts(*args, **kwargs)
-
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    logs: list[EpisodeLog] = []
+    try:  # from here on the folder is freed and the twins closed, whatever happens
+        logs.extend(EpisodeLog(gym.make(env_id, **(env_kwargs or {}))) for _ in range(int(n_envs)))
+        frame_skip = logs[0].unwrapped.frame_skip
+        learner = None if state is None else state["learner"]
+        for log, saved in zip(logs, [] if learner is None else learner["envs"]):
+            log.restore(saved)  # the episodes in flight, replayed
+        vec_env = DummyVecEnv([lambda log=log: log for log in logs])
+        if normalize:
+            vec_env = VecNormalize(vec_env)
+        rows: list[tuple] = [] if state is None else list(state["rows"])
+        evaluations: list[tuple] = [] if state is None else list(state["evaluations"])
+        best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
+        started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
+        # the envs are in this process (DummyVecEnv): its CPU time is the run's
+        cpu_started = time.process_time() - (0.0 if state is None else float(state["cpu"]))
+        # SB3's steps: every agent step is frame_skip simulation steps, or fewer where an episode ends
+        total = max(-(-int(steps) // frame_skip), 1) if learner is None else learner["total"]
+        if folder is not None:
+            folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
+            folder.write_evaluations(evaluations)
+            if state is not None and rows:
+                folder.write_best(best["fitness"], None, best["info"], {"algorithm": algorithm, "policy": "policy.zip"})
+
+        checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
+        if folder is not None:  # a kill mid-write, or before the checkpoint before was removed, leaves files behind
+            for kind in CHECKPOINT_FILES:
+                stem, suffix = kind.split(".")
+                for path in folder.path.glob(f"{stem}-*.{suffix}*"):
+                    if path.name not in checkpointed.values():
+                        path.unlink()
+
+        def used() -> int:
+            return sum(log.steps for log in logs)
+
+        def evaluate(model) -> None:
+            """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
+            policy = deterministic_return(model, env_id, env_kwargs or {}, pickle.dumps(vec_env) if normalize else None)
+            evaluations.append((len(rows), used(), time.perf_counter() - started, time.process_time() - cpu_started,
+                                policy))
+            folder.write_evaluations(evaluations)
+
+        def save_checkpoint(model) -> None:
+            """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
+            tag, files = len(rows), {}
+            agent, buffer, statistics = CHECKPOINT_FILES
+            writers = {agent: model.save}
+            if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
+                writers[buffer] = model.save_replay_buffer
+            if normalize:
+                writers[statistics] = vec_env.save
+            for kind, write in writers.items():
+                stem, suffix = kind.split(".")
+                path = folder.path / f"{stem}-{tag}.{suffix}"
+                write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
+                os.replace(f"{path}.tmp", path)
+                files[stem] = path.name
+            randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+                          "action_space": model.action_space.np_random.bit_generator.state}
+            folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best, "used": used(),
+                                     "elapsed": time.perf_counter() - started, "cpu": time.process_time() - cpu_started,
+                                     "files": files, "evaluations": evaluations,
+                                     "learner": {"total": total, "since_evaluation": recorder.since_evaluation,
+                                                 "random": randomness, "envs": [log.state() for log in logs],
+                                                 "returns": vec_env.returns.copy() if normalize else None}})
+            for name in checkpointed.values():  # the checkpoint before is not needed any more
+                if name not in files.values():
+                    (folder.path / name).unlink(missing_ok=True)
+            checkpointed.clear()
+            checkpointed.update(files)
+
+        class Recorder(BaseCallback):
+            """Turns finished episodes into history rows, evaluates, and stops learning when the budget is spent."""
+
+            since_evaluation = 0
+            checkpoint_due = False  # an evaluation since the last checkpoint: one at the next rollout
+
+            def _on_step(self) -> bool:
+                spent = used()
+                for log in logs:
+                    for episode_return, info, _ in log.finished:
+                        first = len(rows)
+                        improved = episode_return > best["fitness"]
+                        if improved:
+                            best.update(fitness=episode_return, info=info)
+                        rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent,
+                                     time.process_time() - cpu_started))
+                        self.since_evaluation += 1
+                        if folder is not None:
+                            folder.append_history(np.array(rows[first:], dtype=HISTORY_DTYPE))
+                            if improved:
+                                folder.write_best(episode_return, None, info,
+                                                  {"algorithm": algorithm, "policy": "policy.zip"})
+                        if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
+                            return False
+                    log.finished.clear()
+                if folder is not None and self.since_evaluation >= checkpoint_every and spent < steps:
+                    evaluate(self.model)
+                    self.since_evaluation, self.checkpoint_due = 0, True
+                return spent < steps
+
+        recorder = Recorder()
+
+        class Checkpointing(getattr(stable_baselines3, algorithm)):
+            """The agent, checkpointed at the start of a rollout when one is due: the learner is whole there."""
+
+            def collect_rollouts(self, *args, **kwargs):
+                if recorder.checkpoint_due:
+                    save_checkpoint(self)
+                    recorder.checkpoint_due = False
+                return super().collect_rollouts(*args, **kwargs)
+
+        torch.set_num_threads(1)
         if learner is None:
             model = Checkpointing("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **settings)
         else:
@@ -266,7 +284,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             folder.write_status(done=len(rows), steps=spent, retried=0, finished=spent >= steps)
     finally:
         torch.set_num_threads(threads)
-        vec_env.close()
+        for log in logs:  # the twins (closing the vector env would close them)
+            log.close()
         if folder is not None:
             folder.unlock()
     return Result(env_id=env_id, optimizer=optimizer, seed=seed, budget=len(rows), best_x=None,

@@ -215,7 +215,9 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
     child.wait()
     assert checkpoint is not None, "no checkpoint with an episode in flight before the run ended"
     assert 4 <= len(checkpoint["rows"]) < len(whole.history)
+    (killed / "agent-1.zip.tmp").write_bytes(b"half written")  # as a kill mid-write leaves it
     resumed = optimizers.optimize(twin, agent, out=killed, resume=True, **run)
+    assert not (killed / "agent-1.zip.tmp").exists()
     for column in ("fitness", "best", "steps"):
         np.testing.assert_array_equal(resumed.history[column], whole.history[column])
     evaluations = [optimizers.RunFolder(folder).evaluations() for folder in (killed, tmp_path / "whole")]
@@ -226,7 +228,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
     assert optimizers.load_history(killed)["fitness"].tolist() == whole.history["fitness"].tolist()
 
 
-def test_a_checkpoint_that_cannot_resume_exactly_is_refused_with_a_clear_error(tmp_path):
+def test_a_resume_that_cannot_be_is_refused_clearly_and_frees_the_folder(tmp_path):
     run = dict(steps=3000, seed=0, checkpoint_every=2, n_steps=64, batch_size=32)
     optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", **run)
     folder = optimizers.RunFolder(tmp_path / "run")
@@ -234,8 +236,16 @@ def test_a_checkpoint_that_cannot_resume_exactly_is_refused_with_a_clear_error(t
     del state["learner"], state["format"]  # as an older bsr-gym wrote it
     folder.write_checkpoint(state)
     (tmp_path / "run" / "status.json").unlink()  # unfinished, as if killed
-    with pytest.raises(ValueError, match="older bsr-gym.*start the run again"):
-        optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", resume=True, **run)
+    kept = []  # the errors and their tracebacks, kept alive as a REPL keeps the last one
+    for _ in range(2):  # the refusal leaves the folder free: the same answer again, not "in use"
+        with pytest.raises(ValueError, match="older bsr-gym.*start the run again") as caught:
+            optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", resume=True, **run)
+        kept.append(caught)
+    (tmp_path / "run" / "status.json").write_text('{"finished": true}')
+    for _ in range(2):
+        with pytest.raises(ValueError, match="learned its 3000 simulation steps") as caught:
+            optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", resume=True, **run)
+        kept.append(caught)
 
 
 class _Records(Records):

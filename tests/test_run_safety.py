@@ -69,6 +69,20 @@ def test_a_garbled_checkpoint_is_refused_in_one_line(tmp_path):
     assert (out / "history.csv").read_text() == before  # nothing written
 
 
+def test_a_resume_refused_in_python_frees_the_folder_for_the_next_try(tmp_path):
+    """In a notebook the last error keeps its frames alive; the folder must not stay locked by them."""
+    out = tmp_path / "run"
+    optimizers.optimize(JUMP, "sa", budget=40, seed=3, workers=1, env_kwargs=CHEAP, out=out, checkpoint_every=20)
+    (out / "checkpoint.pkl").write_bytes(b"garbled")
+    (out / "status.json").unlink()  # unfinished, as if killed
+    kept = []
+    for _ in range(2):  # the same answer twice, not "in use by process ..." the second time
+        with pytest.raises(ValueError, match="checkpoint") as caught:
+            optimizers.optimize(JUMP, "sa", budget=40, seed=3, workers=1, env_kwargs=CHEAP, out=out, resume=True)
+        assert "in use" not in str(caught.value)
+        kept.append(caught)
+
+
 def test_two_processes_cannot_own_one_folder(tmp_path):
     out = tmp_path / "run"
     first = subprocess.Popen(train(out, budget=400), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
