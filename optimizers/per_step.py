@@ -160,14 +160,13 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         cpu_started = time.process_time() - (0.0 if state is None else float(state["cpu"]))
         # SB3's steps: every agent step is frame_skip simulation steps, or fewer where an episode ends
         total = max(-(-int(steps) // frame_skip), 1) if learner is None else learner["total"]
+        checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
         if folder is not None:
             folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
             folder.write_evaluations(evaluations)
             if state is not None and rows:
                 folder.write_best(best["fitness"], None, best["info"], {"algorithm": algorithm, "policy": "policy.zip"})
-
-        checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
-        if folder is not None:  # a kill mid-write, or before the checkpoint before was removed, leaves files behind
+            # a kill mid-write, or before the checkpoint before was removed, leaves files of no checkpoint
             for kind in CHECKPOINT_FILES:
                 stem, suffix = kind.split(".")
                 for path in folder.path.glob(f"{stem}-*.{suffix}*"):
