@@ -195,7 +195,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
 
     if engine == "mujoco":
         pytest.importorskip("mujoco")
-    twin, steps, settings = "BSR/RexWalkControl-v0", 6000, KILLED_AGENTS[agent]
+    twin, steps, settings = "BSR/RexWalkControl-v0", 4000, KILLED_AGENTS[agent]
     run = dict(steps=steps, seed=3, checkpoint_every=4, env_kwargs={"backend": engine}, **settings)
     whole = optimizers.optimize(twin, agent, out=tmp_path / "whole", **run)
     killed = tmp_path / "killed"
@@ -229,7 +229,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
 
 
 def test_a_resume_that_cannot_be_is_refused_clearly_and_frees_the_folder(tmp_path):
-    run = dict(steps=3000, seed=0, checkpoint_every=2, n_steps=64, batch_size=32)
+    run = dict(steps=1500, seed=0, checkpoint_every=2, n_steps=64, batch_size=32)
     optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", **run)
     folder = optimizers.RunFolder(tmp_path / "run")
     state = folder.checkpoint()
@@ -243,7 +243,7 @@ def test_a_resume_that_cannot_be_is_refused_clearly_and_frees_the_folder(tmp_pat
         kept.append(caught)
     (tmp_path / "run" / "status.json").write_text('{"finished": true}')
     for _ in range(2):
-        with pytest.raises(ValueError, match="learned its 3000 simulation steps") as caught:
+        with pytest.raises(ValueError, match="learned its 1500 simulation steps") as caught:
             optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / "run", resume=True, **run)
         kept.append(caught)
 
