@@ -70,8 +70,8 @@ def optimize(
         probe.close()
         if (workers is not None and workers != 1) or executor != "process":
             raise ValueError(f"a per-step agent learns on {env_id} in this process: workers and executors do not "
-                             f"apply (got workers={workers}, executor={executor!r}); more twins are n_envs, and "
-                             "more cores are more runs at once (examples/rl_study.py --jobs)")
+                             f"apply (got workers={workers}, executor={executor!r}); more twins are n_envs, each "
+                             "in a process of its own with vec_env='subproc' (--hp vec_env=subproc)")
         from bsr_gym.optimizers.per_step import learn_per_step
 
         return learn_per_step(env_id, optimizer, steps or (budget or 1000) * episode_steps, seed, callback,

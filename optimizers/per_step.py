@@ -31,6 +31,7 @@ the rest and learns on: a killed and resumed run is the run that was not killed,
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import pickle
 import random
@@ -49,11 +50,14 @@ CHECKPOINT_FILES = ("agent.zip", "replay_buffer.pkl", "vecnormalize.pkl")  # eac
 
 class EpisodeLog(gym.Wrapper):
     """Sums each episode's rewards in float64 (SB3 keeps float32), counts simulation steps, and
-    keeps what the episode in flight needs to be replayed on a new twin (:meth:`state`, :meth:`restore`)."""
+    keeps what the episode in flight needs to be replayed on a new twin (:meth:`state`, :meth:`restore`).
+
+    Every step's info gets ``episode_log``: this env's simulation steps and its process's CPU
+    seconds so far, and at an episode's end its return and its info as the twin gave it (before
+    the vector env adds its own keys), so the learner reads them wherever the env runs."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
-        self.finished: list[tuple[float, dict, int]] = []  # (return, last info, steps so far in this env)
         self.steps = 0  # simulation steps taken in this env, all episodes
         self._return = self._episode_steps = 0
         self._episode: dict | None = None  # the generator's state before the reset, its arguments, the actions since
@@ -80,7 +84,6 @@ class EpisodeLog(gym.Wrapper):
             for action in episode["actions"]:
                 self.step(action)
         self.steps = state["steps"]
-        self.finished.clear()
 
     def step(self, action):
         self._episode["actions"].append(np.array(action, copy=True))
@@ -88,24 +91,39 @@ class EpisodeLog(gym.Wrapper):
         self._return += float(reward)
         self.steps += info["steps"] - self._episode_steps
         self._episode_steps = info["steps"]
+        log = {"steps": self.steps, "cpu": time.process_time()}
         if terminated or truncated:
-            self.finished.append((self._return, info, self.steps))
-        return observation, reward, terminated, truncated, info
+            log.update(episode_return=self._return, episode_info=dict(info))
+        info["episode_log"] = log
+        # float32, as DummyVecEnv stores it: SubprocVecEnv would stack float64, and the agent would learn otherwise
+        return observation, np.float32(reward), terminated, truncated, info
+
+
+def logged_twin(env_id: str, env_kwargs: dict) -> EpisodeLog:
+    """A twin in its :class:`EpisodeLog` (a module-level function: subprocesses unpickle it by name)."""
+    return EpisodeLog(gym.make(env_id, **env_kwargs))
+
+
+VEC_ENVS = ("dummy", "subproc")  # SB3's DummyVecEnv (the twins in this process) or SubprocVecEnv (one process each)
 
 
 def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callback: Callable | None = None,
                    env_kwargs: dict | None = None, out: str | os.PathLike | None = None, resume: bool = False,
-                   n_envs: int = 1, checkpoint_every: int = 500, normalize: bool = False, **hyperparameters: Any):
+                   n_envs: int = 1, checkpoint_every: int = 500, normalize: bool = False, vec_env: str = "dummy",
+                   **hyperparameters: Any):
     """Train an SB3 agent on the twin ``env_id`` for ``steps`` simulation steps; a driver :class:`Result`.
 
     ``callback(model, history)`` runs after every finished episode; returning False stops.
     ``normalize``: observations and rewards through SB3's ``VecNormalize`` (as rl-baselines3-zoo's
     ``normalize: true``); its statistics are saved with the policy (``vecnormalize.pkl``).
+    ``vec_env``: ``"dummy"`` runs the ``n_envs`` twins in this process, ``"subproc"`` each in a
+    process of its own (SB3's ``SubprocVecEnv``, as rl-baselines3-zoo's ``--vec-env subproc``), so
+    stepping them uses more cores; the run is the same, bit for bit, and its CPU time counts theirs.
     """
     import stable_baselines3
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     from bsr_gym.envs import policy_env
 
@@ -116,9 +134,12 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                          f"linear|mlp a neural policy's weights: {policy_env(env_id)})")
     if int(checkpoint_every) < 1:
         raise ValueError(f"checkpoint_every must be a positive number of episodes, got {checkpoint_every}")
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env must be one of {list(VEC_ENVS)}, got {vec_env!r}")
     algorithm, defaults = agents[optimizer].algorithm, agents[optimizer].per_step_defaults
     settings = copy.deepcopy({**defaults, **hyperparameters})  # SB3 edits policy_kwargs in place
-    shown = {"n_envs": n_envs, **({"normalize": True} if normalize else {}), **hyperparameters}
+    shown = {"n_envs": n_envs, **({"normalize": True} if normalize else {}),
+             **({"vec_env": vec_env} if vec_env != "dummy" else {}), **hyperparameters}
     config = {"env_id": env_id, "optimizer": optimizer, "seed": seed, "budget": None, "steps": steps,
               "hyperparameters": shown, "env_kwargs": env_kwargs or {}}
     state = None
@@ -141,22 +162,23 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             raise
     else:
         folder = RunFolder.create(out, config) if out is not None else None
-    threads = torch.get_num_threads()
-    logs: list[EpisodeLog] = []
+    threads, twins = torch.get_num_threads(), None
     try:  # from here on the folder is freed and the twins closed, whatever happens
-        logs.extend(EpisodeLog(gym.make(env_id, **(env_kwargs or {}))) for _ in range(int(n_envs)))
-        frame_skip = logs[0].unwrapped.frame_skip
+        make = functools.partial(logged_twin, env_id, env_kwargs or {})
+        twins = (SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)([make] * int(n_envs))
+        in_subprocesses = vec_env == "subproc"
+        frame_skip = twins.get_attr("frame_skip", indices=[0])[0]
         learner = None if state is None else state["learner"]
-        for log, saved in zip(logs, [] if learner is None else learner["envs"]):
-            log.restore(saved)  # the episodes in flight, replayed
-        vec_env = DummyVecEnv([lambda log=log: log for log in logs])
-        if normalize:
-            vec_env = VecNormalize(vec_env)
+        for k, saved in enumerate([] if learner is None else learner["envs"]):
+            twins.env_method("restore", saved, indices=[k])  # the episodes in flight, replayed
+        # each twin's simulation steps and (in subprocesses) its process's CPU seconds, as its last info said
+        env_steps = [0] * int(n_envs) if learner is None else [saved["steps"] for saved in learner["envs"]]
+        env_cpu = [0.0] * int(n_envs)
+        vec_env = VecNormalize(twins) if normalize else twins
         rows: list[tuple] = [] if state is None else list(state["rows"])
         evaluations: list[tuple] = [] if state is None else list(state["evaluations"])
         best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
         started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
-        # the envs are in this process (DummyVecEnv): its CPU time is the run's
         cpu_started = time.process_time() - (0.0 if state is None else float(state["cpu"]))
         # SB3's steps: every agent step is frame_skip simulation steps, or fewer where an episode ends
         total = max(-(-int(steps) // frame_skip), 1) if learner is None else learner["total"]
@@ -174,13 +196,16 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                         path.unlink()
 
         def used() -> int:
-            return sum(log.steps for log in logs)
+            return sum(env_steps)
+
+        def cpu() -> float:
+            """The run's CPU seconds: this process's, and the twins' processes' if they have their own."""
+            return time.process_time() - cpu_started + (sum(env_cpu) if in_subprocesses else 0.0)
 
         def evaluate(model) -> None:
             """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
             policy = deterministic_return(model, env_id, env_kwargs or {}, pickle.dumps(vec_env) if normalize else None)
-            evaluations.append((len(rows), used(), time.perf_counter() - started, time.process_time() - cpu_started,
-                                policy))
+            evaluations.append((len(rows), used(), time.perf_counter() - started, cpu(), policy))
             folder.write_evaluations(evaluations)
 
         def save_checkpoint(model) -> None:
@@ -201,10 +226,10 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
                           "action_space": model.action_space.np_random.bit_generator.state}
             folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best, "used": used(),
-                                     "elapsed": time.perf_counter() - started, "cpu": time.process_time() - cpu_started,
+                                     "elapsed": time.perf_counter() - started, "cpu": cpu(),
                                      "files": files, "evaluations": evaluations,
                                      "learner": {"total": total, "since_evaluation": recorder.since_evaluation,
-                                                 "random": randomness, "envs": [log.state() for log in logs],
+                                                 "random": randomness, "envs": twins.env_method("state"),
                                                  "returns": vec_env.returns.copy() if normalize else None}})
             for name in checkpointed.values():  # the checkpoint before is not needed any more
                 if name not in files.values():
@@ -219,24 +244,25 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             checkpoint_due = False  # an evaluation since the last checkpoint: one at the next rollout
 
             def _on_step(self) -> bool:
+                logs = [info["episode_log"] for info in self.locals["infos"]]
+                for k, log in enumerate(logs):
+                    env_steps[k], env_cpu[k] = log["steps"], log["cpu"]
                 spent = used()
                 for log in logs:
-                    for episode_return, info, _ in log.finished:
-                        first = len(rows)
-                        improved = episode_return > best["fitness"]
+                    if "episode_return" not in log:
+                        continue
+                    episode_return, info = log["episode_return"], log["episode_info"]
+                    improved = episode_return > best["fitness"]
+                    if improved:
+                        best.update(fitness=episode_return, info=info)
+                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent, cpu()))
+                    self.since_evaluation += 1
+                    if folder is not None:
+                        folder.append_history(np.array(rows[-1:], dtype=HISTORY_DTYPE))
                         if improved:
-                            best.update(fitness=episode_return, info=info)
-                        rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent,
-                                     time.process_time() - cpu_started))
-                        self.since_evaluation += 1
-                        if folder is not None:
-                            folder.append_history(np.array(rows[first:], dtype=HISTORY_DTYPE))
-                            if improved:
-                                folder.write_best(episode_return, None, info,
-                                                  {"algorithm": algorithm, "policy": "policy.zip"})
-                        if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
-                            return False
-                    log.finished.clear()
+                            folder.write_best(episode_return, None, info, {"algorithm": algorithm, "policy": "policy.zip"})
+                    if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
+                        return False
                 if folder is not None and self.since_evaluation >= checkpoint_every and spent < steps:
                     evaluate(self.model)
                     self.since_evaluation, self.checkpoint_due = 0, True
@@ -259,7 +285,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         else:
             files = state["files"]
             if normalize:
-                vec_env = VecNormalize.load(str(folder.path / files["vecnormalize"]), vec_env.venv)
+                vec_env = VecNormalize.load(str(folder.path / files["vecnormalize"]), twins)
                 vec_env.returns = learner["returns"]  # not pickled with it: the discounted returns in flight
             model = Checkpointing.load(folder.path / files["agent"], env=vec_env, device="cpu", force_reset=False)
             if "replay_buffer" in files:
@@ -283,8 +309,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             folder.write_status(done=len(rows), steps=spent, retried=0, finished=spent >= steps)
     finally:
         torch.set_num_threads(threads)
-        for log in logs:  # the twins (closing the vector env would close them)
-            log.close()
+        if twins is not None:
+            twins.close()
         if folder is not None:
             folder.unlock()
     return Result(env_id=env_id, optimizer=optimizer, seed=seed, budget=len(rows), best_x=None,
@@ -300,20 +326,20 @@ def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes
     statistics are not touched."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    env = DummyVecEnv([lambda: EpisodeLog(gym.make(env_id, **env_kwargs))])
-    log = env.envs[0]
+    env = DummyVecEnv([functools.partial(logged_twin, env_id, env_kwargs)])
     if statistics is not None:
         frozen = pickle.loads(statistics)  # as VecNormalize.load makes it
         frozen.set_venv(env)
         frozen.training, frozen.norm_reward = False, False  # the reward as the task gives it
         env = frozen
     env.seed(0)
-    observation = env.reset()
-    while not log.finished:
+    observation, log = env.reset(), {}
+    while "episode_return" not in log:
         action, _ = model.predict(observation, deterministic=True)
-        observation, _, _, _ = env.step(action)
+        observation, _, _, infos = env.step(action)
+        log = infos[0]["episode_log"]
     env.close()
-    return float(log.finished[0][0])
+    return float(log["episode_return"])
 
 
 def policy_return(folder: str | os.PathLike) -> float:

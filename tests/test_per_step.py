@@ -181,8 +181,9 @@ KILLED_AGENTS = {  # small settings that still take every path: normalization, g
 }
 
 
-@pytest.mark.parametrize("agent, engine", [(agent, "pybullet") for agent in sorted(KILLED_AGENTS)] + [("ppo", "mujoco")])
-def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(tmp_path, agent, engine):
+@pytest.mark.parametrize("agent, engine, vec_env", [(agent, "pybullet", "dummy") for agent in sorted(KILLED_AGENTS)]
+                         + [("ppo", "mujoco", "subproc")])
+def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(tmp_path, agent, engine, vec_env):
     """SIGKILL at a checkpoint with an episode in flight, resume: the history, the evaluations and
     the final policy are those of the run left alone. Rex falls, so episodes end at different
     steps and the envs are at different points of theirs."""
@@ -196,7 +197,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
     if engine == "mujoco":
         pytest.importorskip("mujoco")
     twin, steps, settings = "BSR/RexWalkControl-v0", 4000, KILLED_AGENTS[agent]
-    run = dict(steps=steps, seed=3, checkpoint_every=4, env_kwargs={"backend": engine}, **settings)
+    run = dict(steps=steps, seed=3, checkpoint_every=4, env_kwargs={"backend": engine}, vec_env=vec_env, **settings)
     whole = optimizers.optimize(twin, agent, out=tmp_path / "whole", **run)
     killed = tmp_path / "killed"
     code = f"from bsr_gym import optimizers\noptimizers.optimize({twin!r}, {agent!r}, out={str(killed)!r}, **{run!r})\n"
@@ -226,6 +227,21 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
                                              whole.controller.policy.state_dict().items()):
         assert torch.equal(kept, left_alone), name
     assert optimizers.load_history(killed)["fitness"].tolist() == whole.history["fitness"].tolist()
+
+
+def test_twins_in_subprocesses_give_the_same_run_and_count_their_cpu(tmp_path):
+    """vec_env="subproc" (SB3's SubprocVecEnv): the same history and evaluations as the twins in
+    this process, bit for bit, and the cpu column counts the twins' processes too."""
+    run = dict(steps=3000, seed=1, n_envs=2, normalize=True, n_steps=64, batch_size=32, checkpoint_every=5)
+    here, there = (optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / kind, vec_env=kind, **run)
+                   for kind in ("dummy", "subproc"))
+    for column in ("fitness", "best", "steps"):
+        np.testing.assert_array_equal(there.history[column], here.history[column])
+    evaluations = [optimizers.RunFolder(tmp_path / kind).evaluations()["return"] for kind in ("dummy", "subproc")]
+    assert evaluations[0] == evaluations[1] and len(evaluations[0]) >= 2
+    assert there.history["cpu"][-1] > 0.5 * here.history["cpu"][-1]  # not just the learner's own process
+    with pytest.raises(ValueError, match=r"vec_env must be one of \['dummy', 'subproc'\], got 'ray'"):
+        optimizers.optimize("BSR/RexWalkControl-v0", "ppo", steps=300, vec_env="ray")
 
 
 def test_a_resume_that_cannot_be_is_refused_clearly_and_frees_the_folder(tmp_path):
