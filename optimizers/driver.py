@@ -49,9 +49,9 @@ def optimize(
     stops after the batch that used them up (evaluations that end early, by a fall, cost less),
     and the optimizer plans for ``steps / n_steps`` evaluations unless ``budget`` says otherwise.
     On a per-step twin (``BSR/RexWalkControl-v0``) ``optimizer`` is an SB3 agent (``ppo``, ``sac``,
-    ``td3``) acting at every control step, in this process (``workers`` and ``executor`` do not apply); see
-    :mod:`bsr_gym.optimizers.per_step`. The history has a row
-    per evaluation (per episode on a twin) with the simulation steps used so far.
+    ``td3``) acting at every control step, learning in this process (``workers`` and ``executor`` do
+    not apply); see :mod:`bsr_gym.optimizers.per_step`. The history has a row per evaluation (per
+    episode on a twin) with the simulation steps used so far.
 
     ``out`` writes a run folder (``bsr_gym.optimizers.run_folder``) as the run goes, with a checkpoint
     every ``checkpoint_every`` evaluations; ``resume=True`` continues the run in ``out`` from its

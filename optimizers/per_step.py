@@ -165,8 +165,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     threads, twins = torch.get_num_threads(), None
     try:  # from here on the folder is freed and the twins closed, whatever happens
         make = functools.partial(logged_twin, env_id, env_kwargs or {})
-        twins = (SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)([make] * int(n_envs))
         in_subprocesses = vec_env == "subproc"
+        twins = (SubprocVecEnv if in_subprocesses else DummyVecEnv)([make] * int(n_envs))
         frame_skip = twins.get_attr("frame_skip", indices=[0])[0]
         learner = None if state is None else state["learner"]
         for k, saved in enumerate([] if learner is None else learner["envs"]):
@@ -174,7 +174,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         # each twin's simulation steps and (in subprocesses) its process's CPU seconds, as its last info said
         env_steps = [0] * int(n_envs) if learner is None else [saved["steps"] for saved in learner["envs"]]
         env_cpu = [0.0] * int(n_envs)
-        vec_env = VecNormalize(twins) if normalize else twins
+        agent_env = VecNormalize(twins) if normalize else twins  # what the agent steps
         rows: list[tuple] = [] if state is None else list(state["rows"])
         evaluations: list[tuple] = [] if state is None else list(state["evaluations"])
         best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
@@ -204,7 +204,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
 
         def evaluate(model) -> None:
             """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
-            policy = deterministic_return(model, env_id, env_kwargs or {}, pickle.dumps(vec_env) if normalize else None)
+            statistics = pickle.dumps(agent_env) if normalize else None
+            policy = deterministic_return(model, env_id, env_kwargs or {}, statistics)
             evaluations.append((len(rows), used(), time.perf_counter() - started, cpu(), policy))
             folder.write_evaluations(evaluations)
 
@@ -216,7 +217,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
             if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
                 writers[buffer] = model.save_replay_buffer
             if normalize:
-                writers[statistics] = vec_env.save
+                writers[statistics] = agent_env.save
             for kind, write in writers.items():
                 stem, suffix = kind.split(".")
                 path = folder.path / f"{stem}-{tag}.{suffix}"
@@ -230,7 +231,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                                      "files": files, "evaluations": evaluations,
                                      "learner": {"total": total, "since_evaluation": recorder.since_evaluation,
                                                  "random": randomness, "envs": twins.env_method("state"),
-                                                 "returns": vec_env.returns.copy() if normalize else None}})
+                                                 "returns": agent_env.returns.copy() if normalize else None}})
             for name in checkpointed.values():  # the checkpoint before is not needed any more
                 if name not in files.values():
                     (folder.path / name).unlink(missing_ok=True)
@@ -255,12 +256,14 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                     improved = episode_return > best["fitness"]
                     if improved:
                         best.update(fitness=episode_return, info=info)
-                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent, cpu()))
+                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent,
+                                 cpu()))
                     self.since_evaluation += 1
                     if folder is not None:
                         folder.append_history(np.array(rows[-1:], dtype=HISTORY_DTYPE))
                         if improved:
-                            folder.write_best(episode_return, None, info, {"algorithm": algorithm, "policy": "policy.zip"})
+                            folder.write_best(episode_return, None, info,
+                                              {"algorithm": algorithm, "policy": "policy.zip"})
                     if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
                         return False
                 if folder is not None and self.since_evaluation >= checkpoint_every and spent < steps:
@@ -281,13 +284,13 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
 
         torch.set_num_threads(1)
         if learner is None:
-            model = Checkpointing("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, **settings)
+            model = Checkpointing("MlpPolicy", agent_env, seed=seed, device="cpu", verbose=0, **settings)
         else:
             files = state["files"]
             if normalize:
-                vec_env = VecNormalize.load(str(folder.path / files["vecnormalize"]), twins)
-                vec_env.returns = learner["returns"]  # not pickled with it: the discounted returns in flight
-            model = Checkpointing.load(folder.path / files["agent"], env=vec_env, device="cpu", force_reset=False)
+                agent_env = VecNormalize.load(str(folder.path / files["vecnormalize"]), twins)
+                agent_env.returns = learner["returns"]  # not pickled with it: the discounted returns in flight
+            model = Checkpointing.load(folder.path / files["agent"], env=agent_env, device="cpu", force_reset=False)
             if "replay_buffer" in files:
                 model.load_replay_buffer(folder.path / files["replay_buffer"])
             randomness = learner["random"]  # loading reseeded them
@@ -305,7 +308,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                 evaluate(model)
             model.save(folder.path / "policy.zip")
             if normalize:
-                vec_env.save(str(folder.path / "vecnormalize.pkl"))
+                agent_env.save(str(folder.path / "vecnormalize.pkl"))
             folder.write_status(done=len(rows), steps=spent, retried=0, finished=spent >= steps)
     finally:
         torch.set_num_threads(threads)
