@@ -226,7 +226,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
                 files[stem] = path.name
             randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
                           "action_space": model.action_space.np_random.bit_generator.state}
-            folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best, "used": used(),
+            folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best,
                                      "elapsed": time.perf_counter() - started, "cpu": cpu(),
                                      "files": files, "evaluations": evaluations,
                                      "learner": {"total": total, "since_evaluation": recorder.since_evaluation,
