@@ -120,10 +120,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     process of its own (SB3's ``SubprocVecEnv``, as rl-baselines3-zoo's ``--vec-env subproc``), so
     stepping them uses more cores; the run is the same, bit for bit, and its CPU time counts theirs.
     """
-    import stable_baselines3
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from bsr_gym.envs import policy_env
 
@@ -142,184 +140,239 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
              **({"vec_env": vec_env} if vec_env != "dummy" else {}), **hyperparameters}
     config = {"env_id": env_id, "optimizer": optimizer, "seed": seed, "budget": None, "steps": steps,
               "hyperparameters": shown, "env_kwargs": env_kwargs or {}}
-    state = None
-    if resume:
-        if out is None:
-            raise ValueError("resume=True needs the run folder as out=")
-        folder = RunFolder(out)
-        check_same_run(folder.config, config)
-        folder.lock()
-        try:
-            if folder.status().get("finished"):
-                raise ValueError(f"cannot resume {out}: it learned its {steps} simulation steps "
-                                 "(its policy: policy.zip)")
-            state = folder.checkpoint() if folder.has_checkpoint else None  # none: killed before the first, start again
-            if state is not None and "learner" not in state:
-                raise ValueError(f"cannot resume {out}: its checkpoint was written by an older bsr-gym, which could "
-                                 "not resume an agent exactly; start the run again in a new folder")
-        except BaseException:
-            folder.unlock()  # the folder is free again for whatever the caller does next
-            raise
-    else:
-        folder = RunFolder.create(out, config) if out is not None else None
+    folder, state = _open_folder(out, config, steps) if resume else (
+        RunFolder.create(out, config) if out is not None else None, None)
     threads, twins = torch.get_num_threads(), None
     try:  # from here on the folder is freed and the twins closed, whatever happens
         make = functools.partial(logged_twin, env_id, env_kwargs or {})
-        in_subprocesses = vec_env == "subproc"
-        twins = (SubprocVecEnv if in_subprocesses else DummyVecEnv)([make] * int(n_envs))
-        frame_skip = twins.get_attr("frame_skip", indices=[0])[0]
-        learner = None if state is None else state["learner"]
-        for k, saved in enumerate([] if learner is None else learner["envs"]):
-            twins.env_method("restore", saved, indices=[k])  # the episodes in flight, replayed
-        # each twin's simulation steps and (in subprocesses) its process's CPU seconds, as its last info said
-        env_steps = [0] * int(n_envs) if learner is None else [saved["steps"] for saved in learner["envs"]]
-        env_cpu = [0.0] * int(n_envs)
-        agent_env = VecNormalize(twins) if normalize else twins  # what the agent steps
-        rows: list[tuple] = [] if state is None else list(state["rows"])
-        evaluations: list[tuple] = [] if state is None else list(state["evaluations"])
-        best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
-        started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
-        cpu_started = time.process_time() - (0.0 if state is None else float(state["cpu"]))
-        # SB3's steps: every agent step is frame_skip simulation steps, or fewer where an episode ends
-        total = max(-(-int(steps) // frame_skip), 1) if learner is None else learner["total"]
-        checkpointed = dict(state["files"]) if state is not None else {}  # the files of the last checkpoint
-        if folder is not None:
-            folder.rewrite_history(np.array(rows, dtype=HISTORY_DTYPE))  # drop rows written after the checkpoint
-            folder.write_evaluations(evaluations)
-            if state is not None and rows:
-                folder.write_best(best["fitness"], None, best["info"], {"algorithm": algorithm, "policy": "policy.zip"})
-            # a kill mid-write, or before the checkpoint before was removed, leaves files of no checkpoint
-            for kind in CHECKPOINT_FILES:
-                stem, suffix = kind.split(".")
-                for path in folder.path.glob(f"{stem}-*.{suffix}*"):
-                    if path.name not in checkpointed.values():
-                        path.unlink()
-
-        def used() -> int:
-            return sum(env_steps)
-
-        def cpu() -> float:
-            """The run's CPU seconds: this process's, and the twins' processes' if they have their own."""
-            return time.process_time() - cpu_started + (sum(env_cpu) if in_subprocesses else 0.0)
-
-        def evaluate(model) -> None:
-            """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
-            statistics = pickle.dumps(agent_env) if normalize else None
-            policy = deterministic_return(model, env_id, env_kwargs or {}, statistics)
-            evaluations.append((len(rows), used(), time.perf_counter() - started, cpu(), policy))
-            folder.write_evaluations(evaluations)
-
-        def save_checkpoint(model) -> None:
-            """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
-            tag, files = len(rows), {}
-            agent, buffer, statistics = CHECKPOINT_FILES
-            writers = {agent: model.save}
-            if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
-                writers[buffer] = model.save_replay_buffer
-            if normalize:
-                writers[statistics] = agent_env.save
-            for kind, write in writers.items():
-                stem, suffix = kind.split(".")
-                path = folder.path / f"{stem}-{tag}.{suffix}"
-                write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
-                os.replace(f"{path}.tmp", path)
-                files[stem] = path.name
-            randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
-                          "action_space": model.action_space.np_random.bit_generator.state}
-            folder.write_checkpoint({"done": len(rows), "rows": rows, "best": best,
-                                     "elapsed": time.perf_counter() - started, "cpu": cpu(),
-                                     "files": files, "evaluations": evaluations,
-                                     "learner": {"total": total, "since_evaluation": recorder.since_evaluation,
-                                                 "random": randomness, "envs": twins.env_method("state"),
-                                                 "returns": agent_env.returns.copy() if normalize else None}})
-            for name in checkpointed.values():  # the checkpoint before is not needed any more
-                if name not in files.values():
-                    (folder.path / name).unlink(missing_ok=True)
-            checkpointed.clear()
-            checkpointed.update(files)
-
-        class Recorder(BaseCallback):
-            """Turns finished episodes into history rows, evaluates, and stops learning when the budget is spent."""
-
-            since_evaluation = 0
-            checkpoint_due = False  # an evaluation since the last checkpoint: one at the next rollout
-
-            def _on_step(self) -> bool:
-                logs = [info["episode_log"] for info in self.locals["infos"]]
-                for k, log in enumerate(logs):
-                    env_steps[k], env_cpu[k] = log["steps"], log["cpu"]
-                spent = used()
-                for log in logs:
-                    if "episode_return" not in log:
-                        continue
-                    episode_return, info = log["episode_return"], log["episode_info"]
-                    improved = episode_return > best["fitness"]
-                    if improved:
-                        best.update(fitness=episode_return, info=info)
-                    rows.append((len(rows), episode_return, best["fitness"], time.perf_counter() - started, spent,
-                                 cpu()))
-                    self.since_evaluation += 1
-                    if folder is not None:
-                        folder.append_history(np.array(rows[-1:], dtype=HISTORY_DTYPE))
-                        if improved:
-                            folder.write_best(episode_return, None, info,
-                                              {"algorithm": algorithm, "policy": "policy.zip"})
-                    if callback is not None and callback(self.model, np.array(rows, dtype=HISTORY_DTYPE)) is False:
-                        return False
-                if folder is not None and self.since_evaluation >= checkpoint_every and spent < steps:
-                    evaluate(self.model)
-                    self.since_evaluation, self.checkpoint_due = 0, True
-                return spent < steps
-
-        recorder = Recorder()
-
-        class Checkpointing(getattr(stable_baselines3, algorithm)):
-            """The agent, checkpointed at the start of a rollout when one is due: the learner is whole there."""
-
-            def collect_rollouts(self, *args, **kwargs):
-                if recorder.checkpoint_due:
-                    save_checkpoint(self)
-                    recorder.checkpoint_due = False
-                return super().collect_rollouts(*args, **kwargs)
-
+        twins = (SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)([make] * int(n_envs))
+        run = PerStepRun(env_id, env_kwargs or {}, steps, twins, folder, state, algorithm=algorithm,
+                         normalize=normalize, checkpoint_every=int(checkpoint_every), callback=callback)
         torch.set_num_threads(1)
-        if learner is None:
-            model = Checkpointing("MlpPolicy", agent_env, seed=seed, device="cpu", verbose=0, **settings)
-        else:
-            files = state["files"]
-            if normalize:
-                agent_env = VecNormalize.load(str(folder.path / files["vecnormalize"]), twins)
-                agent_env.returns = learner["returns"]  # not pickled with it: the discounted returns in flight
-            model = Checkpointing.load(folder.path / files["agent"], env=agent_env, device="cpu", force_reset=False)
-            if "replay_buffer" in files:
-                model.load_replay_buffer(folder.path / files["replay_buffer"])
-            randomness = learner["random"]  # loading reseeded them
-            torch.set_rng_state(randomness["torch"])
-            np.random.set_state(randomness["numpy"])
-            random.setstate(randomness["python"])
-            model.action_space.np_random.bit_generator.state = randomness["action_space"]
-            recorder.since_evaluation = learner["since_evaluation"]
-        model.set_logger(silent_logger())
-        # learn() adds the steps already taken back to this: the same total, so the same schedules
-        model.learn(total_timesteps=total - model.num_timesteps, callback=recorder, reset_num_timesteps=learner is None)
-        spent = used()
-        if folder is not None:
-            if not evaluations or evaluations[-1][0] != len(rows):  # the final policy, unless just evaluated
-                evaluate(model)
-            model.save(folder.path / "policy.zip")
-            if normalize:
-                agent_env.save(str(folder.path / "vecnormalize.pkl"))
-            folder.write_status(done=len(rows), steps=spent, retried=0, finished=spent >= steps)
+        model = run.learn(settings, seed)
     finally:
         torch.set_num_threads(threads)
         if twins is not None:
             twins.close()
         if folder is not None:
             folder.unlock()
-    return Result(env_id=env_id, optimizer=optimizer, seed=seed, budget=len(rows), best_x=None,
-                  best_fitness=float(best["fitness"]), best_info=best["info"], controller=model,
-                  history=np.array(rows, dtype=HISTORY_DTYPE), seconds=time.perf_counter() - started,
+    return Result(env_id=env_id, optimizer=optimizer, seed=seed, budget=len(run.rows), best_x=None,
+                  best_fitness=float(run.best["fitness"]), best_info=run.best["info"], controller=model,
+                  history=np.array(run.rows, dtype=HISTORY_DTYPE), seconds=time.perf_counter() - run.started,
                   hyperparameters=shown)
+
+
+def _open_folder(out: str | os.PathLike | None, config: dict, steps: int) -> tuple[RunFolder, dict | None]:
+    """The run folder to resume, locked, and its checkpoint (None: killed before the first, start again)."""
+    if out is None:
+        raise ValueError("resume=True needs the run folder as out=")
+    folder = RunFolder(out)
+    check_same_run(folder.config, config)
+    folder.lock()
+    try:
+        if folder.status().get("finished"):
+            raise ValueError(f"cannot resume {out}: it learned its {steps} simulation steps "
+                             "(its policy: policy.zip)")
+        state = folder.checkpoint() if folder.has_checkpoint else None
+        if state is not None and "learner" not in state:
+            raise ValueError(f"cannot resume {out}: its checkpoint was written by an older bsr-gym, which could "
+                             "not resume an agent exactly; start the run again in a new folder")
+    except BaseException:
+        folder.unlock()  # the folder is free again for whatever the caller does next
+        raise
+    return folder, state
+
+
+class PerStepRun:
+    """One per-step run in progress: its twins' simulation steps, the history, evaluations and best
+    episode it writes, and its checkpoints (what they hold: the module's docstring).
+
+    ``state``: the checkpoint to go on from (its episodes in flight are replayed on ``twins`` here),
+    or None for a new run. ``folder`` None: nothing is written (no evaluations, no checkpoints)."""
+
+    def __init__(self, env_id: str, env_kwargs: dict, steps: int, twins, folder: RunFolder | None,
+                 state: dict | None, algorithm: str, normalize: bool, checkpoint_every: int,
+                 callback: Callable | None) -> None:
+        from stable_baselines3.common.vec_env import SubprocVecEnv
+
+        self.env_id, self.env_kwargs, self.steps, self.twins, self.folder = env_id, env_kwargs, steps, twins, folder
+        self.algorithm, self.normalize, self.checkpoint_every, self.callback = (algorithm, normalize,
+                                                                               checkpoint_every, callback)
+        self.in_subprocesses = isinstance(twins, SubprocVecEnv)
+        self.learner = None if state is None else state["learner"]
+        saved_envs = [] if self.learner is None else self.learner["envs"]
+        for k, saved in enumerate(saved_envs):
+            twins.env_method("restore", saved, indices=[k])  # the episodes in flight, replayed
+        # each twin's simulation steps and (in subprocesses) its process's CPU seconds, as its last info said
+        self.env_steps = [saved["steps"] for saved in saved_envs] or [0] * twins.num_envs
+        self.env_cpu = [0.0] * twins.num_envs
+        self.rows: list[tuple] = [] if state is None else list(state["rows"])
+        self.evaluations: list[tuple] = [] if state is None else list(state["evaluations"])
+        self.best = {"fitness": -np.inf, "info": {}} if state is None else dict(state["best"])
+        self.started = time.perf_counter() - (0.0 if state is None else float(state["elapsed"]))
+        self.cpu_started = time.process_time() - (0.0 if state is None else float(state["cpu"]))
+        # SB3's steps: every agent step is frame_skip simulation steps, or fewer where an episode ends
+        frame_skip = twins.get_attr("frame_skip", indices=[0])[0]
+        self.total = max(-(-int(steps) // frame_skip), 1) if self.learner is None else self.learner["total"]
+        self.checkpointed = {} if state is None else dict(state["files"])  # the files of the last checkpoint
+        self.since_evaluation = 0 if self.learner is None else self.learner["since_evaluation"]
+        self.checkpoint_due = False  # an evaluation since the last checkpoint: one at the next rollout
+        self.agent_env = None  # what the agent steps: the twins, or VecNormalize over them
+        self.model = None
+        if folder is not None:
+            self._write_back_to_the_checkpoint(resumed=state is not None)
+
+    def _write_back_to_the_checkpoint(self, resumed: bool) -> None:
+        """The folder as the checkpoint left it: rows written after it dropped, files of no checkpoint removed."""
+        folder = self.folder
+        folder.rewrite_history(np.array(self.rows, dtype=HISTORY_DTYPE))
+        folder.write_evaluations(self.evaluations)
+        if resumed and self.rows:
+            folder.write_best(self.best["fitness"], None, self.best["info"], self._replay)
+        # a kill mid-write, or before the checkpoint before was removed, leaves files of no checkpoint
+        for kind in CHECKPOINT_FILES:
+            stem, suffix = kind.split(".")
+            for path in folder.path.glob(f"{stem}-*.{suffix}*"):
+                if path.name not in self.checkpointed.values():
+                    path.unlink()
+
+    @property
+    def _replay(self) -> dict:
+        return {"algorithm": self.algorithm, "policy": "policy.zip"}
+
+    def used(self) -> int:
+        """Simulation steps taken, in every twin."""
+        return sum(self.env_steps)
+
+    def cpu(self) -> float:
+        """The run's CPU seconds: this process's, and the twins' processes' if they have their own."""
+        return time.process_time() - self.cpu_started + (sum(self.env_cpu) if self.in_subprocesses else 0.0)
+
+    def learn(self, settings: dict, seed: int):
+        """The agent, new or from the checkpoint, learning until the budget is spent; it is returned."""
+        import stable_baselines3
+        import torch
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        agent_class = _checkpointing(getattr(stable_baselines3, self.algorithm), self)
+        learner, path = self.learner, self.folder.path if self.folder is not None else None
+        if learner is None:
+            self.agent_env = VecNormalize(self.twins) if self.normalize else self.twins
+            model = agent_class("MlpPolicy", self.agent_env, seed=seed, device="cpu", verbose=0, **settings)
+        else:
+            files = self.checkpointed
+            self.agent_env = self.twins
+            if self.normalize:
+                self.agent_env = VecNormalize.load(str(path / files["vecnormalize"]), self.twins)
+                self.agent_env.returns = learner["returns"]  # not pickled with it: the discounted returns in flight
+            model = agent_class.load(path / files["agent"], env=self.agent_env, device="cpu", force_reset=False)
+            if "replay_buffer" in files:
+                model.load_replay_buffer(path / files["replay_buffer"])
+            randomness = learner["random"]  # loading reseeded them
+            torch.set_rng_state(randomness["torch"])
+            np.random.set_state(randomness["numpy"])
+            random.setstate(randomness["python"])
+            model.action_space.np_random.bit_generator.state = randomness["action_space"]
+        model.set_logger(silent_logger())
+        self.model = model
+        # learn() adds the steps already taken back to this: the same total, so the same schedules
+        model.learn(total_timesteps=self.total - model.num_timesteps, callback=self.on_step,
+                    reset_num_timesteps=learner is None)
+        if self.folder is not None:
+            self._finish(model)
+        return model
+
+    def on_step(self, _locals: dict, _globals: dict) -> bool:
+        """SB3's callback after every agent step: finished episodes become history rows, an evaluation
+        when due; False stops learning (the budget is spent, or ``callback`` said so)."""
+        logs = [info["episode_log"] for info in _locals["infos"]]
+        for k, log in enumerate(logs):
+            self.env_steps[k], self.env_cpu[k] = log["steps"], log["cpu"]
+        spent = self.used()
+        for log in logs:
+            if "episode_return" in log and not self._record(log["episode_return"], log["episode_info"], spent):
+                return False
+        if self.folder is not None and self.since_evaluation >= self.checkpoint_every and spent < self.steps:
+            self._evaluate()
+            self.since_evaluation, self.checkpoint_due = 0, True
+        return spent < self.steps
+
+    def _record(self, episode_return: float, info: dict, spent: int) -> bool:
+        """A finished episode as a history row; whether to go on (``callback``'s say)."""
+        improved = episode_return > self.best["fitness"]
+        if improved:
+            self.best.update(fitness=episode_return, info=info)
+        self.rows.append((len(self.rows), episode_return, self.best["fitness"], time.perf_counter() - self.started,
+                          spent, self.cpu()))
+        self.since_evaluation += 1
+        if self.folder is not None:
+            self.folder.append_history(np.array(self.rows[-1:], dtype=HISTORY_DTYPE))
+            if improved:
+                self.folder.write_best(episode_return, None, info, self._replay)
+        history = np.array(self.rows, dtype=HISTORY_DTYPE) if self.callback is not None else None
+        return self.callback is None or self.callback(self.model, history) is not False
+
+    def _evaluate(self) -> None:
+        """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
+        statistics = pickle.dumps(self.agent_env) if self.normalize else None
+        policy = deterministic_return(self.model, self.env_id, self.env_kwargs, statistics)
+        self.evaluations.append((len(self.rows), self.used(), time.perf_counter() - self.started, self.cpu(), policy))
+        self.folder.write_evaluations(self.evaluations)
+
+    def save_checkpoint(self, model) -> None:
+        """The agent's files (named by the episode count), then checkpoint.pkl naming them."""
+        import torch
+
+        folder, tag, files = self.folder, len(self.rows), {}
+        agent, buffer, statistics = CHECKPOINT_FILES
+        writers = {agent: model.save}
+        if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
+            writers[buffer] = model.save_replay_buffer
+        if self.normalize:
+            writers[statistics] = self.agent_env.save
+        for kind, write in writers.items():
+            stem, suffix = kind.split(".")
+            path = folder.path / f"{stem}-{tag}.{suffix}"
+            write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
+            os.replace(f"{path}.tmp", path)
+            files[stem] = path.name
+        randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+                      "action_space": model.action_space.np_random.bit_generator.state}
+        folder.write_checkpoint({"done": len(self.rows), "rows": self.rows, "best": self.best,
+                                 "elapsed": time.perf_counter() - self.started, "cpu": self.cpu(),
+                                 "files": files, "evaluations": self.evaluations,
+                                 "learner": {"total": self.total, "since_evaluation": self.since_evaluation,
+                                             "random": randomness, "envs": self.twins.env_method("state"),
+                                             "returns": self.agent_env.returns.copy() if self.normalize else None}})
+        for name in self.checkpointed.values():  # the checkpoint before is not needed any more
+            if name not in files.values():
+                (folder.path / name).unlink(missing_ok=True)
+        self.checkpointed = files
+
+    def _finish(self, model) -> None:
+        """The final policy evaluated (unless just evaluated) and saved, and the folder's status."""
+        spent = self.used()
+        if not self.evaluations or self.evaluations[-1][0] != len(self.rows):
+            self._evaluate()
+        model.save(self.folder.path / "policy.zip")
+        if self.normalize:
+            self.agent_env.save(str(self.folder.path / "vecnormalize.pkl"))
+        self.folder.write_status(done=len(self.rows), steps=spent, retried=0, finished=spent >= self.steps)
+
+
+def _checkpointing(agent_class: type, run: PerStepRun) -> type:
+    """``agent_class`` checkpointing ``run`` at the start of a rollout when one is due: the learner is
+    whole there, before the rollout's first random draw (gSDE resamples its noise even before SB3's
+    rollout-start callback, which is why this is not a callback)."""
+
+    class Checkpointing(agent_class):
+        def collect_rollouts(self, *args, **kwargs):
+            if run.checkpoint_due:
+                run.save_checkpoint(self)
+                run.checkpoint_due = False
+            return super().collect_rollouts(*args, **kwargs)
+
+    return Checkpointing
 
 
 def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes | None = None) -> float:
