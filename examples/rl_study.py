@@ -192,7 +192,7 @@ def replayable(folder: Path, where: str) -> float:
     """A search's best controller (its best fitness, exactly), or a per-step agent's final policy
     acting deterministically for one episode (its best episode was a sample)."""
     from bsr_gym.optimizers import load_history
-    from bsr_gym.optimizers.per_step import policy_return
+    from bsr_gym.optimizers.twin_episodes import policy_return
 
     return policy_return(folder) if where == "twin" else float(load_history(folder)["best"][-1])
 

@@ -37,7 +37,7 @@ class Mutant:
 MUTANTS = (
     Mutant("running-score-unwrap", "bsr_gym/tasks/articulated.py", "if abs(dd) >= np.pi else 0.0",
            "if abs(dd) >= 10 else 0.0", ("tests/test_per_step.py",), "running_score"),
-    Mutant("resume-in-flight", "optimizers/per_step.py", 'for action in episode["actions"]:',
+    Mutant("resume-in-flight", "optimizers/twin_episodes.py", 'for action in episode["actions"]:',
            'for action in episode["actions"][:-1]:', ("tests/test_per_step.py",), "killed and ppo"),
     Mutant("fall-tilt", "bsr_gym/characters/articulated.py", "fall_tilt_cos: float = 0.5",
            "fall_tilt_cos: float = 0.26", ("tests/test_physics_pins.py",), "tilted"),

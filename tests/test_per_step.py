@@ -335,7 +335,7 @@ def test_a_twins_reward_is_the_increase_of_its_tasks_score_of_the_motion_so_far(
                                             ("sac", {"learning_starts": 100, "buffer_size": 2000, "use_sde": True})])
 def test_an_agents_policy_is_evaluated_deterministically_at_every_checkpoint_without_touching_its_learning(
         tmp_path, agent, options):
-    from bsr_gym.optimizers.per_step import policy_return
+    from bsr_gym.optimizers.twin_episodes import policy_return
 
     steps = 670 * 6
     runs = {every: optimizers.optimize("BSR/MrJelloJumpControl-v0", agent, steps=steps, seed=4, out=tmp_path / str(every),

@@ -1,0 +1,109 @@
+"""A twin's episodes as the per-step driver (optimizers/per_step.py) sees them: logged step by step,
+replayed on a new twin (exact resume), and played by a policy deterministically (its evaluations)."""
+from __future__ import annotations
+
+import copy
+import functools
+import os
+import pickle
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from bsr_gym.optimizers.run_folder import RunFolder
+from bsr_gym.optimizers.sb3 import sb3_agents
+
+
+class EpisodeLog(gym.Wrapper):
+    """Sums each episode's rewards in float64 (SB3 keeps float32), counts simulation steps, and
+    keeps what the episode in flight needs to be replayed on a new twin (:meth:`state`, :meth:`restore`).
+
+    Every step's info gets ``episode_log``: this env's simulation steps and its process's CPU
+    seconds so far, and at an episode's end its return and its info as the twin gave it (before
+    the vector env adds its own keys), so the learner reads them wherever the env runs."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.steps = 0  # simulation steps taken in this env, all episodes
+        self._return = self._episode_steps = 0
+        self._episode: dict | None = None  # the generator's state before the reset, its arguments, the actions since
+
+    def reset(self, **kwargs):
+        generator = getattr(self.unwrapped, "_np_random", None)  # None until first seeded
+        self._episode = {"generator": None if generator is None else copy.deepcopy(generator.bit_generator.state),
+                         "reset": kwargs, "actions": []}
+        self._return = self._episode_steps = 0
+        return self.env.reset(**kwargs)
+
+    def state(self) -> dict:
+        return {"steps": self.steps, "episode": copy.deepcopy(self._episode)}
+
+    def restore(self, state: dict) -> None:
+        """Bring a new twin to where :meth:`state` was taken: the same reset, the same actions."""
+        episode = state["episode"]
+        if episode is not None:
+            if episode["generator"] is not None:
+                bit_generator = getattr(np.random, episode["generator"]["bit_generator"])()
+                bit_generator.state = episode["generator"]
+                self.unwrapped._np_random = np.random.Generator(bit_generator)
+            self.reset(**episode["reset"])
+            for action in episode["actions"]:
+                self.step(action)
+        self.steps = state["steps"]
+
+    def step(self, action):
+        self._episode["actions"].append(np.array(action, copy=True))
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        self._return += float(reward)
+        self.steps += info["steps"] - self._episode_steps
+        self._episode_steps = info["steps"]
+        log = {"steps": self.steps, "cpu": time.process_time()}
+        if terminated or truncated:
+            log.update(episode_return=self._return, episode_info=dict(info))
+        info["episode_log"] = log
+        # float32, as DummyVecEnv stores it: SubprocVecEnv would stack float64, and the agent would learn otherwise
+        return observation, np.float32(reward), terminated, truncated, info
+
+
+def logged_twin(env_id: str, env_kwargs: dict) -> EpisodeLog:
+    """A twin in its :class:`EpisodeLog` (a module-level function: subprocesses unpickle it by name)."""
+    return EpisodeLog(gym.make(env_id, **env_kwargs))
+
+
+def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes | None = None) -> float:
+    """The return of one episode of ``model`` acting deterministically on a twin of its own (reset
+    with seed 0), seeing observations through ``statistics`` (a pickled ``VecNormalize``, as
+    ``vecnormalize.pkl`` holds it, if it learned with one) frozen: the learner's envs and
+    statistics are not touched."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    env = DummyVecEnv([functools.partial(logged_twin, env_id, env_kwargs)])
+    if statistics is not None:
+        frozen = pickle.loads(statistics)  # as VecNormalize.load makes it
+        frozen.set_venv(env)
+        frozen.training, frozen.norm_reward = False, False  # the reward as the task gives it
+        env = frozen
+    env.seed(0)
+    observation, log = env.reset(), {}
+    while "episode_return" not in log:
+        action, _ = model.predict(observation, deterministic=True)
+        observation, _, _, infos = env.step(action)
+        log = infos[0]["episode_log"]
+    env.close()
+    return float(log["episode_return"])
+
+
+def policy_return(folder: str | os.PathLike) -> float:
+    """The return of one episode of a per-step run's final policy (``policy.zip``, and its
+    ``vecnormalize.pkl`` statistics if it learned with ``normalize=True``) acting deterministically
+    on the run's twin: what the run leaves to replay (its best episode was a sample)."""
+    import stable_baselines3
+
+    folder = RunFolder(folder)
+    config = folder.config
+    algorithm = sb3_agents()[config["optimizer"]].algorithm
+    model = getattr(stable_baselines3, algorithm).load(folder.path / "policy.zip", device="cpu")
+    statistics = folder.path / "vecnormalize.pkl"
+    return deterministic_return(model, config["env_id"], config.get("env_kwargs", {}),
+                                statistics.read_bytes() if statistics.is_file() else None)
