@@ -18,9 +18,10 @@ every 48 Hz control step of the per-step twin) by **optimizer** (evolution or gr
 Every run gets the same budget of simulation steps (an evaluation or episode ended by a fall costs
 only the steps it simulated), seeds 0..N-1, one core, and a run folder under ``--out``. Time is
 CPU seconds of the run (history's ``cpu``): on a shared machine the wall clock of a run also
-counts every other job's work. Killed, it
-resumes from its last checkpoint on the next start (searches exactly; SB3 agents from their saved
-agent, replay buffer and normalization statistics, see optimizers/per_step.py).
+counts every other job's work. Killed, it resumes exactly from its last checkpoint on the next
+start: a search from its pickled state, PPO on the BSR vector by replaying its history into a new
+agent (docs/runs.md), an agent on a twin from its saved agent, replay buffer, normalization
+statistics and random states (optimizers/per_step.py).
 
 A finished run leaves a **record** (``--records``, default ``<out>/records``): one small JSON file
 with what the report needs (the best-so-far curve at every improvement, which is the whole curve,

@@ -38,6 +38,9 @@ class Optimizer(ABC):
     name: ClassVar[str] = ""
     batch_size: int = 1
     supports_checkpoint = True  # the driver pickles the optimizer to checkpoint a run
+    # not pickled, but deterministic in its seed and the fitness it is told: a resume makes it anew
+    # and replays the run's history into it (its tell() gets infos with only "steps")
+    resumes_by_replay = False
     needs_infos = False  # True: tell() needs the envs' motion records (the driver asks envs for them)
 
     def __init__(self, problem: Genome | gym.spaces.Box, seed: int = 0, budget: int | None = None,

@@ -90,6 +90,11 @@ def optimize(
     history = np.zeros(budget, dtype=HISTORY_DTYPE)  # grows when a steps budget allows more
     done, used, best, best_info, elapsed_before, cpu_before = 0, 0, -np.inf, {}, 0.0, 0.0
     folder = None
+
+    def new_optimizer() -> Optimizer:
+        return optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget,
+                                                                       **hyperparameters)
+
     if resume:
         if out is None:
             raise ValueError("resume=True needs the run folder as out=")
@@ -108,12 +113,14 @@ def optimize(
             history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
             cpu_before = state.get("cpu", np.nan)  # a checkpoint from before the cpu column: unknown from here on
             used = max(int(history["steps"][done - 1]), 0) if done else 0
+            if opt is None:  # an optimizer that resumes by replay (its checkpoint holds only the history)
+                opt = new_optimizer()
+                replay(opt, history[:done], budget, steps, episode_steps, state["best_x"], out)
             folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
             if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
                 folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
         else:  # a new run, or one killed before its first checkpoint: from the start
-            opt = optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget,
-                                                                          **hyperparameters)
+            opt = new_optimizer()
             if folder is not None:
                 folder.rewrite_history(history[:0])
         if opt.needs_infos and "record_senses" not in (env_kwargs or {}):
@@ -132,16 +139,14 @@ def optimize(
         raise
     start, cpu_start = time.perf_counter() - elapsed_before, time.process_time() - cpu_before
     since_checkpoint = 0
-    resumable = opt.supports_checkpoint
+    resumable = opt.supports_checkpoint or opt.resumes_by_replay
 
     def more() -> bool:
         return used < steps if steps is not None else done < budget
 
     try:
         while more():
-            # an evaluation costs at most episode_steps, so this never overshoots a steps budget by more than one
-            room = -(-(steps - used) // episode_steps) if steps is not None else budget - done
-            batch = opt.ask(min(opt.batch_size, room))
+            batch = opt.ask(min(opt.batch_size, room_left(budget, steps, done, used, episode_steps)))
             fitness, infos = evaluator(batch)
             opt.tell(batch, fitness, infos)
             elapsed = time.perf_counter() - start
@@ -161,9 +166,10 @@ def optimize(
                     folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
                 if (since_checkpoint >= checkpoint_every or not more()) and resumable:
                     try:
-                        folder.write_checkpoint({"optimizer": opt, "done": done, "best": best, "best_info": best_info,
-                                                 "history": history[:done].copy(), "elapsed": elapsed,
-                                                 "cpu": cpu})
+                        pickled = opt if opt.supports_checkpoint else None  # None: resumed by replay
+                        folder.write_checkpoint({"optimizer": pickled, "done": done, "best": best,
+                                                 "best_info": best_info, "best_x": opt.best_x,
+                                                 "history": history[:done].copy(), "elapsed": elapsed, "cpu": cpu})
                     except (pickle.PicklingError, TypeError, AttributeError) as error:  # what pickling raises
                         resumable = False
                         warnings.warn(f"{opt.name} cannot be pickled ({error}); the run goes on and keeps its history "
@@ -186,6 +192,36 @@ def optimize(
         best_fitness=float(opt.best_fitness), best_info=best_info, controller=genome.decode(opt.best_x),
         history=history[:done], seconds=time.perf_counter() - start, retried=retried, hyperparameters=hyperparameters,
     )
+
+
+def room_left(budget: int, steps: int | None, done: int, used: int, episode_steps: int) -> int:
+    """How many evaluations the run may still ask for: an evaluation costs at most ``episode_steps``,
+    so a steps budget is never overshot by more than one."""
+    return -(-(steps - used) // episode_steps) if steps is not None else budget - done
+
+
+def replay(opt: Optimizer, history: np.ndarray, budget: int, steps: int | None, episode_steps: int,
+           best_x: np.ndarray | None, out: str | os.PathLike) -> None:
+    """Bring a new optimizer (``resumes_by_replay``) to where ``history`` left its run: asked as the
+    run asked it, in batches of the same sizes, and told the recorded fitness, without simulating.
+    A replay whose best controller is not the run's (it asked for others: its libraries changed since)
+    is refused."""
+    done = used = 0
+    try:
+        while done < len(history):
+            batch = opt.ask(min(opt.batch_size, room_left(budget, steps, done, used, episode_steps)))
+            told = history[done:done + len(batch)]
+            if len(told) < len(batch):
+                raise ValueError(f"cannot resume {out}: its checkpoint ends inside a batch of {opt.name}")
+            taken = np.diff(np.r_[used, told["steps"]]).astype(int)
+            opt.tell(batch, told["fitness"], [{"steps": int(n)} for n in taken])
+            done, used = done + len(batch), int(told["steps"][-1])
+        if not np.array_equal(opt.best_x, best_x):
+            raise ValueError(f"cannot resume {out}: replayed, {opt.name} asked for other controllers than the run "
+                             "did (was it started with other library versions?); start it again in a new folder")
+    except BaseException:
+        opt.close()
+        raise
 
 
 def make_probe(env_id: str, env_kwargs: dict | None) -> gym.Env:

@@ -4,7 +4,8 @@
       config.json      what was run (env, optimizer, seed, budget, hyperparameters, env kwargs)
       history.csv      one row per evaluation: index, fitness, best, elapsed, steps, cpu  (appended as it goes)
       best.json        the best controller so far: fitness, vector, decoded controller, info
-      checkpoint.pkl   optimizer and driver state every N evaluations, for --resume (with its SHA-256)
+      checkpoint.pkl   optimizer and driver state every N evaluations, for --resume (with its SHA-256;
+                       no optimizer for one that resumes by replaying the history)
       status.json      evaluations done, retried evaluations, finished or not, resumable or not
       evaluations.json per-step agents: the current policy acting deterministically, at every checkpoint
       lock             held (flock) by the process that runs in the folder

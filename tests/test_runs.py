@@ -45,16 +45,18 @@ def test_a_worker_killed_mid_evaluation_is_replaced_and_its_evaluation_rerun():
         evaluator.close()
 
 
-def _train_command(out, budget=160, extra=(), every=20):
-    return [sys.executable, "-m", "bsr_gym.cli", "train", JUMP, "--optimizer", "sa", "--budget", str(budget),
+def _train_command(out, budget=160, extra=(), every=20, optimizer="sa"):
+    return [sys.executable, "-m", "bsr_gym.cli", "train", JUMP, "--optimizer", optimizer, "--budget", str(budget),
             "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint-every", str(every), "--quiet",
             "--no-media", "--env-kwarg", "n_steps=120", *extra]
 
 
-def test_resume_after_kill_9_ends_like_the_uninterrupted_run(tmp_path):
-    reference = optimizers.optimize(JUMP, "sa", budget=160, seed=3, workers=1, env_kwargs=CHEAP)
+@pytest.mark.parametrize("optimizer", ["sa", "ppo"])  # a pickled search; an SB3 agent, resumed by replay
+def test_resume_after_kill_9_ends_like_the_uninterrupted_run(tmp_path, optimizer):
+    reference = optimizers.optimize(JUMP, optimizer, budget=160, seed=3, workers=1, env_kwargs=CHEAP)
     out = tmp_path / "run"
-    process = subprocess.Popen(_train_command(out, every=50), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(_train_command(out, every=50, optimizer=optimizer), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline:  # past a checkpoint, with rows evaluated after it: those must not count twice
         status, history = out / "status.json", out / "history.csv"
@@ -74,8 +76,39 @@ def test_resume_after_kill_9_ends_like_the_uninterrupted_run(tmp_path):
     history = optimizers.RunFolder(out).history()
     np.testing.assert_array_equal(history["fitness"], reference.history["fitness"])
     np.testing.assert_array_equal(history["index"], np.arange(160))
-    assert optimizers.RunFolder(out).best()["fitness"] == reference.best_fitness
+    best = optimizers.RunFolder(out).best()
+    assert best["fitness"] == reference.best_fitness and best["x"] == reference.best_x.tolist()
     assert json.loads((out / "status.json").read_text())["finished"]
+
+
+@pytest.mark.parametrize("agent", ["ppo", "sac", "td3"])
+def test_an_sb3_agent_on_the_one_step_env_resumes_by_replay_bit_for_bit(tmp_path, agent):
+    """SB3's learner is a live thread and does not pickle: a resume makes the agent anew and tells it
+    the run's recorded fitness again, without simulating, which brings it to where the run was."""
+    reference = optimizers.optimize(JUMP, agent, budget=120, seed=4, workers=1, env_kwargs=CHEAP)
+    out = tmp_path / "run"
+    optimizers.optimize(JUMP, agent, budget=120, seed=4, workers=1, env_kwargs=CHEAP, out=out, checkpoint_every=60,
+                        callback=lambda opt, h: len(h) < 90)  # stops past the checkpoint, like a kill
+    state = optimizers.RunFolder(out).checkpoint()
+    assert state["done"] == 60 and state["optimizer"] is None  # the checkpoint holds only the history
+    before = optimizers.load_history(out)[:60]
+    resumed = optimizers.optimize(JUMP, agent, budget=120, seed=4, workers=2, env_kwargs=CHEAP, out=out, resume=True)
+    np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
+    np.testing.assert_array_equal(resumed.best_x, reference.best_x)
+    np.testing.assert_array_equal(resumed.history[:60], before)  # not evaluated again: their times are the first run's
+
+
+def test_a_replay_that_asks_for_other_controllers_is_refused_and_frees_the_folder(tmp_path):
+    out = tmp_path / "run"
+    optimizers.optimize(JUMP, "ppo", budget=60, seed=4, workers=1, env_kwargs=CHEAP, out=out, checkpoint_every=30,
+                        callback=lambda opt, h: len(h) < 40)
+    folder = optimizers.RunFolder(out)
+    state = folder.checkpoint()
+    state["best_x"] = state["best_x"] + 1e-9  # as if the run had asked for another controller than a replay does
+    folder.write_checkpoint(state)
+    for _ in range(2):  # the second try gets the same answer, not "in use"
+        with pytest.raises(ValueError, match="asked for other controllers than the run did"):
+            optimizers.optimize(JUMP, "ppo", budget=60, seed=4, workers=1, env_kwargs=CHEAP, out=out, resume=True)
 
 
 def test_cmaes_resumes_bit_for_bit(tmp_path):
