@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-BLOCK = re.compile(r"(?:<!--\s*(not run|test):(.*?)-->\n)?```(\w*)\n(.*?)```", re.S)
+BLOCK = re.compile(r"(?:<!--\s*(not run|test):([^\n]*?)-->\n)?```(\w*)\n(.*?)```", re.S)  # a marker is one line
 
 
 def blocks():
@@ -45,3 +45,10 @@ def test_code_block(path, mark, note, language, code, tmp_path):
         command = ["bash", "-euo", "pipefail", "-c", code]
     out = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
     assert out.returncode == 0, f"{path.name} block failed:\n{code}\n--- stderr ---\n{out.stderr[-3000:]}"
+
+
+def test_a_marker_is_read_from_the_line_before_its_block_only():
+    text = ("A block that cannot run says so, `<!-- not run: why -->`, in prose.\n\n"
+            "<!-- not run: its own reason -->\n```bash\nexit 1\n```\n\n```python\nprint(1)\n```\n")
+    found = [match.groups() for match in BLOCK.finditer(text)]
+    assert found == [("not run", " its own reason ", "bash", "exit 1\n"), (None, None, "python", "print(1)\n")]
