@@ -297,14 +297,20 @@ class PerStepRun:
         self.checkpointed = files
 
     def _finish(self, model) -> None:
-        """The final policy evaluated (unless just evaluated) and saved, and the folder's status."""
+        """The final policy evaluated (unless just evaluated) and saved, and the folder's status. A run
+        that used its budget drops its last checkpoint's files: it cannot resume, and a replay buffer
+        is the largest file a run writes (SAC's: hundreds of MB)."""
         spent = self.used()
         if not self.evaluations or self.evaluations[-1][0] != len(self.rows):
             self._evaluate()
         model.save(self.folder.path / "policy.zip")
         if self.normalize:
             self.agent_env.save(str(self.folder.path / "vecnormalize.pkl"))
-        self.folder.write_status(done=len(self.rows), steps=spent, retried=0, finished=spent >= self.steps)
+        finished = spent >= self.steps
+        self.folder.write_status(done=len(self.rows), steps=spent, retried=0, finished=finished)
+        if finished:
+            for name in self.checkpointed.values():
+                (self.folder.path / name).unlink(missing_ok=True)
 
 
 def _checkpointing(agent_class: type, run: PerStepRun) -> type:

@@ -227,6 +227,8 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
                                              whole.controller.policy.state_dict().items()):
         assert torch.equal(kept, left_alone), name
     assert optimizers.load_history(killed)["fitness"].tolist() == whole.history["fitness"].tolist()
+    for folder in (killed, tmp_path / "whole"):  # finished: the last checkpoint's agent and buffer are dropped
+        assert not [path.name for kind in ("agent", "replay_buffer", "vecnormalize") for path in folder.glob(f"{kind}-*")]
 
 
 def test_twins_in_subprocesses_give_the_same_run_and_count_their_cpu(tmp_path):
