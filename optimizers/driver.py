@@ -1,6 +1,7 @@
 """``optimize()``: one driver for every optimizer, ours or a plug-in's."""
 from __future__ import annotations
 
+import hashlib
 import os
 import pickle
 import time
@@ -89,6 +90,7 @@ def optimize(
 
     history = np.zeros(budget, dtype=HISTORY_DTYPE)  # grows when a steps budget allows more
     done, used, best, best_info, elapsed_before, cpu_before = 0, 0, -np.inf, {}, 0.0, 0.0
+    asked = ""  # the SHA-256 chain of every controller asked for (optimizers resumed by replay): see replay()
     folder = None
 
     def new_optimizer() -> Optimizer:
@@ -115,7 +117,7 @@ def optimize(
             used = max(int(history["steps"][done - 1]), 0) if done else 0
             if opt is None:  # an optimizer that resumes by replay (its checkpoint holds only the history)
                 opt = new_optimizer()
-                replay(opt, history[:done], budget, steps, episode_steps, state["best_x"], out)
+                asked = replay(opt, history[:done], budget, steps, episode_steps, state["asked"], out)
             folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
             if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
                 folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
@@ -147,6 +149,8 @@ def optimize(
     try:
         while more():
             batch = opt.ask(min(opt.batch_size, room_left(budget, steps, done, used, episode_steps)))
+            if opt.resumes_by_replay:
+                asked = chained(asked, batch)
             fitness, infos = evaluator(batch)
             opt.tell(batch, fitness, infos)
             elapsed = time.perf_counter() - start
@@ -168,7 +172,7 @@ def optimize(
                     try:
                         pickled = opt if opt.supports_checkpoint else None  # None: resumed by replay
                         folder.write_checkpoint({"optimizer": pickled, "done": done, "best": best,
-                                                 "best_info": best_info, "best_x": opt.best_x,
+                                                 "best_info": best_info, "asked": asked,
                                                  "history": history[:done].copy(), "elapsed": elapsed, "cpu": cpu})
                     except (pickle.PicklingError, TypeError, AttributeError) as error:  # what pickling raises
                         resumable = False
@@ -201,27 +205,34 @@ def room_left(budget: int, steps: int | None, done: int, used: int, episode_step
 
 
 def replay(opt: Optimizer, history: np.ndarray, budget: int, steps: int | None, episode_steps: int,
-           best_x: np.ndarray | None, out: str | os.PathLike) -> None:
+           asked: str, out: str | os.PathLike) -> str:
     """Bring a new optimizer (``resumes_by_replay``) to where ``history`` left its run: asked as the
     run asked it, in batches of the same sizes, and told the recorded fitness, without simulating.
-    A replay whose best controller is not the run's (it asked for others: its libraries changed since)
-    is refused."""
-    done = used = 0
+    A replay that asks for other controllers than the run did (the run's chain of them is ``asked``;
+    its libraries changed since) is refused. Returns the chain, for the run to go on with."""
+    done, used, replayed = 0, 0, ""
     try:
         while done < len(history):
             batch = opt.ask(min(opt.batch_size, room_left(budget, steps, done, used, episode_steps)))
+            replayed = chained(replayed, batch)
             told = history[done:done + len(batch)]
             if len(told) < len(batch):
                 raise ValueError(f"cannot resume {out}: its checkpoint ends inside a batch of {opt.name}")
             taken = np.diff(np.r_[used, told["steps"]]).astype(int)
             opt.tell(batch, told["fitness"], [{"steps": int(n)} for n in taken])
             done, used = done + len(batch), int(told["steps"][-1])
-        if not np.array_equal(opt.best_x, best_x):
+        if replayed != asked:
             raise ValueError(f"cannot resume {out}: replayed, {opt.name} asked for other controllers than the run "
                              "did (was it started with other library versions?); start it again in a new folder")
     except BaseException:
         opt.close()
         raise
+    return replayed
+
+
+def chained(digest: str, batch: np.ndarray) -> str:
+    """``digest`` (a SHA-256 chain of controllers, "" for none) extended by ``batch``."""
+    return hashlib.sha256(digest.encode() + np.ascontiguousarray(batch, float).tobytes()).hexdigest()
 
 
 def make_probe(env_id: str, env_kwargs: dict | None) -> gym.Env:

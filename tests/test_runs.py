@@ -104,7 +104,7 @@ def test_a_replay_that_asks_for_other_controllers_is_refused_and_frees_the_folde
                         callback=lambda opt, h: len(h) < 40)
     folder = optimizers.RunFolder(out)
     state = folder.checkpoint()
-    state["best_x"] = state["best_x"] + 1e-9  # as if the run had asked for another controller than a replay does
+    state["asked"] = "0" * 64  # as if the run had asked for other controllers than a replay does
     folder.write_checkpoint(state)
     for _ in range(2):  # the second try gets the same answer, not "in use"
         with pytest.raises(ValueError, match="asked for other controllers than the run did"):
