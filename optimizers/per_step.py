@@ -49,8 +49,6 @@ from bsr_gym.optimizers.sb3 import sb3_agents, silent_logger
 from bsr_gym.optimizers.twin_episodes import deterministic_return, logged_twin
 
 CHECKPOINT_FILES = ("agent.zip", "replay_buffer.pkl", "vecnormalize.pkl")  # each named by the episode count
-
-
 VEC_ENVS = ("dummy", "subproc")  # SB3's DummyVecEnv (the twins in this process) or SubprocVecEnv (one process each)
 
 
@@ -87,8 +85,10 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
              **({"vec_env": vec_env} if vec_env != "dummy" else {}), **hyperparameters}
     config = {"env_id": env_id, "optimizer": optimizer, "seed": seed, "budget": None, "steps": steps,
               "hyperparameters": shown, "env_kwargs": env_kwargs or {}}
-    folder, state = _open_folder(out, config, steps) if resume else (
-        RunFolder.create(out, config) if out is not None else None, None)
+    if resume:
+        folder, state = _open_folder(out, config, steps)
+    else:
+        folder, state = (RunFolder.create(out, config) if out is not None else None), None
     threads, twins = torch.get_num_threads(), None
     try:  # from here on the folder is freed and the twins closed, whatever happens
         make = functools.partial(logged_twin, env_id, env_kwargs or {})
@@ -175,7 +175,7 @@ class PerStepRun:
         folder.rewrite_history(np.array(self.rows, dtype=HISTORY_DTYPE))
         folder.write_evaluations(self.evaluations)
         if resumed and self.rows:
-            folder.write_best(self.best["fitness"], None, self.best["info"], self._replay)
+            folder.write_best(self.best["fitness"], None, self.best["info"], self._how_to_replay)
         # a kill mid-write, or before the checkpoint before was removed, leaves files of no checkpoint
         for kind in CHECKPOINT_FILES:
             stem, suffix = kind.split(".")
@@ -184,7 +184,8 @@ class PerStepRun:
                     path.unlink()
 
     @property
-    def _replay(self) -> dict:
+    def _how_to_replay(self) -> dict:
+        """What best.json gives as the controller: the agent's final policy."""
         return {"algorithm": self.algorithm, "policy": "policy.zip"}
 
     def used(self) -> int:
@@ -255,7 +256,7 @@ class PerStepRun:
         if self.folder is not None:
             self.folder.append_history(np.array(self.rows[-1:], dtype=HISTORY_DTYPE))
             if improved:
-                self.folder.write_best(episode_return, None, info, self._replay)
+                self.folder.write_best(episode_return, None, info, self._how_to_replay)
         history = np.array(self.rows, dtype=HISTORY_DTYPE) if self.callback is not None else None
         return self.callback is None or self.callback(self.model, history) is not False
 
