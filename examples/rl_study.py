@@ -396,12 +396,12 @@ def main() -> None:
         with ProcessPoolExecutor(args.jobs) as pool:
             list(pool.map(run, first))
             # more where a curve is still rising: those methods again at EXTEND x the budget, in their own
-            # folders, after SAC's first seed and before its others
+            # folders, before SAC: a run of minutes is recorded within a session, where a SAC run (hours)
+            # is lost with its folder when a session's machine is not the next one's
             again = [(env_id, label, seed, longer, str(out / f"steps-{longer}"), str(records))
                      for label in args.only for env_id in args.envs
                      if args.extend and extended(records, env_id, label, args.steps, args.seeds) for seed in range(args.seeds)]
-            later = sorted(sac + again, key=lambda job: (0 if job[2] == 0 and job in sac else 1 if job in again else 2,
-                                                        job[2], RUN_ORDER.index(job[1])))
+            later = sorted(sac + again, key=lambda job: (job in sac, job[2], RUN_ORDER.index(job[1])))
             list(pool.map(run, later))
         print(f"{len(jobs) + len(again)} runs in {time.perf_counter() - started:.0f} s")
     report(records, args.steps, args.seeds)
