@@ -39,7 +39,7 @@ import os
 import pickle
 import random
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -292,10 +292,14 @@ class PerStepRun:
                                  "learner": {"total": self.total, "since_evaluation": self.since_evaluation,
                                              "random": randomness, "envs": self.twins.env_method("state"),
                                              "returns": self.agent_env.returns.copy() if self.normalize else None}})
-        for name in self.checkpointed.values():  # the checkpoint before is not needed any more
-            if name not in files.values():
-                (folder.path / name).unlink(missing_ok=True)
+        self._drop_checkpoint_files(keep=files.values())  # the checkpoint before is not needed any more
         self.checkpointed = files
+
+    def _drop_checkpoint_files(self, keep: Iterable[str] = ()) -> None:
+        """The agent files of the last checkpoint, but those named in ``keep``."""
+        for name in self.checkpointed.values():
+            if name not in keep:
+                (self.folder.path / name).unlink(missing_ok=True)
 
     def _finish(self, model) -> None:
         """The final policy evaluated (unless just evaluated) and saved, and the folder's status. A run
@@ -310,8 +314,7 @@ class PerStepRun:
         finished = spent >= self.steps
         self.folder.write_status(done=len(self.rows), steps=spent, retried=0, finished=finished)
         if finished:
-            for name in self.checkpointed.values():
-                (self.folder.path / name).unlink(missing_ok=True)
+            self._drop_checkpoint_files()
 
 
 def _checkpointing(agent_class: type, run: PerStepRun) -> type:
