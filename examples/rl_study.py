@@ -211,18 +211,19 @@ def best_at(history: np.ndarray, budget: int) -> float:
     return float(best_until(history, history["steps"], budget))
 
 
-def verdict(done: dict[str, list[dict]], steps: int, seeds: int) -> list[str]:
+def verdict(done: dict[str, list[dict]], steps: int, seeds: int, methods: tuple[str, ...] = tuple(METHODS)) -> list[str]:
     """The plain statement for one figure: which representation and which optimizer won, by how much,
     and who leads at each smaller budget. ``done``: label -> that method's records. A cell of the
     2 x 2 (representation x optimizer family) is its best method by the mean replayable fitness (what
-    a user keeps: a search's best controller, an agent's final deterministic policy)."""
+    a user keeps: a search's best controller, an agent's final deterministic policy). It is provisional
+    while any of ``methods`` has fewer than ``seeds`` records, none included (a method not run yet)."""
     kept = {label: float(np.mean([r["replayable"] for r in rs])) for label, rs in done.items()}
     if not kept:
         return []
     lines = []
-    partial = [label for label, rs in done.items() if len(rs) < seeds]
+    partial = [f"{label} ({len(done.get(label, []))})" for label in methods if len(done.get(label, [])) < seeds]
     if partial:
-        lines.append(f"Provisional: {', '.join(partial)} {'has' if len(partial) == 1 else 'have'} fewer than {seeds} seeds recorded.")
+        lines.append(f"Provisional: fewer than {seeds} seeds recorded for {', '.join(partial)}.")
 
     def best_of(representation: str | None = None, family: str | None = None) -> tuple[str, float] | None:
         cell = [(label, value) for label, value in kept.items()

@@ -284,7 +284,10 @@ def test_the_study_report_names_the_winner_of_each_comparison_and_the_leader_at_
             "mlp ppo": [record(-1.0, [1_000, 150_000], [0.5, 0.9])] * 3,  # early, and its final policy keeps little
             "linear cmaes": [record(0.5, [1_000], [0.5]), record(0.7, [1_000], [0.7])]}
     lines = "\n".join(study.verdict(done, 2_000_000, 3))
-    assert "Provisional: linear cmaes has fewer than 3 seeds" in lines
+    # a method with no record yet (SAC not run, say) leaves the verdict provisional too
+    assert ("Provisional: fewer than 3 seeds recorded for BSR sphc (0), BSR shc (0), BSR sa (0), BSR ppo (0), "
+            "linear cmaes (2), mlp cmaes (0), mlp sac (0).") in lines
+    assert "Provisional" not in "\n".join(study.verdict(done, 2_000_000, 3, methods=("BSR cmaes", "mlp ppo")))
     assert "Winner: **BSR cmaes** 2.000 against linear cmaes 0.600 (by 1.400, 3.3x)" in lines
     assert "Representation, with RL: not all recorded" in lines
     assert "Optimizer, with neural: **linear cmaes** 0.600 against mlp ppo -1.000 (by 1.600)" in lines
