@@ -25,8 +25,9 @@ run: setup
 	rm -rf $(RUN_OUT)
 	$(BIN)/bsr-gym train BSR/MrJelloJump-v0 --optimizer cmaes --budget 6000 --seed 0 --out $(RUN_OUT)
 
+# One pytest worker per core (pytest-xdist), at most 4; the Ray tests share one (--dist loadgroup).
 test: setup
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --maxprocesses 4 --dist loadgroup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_mr_jello.py

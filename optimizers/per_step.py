@@ -45,7 +45,7 @@ import numpy as np
 
 from bsr_gym.optimizers.result import Result
 from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run
-from bsr_gym.optimizers.sb3 import sb3_agents, silent_logger
+from bsr_gym.optimizers.sb3 import one_torch_thread, sb3_agents, silent_logger
 from bsr_gym.optimizers.twin_episodes import deterministic_return, logged_twin
 
 CHECKPOINT_FILES = ("agent.zip", "replay_buffer.pkl", "vecnormalize.pkl")  # each named by the episode count
@@ -65,7 +65,6 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     process of its own (SB3's ``SubprocVecEnv``, as rl-baselines3-zoo's ``--vec-env subproc``), so
     stepping them uses more cores; the run is the same, bit for bit, and its CPU time counts theirs.
     """
-    import torch
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from bsr_gym.envs import policy_env
@@ -89,16 +88,15 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         folder, state = _open_folder(out, config, steps)
     else:
         folder, state = (RunFolder.create(out, config) if out is not None else None), None
-    threads, twins = torch.get_num_threads(), None
+    twins = None
     try:  # from here on the folder is freed and the twins closed, whatever happens
         make = functools.partial(logged_twin, env_id, env_kwargs or {})
         twins = (SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)([make] * int(n_envs))
         run = PerStepRun(env_id, env_kwargs or {}, steps, twins, folder, state, algorithm=algorithm,
                          normalize=normalize, checkpoint_every=int(checkpoint_every), callback=callback)
-        torch.set_num_threads(1)
-        model = run.learn(settings, seed)
+        with one_torch_thread():
+            model = run.learn(settings, seed)
     finally:
-        torch.set_num_threads(threads)
         if twins is not None:
             twins.close()
         if folder is not None:

@@ -4,8 +4,8 @@ SB3 drives its own loop (``model.learn``), so it runs in a background thread aga
 whose ``step_wait`` hands the agent's actions to :meth:`ask` and waits for :meth:`tell` to bring
 the rewards back. Every env step is one evaluation, so the budget in evaluations is the budget
 in env steps, and the agent's evaluations go through the same driver, workers and history as
-every other optimizer. The learner thread and the caller never run at the same time, so a seed
-gives the same run.
+every other optimizer. The learner thread and the caller never run at the same time, and torch
+runs on one thread (:func:`one_torch_thread`), so a seed gives the same run on every machine.
 
 The observation is the env's constant zero: on a one-step env the policy is in effect a
 learned search distribution over controllers. Defaults chosen for that setting (all overridable
@@ -14,9 +14,11 @@ as keywords): small networks, ``log_std_init=-1`` for PPO (an initial spread of 
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import queue
 import threading
+from collections.abc import Iterator
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -33,6 +35,24 @@ def silent_logger():
     from stable_baselines3.common.logger import Logger
 
     return Logger(folder=None, output_formats=[])
+
+
+@contextlib.contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Torch on one intra-op thread while an agent learns or acts, then as it was. The order of
+    torch's sums, so an agent's result, depends on its thread count (PPO's initial weights moved
+    by up to 3e-7 between 1 and 3 threads, and its fitnesses with them), which defaults to the
+    machine's cores: on one thread a seed gives the same run on every machine. A second thread buys
+    little (SAC's 400-300 networks: 27.6 ms an agent step on one, 21.1 ms on two at 41.4 ms of CPU,
+    benchmarks/bench_agent_cost.py), and parallel runs fill the cores better."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 class _Stopped(Exception):
@@ -108,7 +128,8 @@ class SB3Agent(Optimizer):
         settings = copy.deepcopy({**self.defaults, **hp})  # SB3 edits policy_kwargs in place
         settings.update(self.algorithm_settings(settings, budget))
         cls = getattr(stable_baselines3, self.algorithm)
-        self.model = cls("MlpPolicy", env, seed=self.seed, device="cpu", verbose=0, **settings)
+        with one_torch_thread():  # the initial weights too (orthogonal, by a QR decomposition)
+            self.model = cls("MlpPolicy", env, seed=self.seed, device="cpu", verbose=0, **settings)
         self.model.set_logger(silent_logger())
         self._total = int(budget) if budget else 10**9
         self._thread: threading.Thread | None = None
@@ -123,7 +144,8 @@ class SB3Agent(Optimizer):
 
     def _learn(self) -> None:
         try:
-            self.model.learn(total_timesteps=self._total)
+            with one_torch_thread():
+                self.model.learn(total_timesteps=self._total)
         except _Stopped:
             pass
         except BaseException as error:  # surfaced to the caller by ask()
@@ -153,7 +175,8 @@ class SB3Agent(Optimizer):
             # learning is over (budget reached): keep sampling the final policy
             zeros = np.zeros((self.batch_size, 1), np.float32)
             self._requests.put(_FINISHED)
-            return np.clip(self.model.predict(zeros, deterministic=False)[0], -1, 1).astype(float)
+            with one_torch_thread():
+                return np.clip(self.model.predict(zeros, deterministic=False)[0], -1, 1).astype(float)
         return actions
 
     def update(self, x: np.ndarray, fitness: np.ndarray, infos: list[dict]) -> None:

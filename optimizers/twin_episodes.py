@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 
 from bsr_gym.optimizers.run_folder import RunFolder
-from bsr_gym.optimizers.sb3 import sb3_agents
+from bsr_gym.optimizers.sb3 import one_torch_thread, sb3_agents
 
 
 class EpisodeLog(gym.Wrapper):
@@ -105,5 +105,6 @@ def policy_return(folder: str | os.PathLike) -> float:
     algorithm = sb3_agents()[config["optimizer"]].algorithm
     model = getattr(stable_baselines3, algorithm).load(folder.path / "policy.zip", device="cpu")
     statistics = folder.path / "vecnormalize.pkl"
-    return deterministic_return(model, config["env_id"], config.get("env_kwargs", {}),
-                                statistics.read_bytes() if statistics.is_file() else None)
+    with one_torch_thread():  # as the run evaluated its policies
+        return deterministic_return(model, config["env_id"], config.get("env_kwargs", {}),
+                                    statistics.read_bytes() if statistics.is_file() else None)

@@ -13,6 +13,8 @@ from bsr_gym.optimizers.ray_evaluation import RayEvaluator
 
 from .conftest import evaluate_killing_a_worker
 
+pytestmark = pytest.mark.xdist_group("ray")  # one pytest worker starts the local Ray clusters, one at a time
+
 JUMP = "BSR/MrJelloJump-v0"
 REX_SCENARIOS = {"n_steps": 120, "scenarios": [{"horizon": 0.4}, {"start_speed": 0.3, "start_direction": 90.0},
                                                 {"pushes": [{"time": 0.2, "velocity": [0.3, 0.0, 0.0]}]}],

@@ -55,6 +55,30 @@ def test_worker_count_does_not_change_the_result(tmp_path):
     np.testing.assert_array_equal(optimizers.load_history(tmp_path)["fitness"], parallel.history["fitness"])
 
 
+
+# an SB3 agent on the one-step env and on a twin; PPO's one-step fitnesses moved by 1e-11 between
+# 1 and 2 torch threads (its initial weights by 3e-7) before the agents ran on one thread
+AGENT_RUNS = {"ppo one-step": ("BSR/MrJelloJump-v0", "ppo", {"budget": 160, "workers": 1, "env_kwargs": {"n_steps": 120}}),
+              "sac one-step": ("BSR/MrJelloJump-v0", "sac", {"budget": 120, "workers": 1, "env_kwargs": {"n_steps": 120}}),
+              "ppo per-step": ("BSR/MrJelloJumpControl-v0", "ppo", {"steps": 96 * 40, "n_steps": 64, "batch_size": 32,
+                                                                    "env_kwargs": {"n_steps": 96}})}
+
+
+@pytest.mark.parametrize("run", AGENT_RUNS)
+def test_an_agent_s_result_does_not_depend_on_torch_s_thread_count(run):
+    """torch defaults to one thread per core, so without this a seed's run would differ between machines."""
+    torch = pytest.importorskip("torch")
+    env_id, agent, kwargs = AGENT_RUNS[run]
+    threads, runs = torch.get_num_threads(), []
+    try:
+        for count in (1, 3):
+            torch.set_num_threads(count)
+            runs.append(optimizers.optimize(env_id, agent, seed=3, **kwargs).history["fitness"])
+            assert torch.get_num_threads() == count  # the caller's setting is given back
+    finally:
+        torch.set_num_threads(threads)
+    np.testing.assert_array_equal(runs[0], runs[1])
+
 # SA's temperatures are in fitness units; this jump's fitnesses are centimetres, so it starts cooler
 BEAT_RANDOM = {"shc": {}, "sa": {"t_init": 1e-3, "t_final": 1e-5}, "sphc": {"initial": 30, "population": 10},
                "sphc-random": {"population": 10}, "cmaes": {}}

@@ -18,6 +18,7 @@ JUMP = "BSR/MrJelloJump-v0"
 CHEAP = {"n_steps": 120}
 
 
+@pytest.mark.xdist_group("ray")  # local Ray clusters one at a time, with tests/test_cluster.py's
 def test_same_result_for_one_two_workers_and_ray():
     ray = pytest.importorskip("ray")
     kwargs = dict(budget=24, seed=5, env_kwargs=CHEAP, batch_size=6, initial=12, population=4)
