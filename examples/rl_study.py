@@ -170,22 +170,23 @@ def run(job: tuple) -> str:
         return str(record)
     _, _, optimizer, where, hyperparameters = METHODS[label]
     description = {"env_id": env_id, "method": label, "seed": seed, "steps_budget": steps}
-    if optimizers.RunFolder(folder).finished:
-        recorded(folder, where, record, description)
-        return str(record)
-    run_on, env_kwargs = target(env_id, where)
     started = time.perf_counter()
+    # one run's fault, or its record's, stops that run, not the study, and is said at once (the
+    # pool hands results back in order, hours later); its folder stays resumable, and a finished
+    # folder is recorded at the next start
     try:
-        result = optimizers.optimize(run_on, optimizer, steps=steps, seed=seed, workers=1, out=folder,
-                                     resume=(folder / "config.json").exists(), env_kwargs=env_kwargs or None,
-                                     checkpoint_every=100, **made(hyperparameters))
-    except Exception as error:  # one run's fault stops that run, not the study; its folder stays resumable
+        if not optimizers.RunFolder(folder).finished:
+            run_on, env_kwargs = target(env_id, where)
+            result = optimizers.optimize(run_on, optimizer, steps=steps, seed=seed, workers=1, out=folder,
+                                         resume=(folder / "config.json").exists(), env_kwargs=env_kwargs or None,
+                                         checkpoint_every=100, **made(hyperparameters))
+            print(f"{env_id} {label} seed {seed}: best {result.best_fitness:.3f} in "
+                  f"{time.perf_counter() - started:.0f} s", flush=True)
+        recorded(folder, where, record, description)
+    except Exception as error:
         print(f"{env_id} {label} seed {seed}: FAILED after {time.perf_counter() - started:.0f} s: {error!r}",
               flush=True)
         return str(folder)
-    print(f"{env_id} {label} seed {seed}: best {result.best_fitness:.3f} in {time.perf_counter() - started:.0f} s",
-          flush=True)
-    recorded(folder, where, record, description)
     return str(record)
 
 

@@ -247,6 +247,36 @@ def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_pat
     assert not list(records.rglob("*.part"))
 
 
+
+def test_a_study_run_whose_record_fails_says_so_at_once_and_is_recorded_at_the_next_start(tmp_path, capsys,
+                                                                                        monkeypatch):
+    """A finished run whose record cannot be written (session 19: an import failed in the record's
+    code) is reported in its own line when it happens, not when the pool reaches it, and is not
+    run again: the next start records its finished folder."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    out, records = tmp_path / "runs", tmp_path / "records"
+    job = (JUMP, "BSR shc", 0, 3000, str(out), str(records))
+
+    def broken(folder, where):
+        raise ImportError("cannot import name 'policy_return'")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(study, "replayable", broken)
+        assert study.run(job) == str(study.folder_of(out, JUMP, "BSR shc", 0))
+    said = capsys.readouterr().out
+    assert "BSR shc seed 0: best" in said and "BSR shc seed 0: FAILED after" in said and "policy_return" in said
+    folder = study.folder_of(out, JUMP, "BSR shc", 0)
+    assert optimizers.RunFolder(folder).finished and not list(records.rglob("*.json"))
+    history = (folder / "history.csv").read_bytes()
+    record = Path(study.run(job))
+    assert record.is_file() and (folder / "history.csv").read_bytes() == history  # recorded, not run again
+    assert json.loads(record.read_text())["replayable"] == optimizers.load_history(folder)["best"][-1]
+
 def test_closing_the_workers_stops_them_at_once_even_mid_batch():
     """A Ctrl-C lands mid-batch; the driver then closes the evaluator, which must not wait for the
     workers' running evaluations (waiting on an interrupted pool can hang for good)."""
