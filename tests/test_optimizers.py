@@ -55,7 +55,6 @@ def test_worker_count_does_not_change_the_result(tmp_path):
     np.testing.assert_array_equal(optimizers.load_history(tmp_path)["fitness"], parallel.history["fitness"])
 
 
-
 # an SB3 agent on the one-step env and on a twin; PPO's one-step fitnesses moved by 1e-11 between
 # 1 and 2 torch threads (its initial weights by 3e-7) before the agents ran on one thread
 AGENT_RUNS = {"ppo one-step": ("BSR/MrJelloJump-v0", "ppo", {"budget": 160, "workers": 1, "env_kwargs": {"n_steps": 120}}),
@@ -78,6 +77,7 @@ def test_an_agent_s_result_does_not_depend_on_torch_s_thread_count(run):
     finally:
         torch.set_num_threads(threads)
     np.testing.assert_array_equal(runs[0], runs[1])
+
 
 # SA's temperatures are in fitness units; this jump's fitnesses are centimetres, so it starts cooler
 BEAT_RANDOM = {"shc": {}, "sa": {"t_init": 1e-3, "t_final": 1e-5}, "sphc": {"initial": 30, "population": 10},

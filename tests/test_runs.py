@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -218,15 +219,20 @@ def test_cli_warm_start_from_a_shipped_controller(tmp_path):
     assert out.returncode == 2 and "found with controller='time'; this run has controller='sensor'" in out.stderr, out.stderr
 
 
-def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_path):
-    """examples/rl_study.py: the record of a finished run draws the run's best-so-far curve exactly
-    (only the rows where it changes are kept), and a run whose record exists is not run again."""
+def _rl_study():
+    """examples/rl_study.py as a module (a script of the repository, not of the package)."""
     import importlib.util
-    from pathlib import Path
 
     spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
     study = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(study)
+    return study
+
+
+def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_path):
+    """examples/rl_study.py: the record of a finished run draws the run's best-so-far curve exactly
+    (only the rows where it changes are kept), and a run whose record exists is not run again."""
+    study = _rl_study()
     out, records = tmp_path / "runs", tmp_path / "records"
     job = (JUMP, "BSR cmaes", 0, 6000, str(out), str(records))
     record = Path(study.run(job))
@@ -247,18 +253,12 @@ def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_pat
     assert not list(records.rglob("*.part"))
 
 
-
 def test_a_study_run_whose_record_fails_says_so_at_once_and_is_recorded_at_the_next_start(tmp_path, capsys,
                                                                                         monkeypatch):
     """A finished run whose record cannot be written (session 19: an import failed in the record's
     code) is reported in its own line when it happens, not when the pool reaches it, and is not
     run again: the next start records its finished folder."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
+    study = _rl_study()
     out, records = tmp_path / "runs", tmp_path / "records"
     job = (JUMP, "BSR shc", 0, 3000, str(out), str(records))
 
@@ -300,12 +300,7 @@ def test_closing_the_workers_stops_them_at_once_even_mid_batch():
 def test_the_study_report_names_the_winner_of_each_comparison_and_the_leader_at_each_budget():
     """examples/rl_study.py's verdict reads only records: the 2 x 2 cells by mean replayable fitness,
     and the best-so-far leader at each budget (which changes when a slow starter overtakes)."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
+    study = _rl_study()
 
     def record(replayable, steps, best):
         return {"replayable": replayable, "history": {"index": list(range(len(steps))), "best": best,
@@ -329,12 +324,7 @@ def test_the_study_runs_again_longer_what_was_still_rising_and_reports_the_rest_
     """More budget where a curve is still rising: a method whose best so far rose over 10 % in the
     budget's second half runs again at 5x it, unless that costs over 2 CPU hours a run (then its
     result is a lower bound, ‡); one that had stopped rising stands in with its runs (†)."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
+    study = _rl_study()
     env_id, short, long = "BSR/RexWalk-v0", 2_000_000, 10_000_000
 
     def write(label, steps, best, cpu, budget=short):
