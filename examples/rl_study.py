@@ -38,6 +38,9 @@ Hyperparameters of PPO and SAC on the twins: rl-baselines3-zoo's tuned PyBullet 
 settings (hyperparams/ppo.yml and sac.yml, ``AntBulletEnv-v0``: a quadruped in PyBullet, the
 closest published task to these figures), with ``n_envs`` and normalization as there. The
 searches keep their defaults (the paper's settings; CMA-ES pycma's).
+
+Three files: this one runs the study; ``rl_study_methods.py`` says what it compares (figures, methods,
+hyperparameters, budgets); ``rl_study_report.py`` reads the records and writes the report.
 """
 from __future__ import annotations
 
@@ -50,37 +53,8 @@ from pathlib import Path
 
 import numpy as np
 
-ENVS = ("BSR/RexWalk-v0", "BSR/MrJelloJump-v0", "BSR/BobBiped-v0")
-STEPS = 2_000_000
-SEEDS = 3
-
-# rl-baselines3-zoo, hyperparams/ppo.yml, AntBulletEnv-v0 (<<: *pybullet-defaults, log_std_init=-1)
-ZOO_PPO = {"normalize": True, "n_envs": 16, "batch_size": 128, "n_steps": 512, "gamma": 0.99, "gae_lambda": 0.9,
-           "n_epochs": 20, "ent_coef": 0.0, "sde_sample_freq": 4, "max_grad_norm": 0.5, "vf_coef": 0.5,
-           "learning_rate": 3e-5, "use_sde": True, "clip_range": 0.4,
-           "policy_kwargs": {"log_std_init": -1, "ortho_init": False, "activation_fn": "relu",
-                             "net_arch": {"pi": [256, 256], "vf": [256, 256]}}}
-# rl-baselines3-zoo, hyperparams/sac.yml, AntBulletEnv-v0 (<<: *pybullet-defaults)
-ZOO_SAC = {"learning_rate": 7.3e-4, "buffer_size": 300_000, "batch_size": 256, "ent_coef": "auto", "gamma": 0.98,
-           "tau": 0.02, "train_freq": 8, "gradient_steps": 8, "learning_starts": 10_000, "use_sde": True,
-           "policy_kwargs": {"log_std_init": -3, "net_arch": [400, 300]}}
-
-# label -> (representation, optimizer family, optimizer, where it runs, hyperparameters)
-METHODS = {
-    "BSR cmaes": ("BSR", "evolution", "cmaes", "one-step", {}),
-    "BSR sphc": ("BSR", "evolution", "sphc", "one-step", {}),
-    "BSR shc": ("BSR", "evolution", "shc", "one-step", {}),
-    "BSR sa": ("BSR", "evolution", "sa", "one-step", {}),
-    "BSR ppo": ("BSR", "RL", "ppo", "one-step", {}),
-    "linear cmaes": ("neural", "evolution", "cmaes", "linear", {}),
-    "mlp cmaes": ("neural", "evolution", "cmaes", "mlp", {}),
-    "mlp ppo": ("neural", "RL", "ppo", "twin", ZOO_PPO),
-    "mlp sac": ("neural", "RL", "sac", "twin", ZOO_SAC),
-}
-
-
-RUN_ORDER = ("BSR cmaes", "mlp cmaes", "mlp ppo", "BSR ppo", "linear cmaes", "BSR sphc", "BSR shc", "BSR sa", "mlp sac")
-assert sorted(RUN_ORDER) == sorted(METHODS)
+from rl_study_methods import ENVS, EXTEND, METHODS, RUN_ORDER, SEEDS, STEPS, folder_of, record_of
+from rl_study_report import extended, report
 
 
 def made(hyperparameters: dict) -> dict:
@@ -106,15 +80,6 @@ def target(env_id: str, where: str) -> tuple[str, dict]:
     return bsr_gym.envs.policy_env(env_id), {"policy": where}
 
 
-def folder_of(out: Path, env_id: str, label: str, seed: int) -> Path:
-    return out / env_id.split("/")[1] / f"{label.replace(' ', '-')}-{seed}"
-
-
-def record_of(records: Path, env_id: str, label: str, seed: int, steps: int) -> Path:
-    """Where a run's record is: by budget, so a smoke-sized run never stands for a full one."""
-    return records / f"steps-{steps}" / env_id.split("/")[1] / f"{label.replace(' ', '-')}-{seed}.json"
-
-
 def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     """Write a finished run's record: the history rows where the best so far changed, and the last
     (the best-so-far curve exactly, a few hundred rows at most), and its replayable fitness."""
@@ -134,29 +99,6 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     partial = path.with_suffix(".part")
     partial.write_text(json.dumps(record, indent=1))
     os.replace(partial, path)  # a record is whole or absent, whenever the study is killed
-
-
-def history_of(record: dict) -> np.ndarray:
-    """A record's curve as the structured history the plots take."""
-    columns = record["history"]
-    names = dict.fromkeys((*columns, "cpu"))
-    history = np.full(len(columns["best"]), np.nan, dtype=[(name, float) for name in names])
-    for name, values in columns.items():  # a record from before the cpu column: cpu nan
-        history[name] = values
-    return history
-
-
-def policy_curve(record: dict, label: str) -> np.ndarray | None:
-    """The return of the policy a run would leave, against its steps, as a history whose ``best``
-    is that return: a search's best controller so far (its best so far), an agent's current
-    policy acting deterministically (None for an agent's record from before these were kept)."""
-    if METHODS[label][3] != "twin":
-        return history_of(record)
-    policy = record.get("policy") or {}
-    if not policy.get("return"):
-        return None
-    return history_of({"history": {"index": policy["episodes"], "best": policy["return"], "elapsed": policy["elapsed"],
-                                   "steps": policy["steps"], "cpu": policy["cpu"]}})
 
 
 def run(job: tuple) -> str:
@@ -197,169 +139,6 @@ def replayable(folder: Path, where: str) -> float:
     from bsr_gym.optimizers.twin_episodes import policy_return
 
     return policy_return(folder) if where == "twin" else float(load_history(folder)["best"][-1])
-
-
-BUDGETS = (100_000, 200_000, 500_000, 1_000_000, 2_000_000, 5_000_000, 10_000_000)  # where the report asks who leads
-RISING = 0.1  # a method whose best so far rose more than this share in the budget's second half is still learning
-EXTEND = 5  # a method still rising at the budget runs again, from the start, at 5x it (its own run folders)
-EXTEND_CPU_HOURS = 2.0  # unless such a run would cost more than this (SAC: about 16 CPU hours at 10,000,000 steps)
-
-
-def best_at(history: np.ndarray, budget: int) -> float:
-    """The best fitness found within ``budget`` simulation steps (nan before the first evaluation)."""
-    from bsr_gym.optimizers.plots import best_until
-
-    return float(best_until(history, history["steps"], budget))
-
-
-def verdict(done: dict[str, list[dict]], steps: int, seeds: int, methods: tuple[str, ...] = tuple(METHODS)) -> list[str]:
-    """The plain statement for one figure: which representation and which optimizer won, by how much,
-    and who leads at each smaller budget. ``done``: label -> that method's records. A cell of the
-    2 x 2 (representation x optimizer family) is its best method by the mean replayable fitness (what
-    a user keeps: a search's best controller, an agent's final deterministic policy). It is provisional
-    while any of ``methods`` has fewer than ``seeds`` records, none included (a method not run yet)."""
-    kept = {label: float(np.mean([r["replayable"] for r in rs])) for label, rs in done.items()}
-    if not kept:
-        return []
-    lines = []
-    partial = [f"{label} ({len(done.get(label, []))})" for label in methods if len(done.get(label, [])) < seeds]
-    if partial:
-        lines.append(f"Provisional: fewer than {seeds} seeds recorded for {', '.join(partial)}.")
-
-    def best_of(representation: str | None = None, family: str | None = None) -> tuple[str, float] | None:
-        cell = [(label, value) for label, value in kept.items()
-                if representation in (None, METHODS[label][0]) and family in (None, METHODS[label][1])]
-        return max(cell, key=lambda item: item[1], default=None)
-
-    def margin(a: tuple[str, float], b: tuple[str, float]) -> str:
-        ratio = f", {a[1] / b[1]:.1f}x" if a[1] > 0 and b[1] > 0 else ""
-        return f"**{a[0]}** {a[1]:.3f} against {b[0]} {b[1]:.3f} (by {a[1] - b[1]:.3f}{ratio})"
-
-    def compare(what: str, key: str, values: tuple[str, str], within: str, among: tuple[str, ...]) -> None:
-        for other in among:
-            first, second = (best_of(**{key: v, within: other}) for v in values)
-            if first and second:
-                a, b = sorted((first, second), key=lambda item: -item[1])
-                lines.append(f"- {what}, with {other}: {margin(a, b)}")
-            else:
-                lines.append(f"- {what}, with {other}: not all recorded")
-
-    overall = sorted(kept.items(), key=lambda item: -item[1])
-    lines.append(f"- Winner: {margin(overall[0], overall[1]) if len(overall) > 1 else overall[0][0]}")
-    compare("Representation", "representation", ("BSR", "neural"), "family", ("evolution", "RL"))
-    compare("Optimizer", "family", ("evolution", "RL"), "representation", ("BSR", "neural"))
-    leaders = []
-    for budget in (b for b in BUDGETS if b <= steps):
-        at = {label: np.mean([best_at(history_of(r), budget) for r in rs]) for label, rs in done.items()}
-        at = {label: v for label, v in at.items() if np.isfinite(v)}
-        if at:
-            label = max(at, key=at.get)
-            leaders.append(f"{budget:,}: {label} ({at[label]:.3f})")
-    if leaders:
-        lines.append(f"- Best so far (mean over seeds) leads at each budget: {'; '.join(leaders)}")
-    rising = [f"{label} ({rise[0]:.3f} at {steps // 2:,}, {rise[1]:.3f} at {steps:,})"
-              for label, rs in done.items() if (rise := still_rising(rs, steps))]
-    lines.append(f"- Still rising (best so far up more than {RISING:.0%} in the second half of the budget): "
-                 f"{'; '.join(rising) or 'none'}")
-    return lines
-
-
-def still_rising(runs: list[dict], steps: int) -> tuple[float, float] | None:
-    """(best so far at half the budget, at the budget), means over seeds, when it rose more than
-    ``RISING`` of the final value in between; None when it did not (or a run is not past half)."""
-    half, end = (float(np.mean([best_at(history_of(r), b) for r in runs])) for b in (steps // 2, steps))
-    return (half, end) if end - half > RISING * abs(end) else None  # False for nan
-
-
-def extended(records: Path, env_id: str, label: str, steps: int, seeds: int) -> bool:
-    """Whether ``label`` on ``env_id`` runs again at ``EXTEND`` x ``steps``: every seed is recorded at
-    ``steps``, its best so far was still rising there, and a run EXTEND times as long would cost at most
-    ``EXTEND_CPU_HOURS`` (from its own CPU time)."""
-    paths = [record_of(records, env_id, label, seed, steps) for seed in range(seeds)]
-    if not all(path.is_file() for path in paths):
-        return False
-    runs = [json.loads(path.read_text()) for path in paths]
-    cpu = np.mean([history_of(r)["cpu"][-1] for r in runs])  # nan for records from before the cpu column
-    return still_rising(runs, steps) is not None and EXTEND * cpu <= EXTEND_CPU_HOURS * 3600
-
-
-def report(records: Path, steps: int, seeds: int, base: int | None = None) -> None:
-    """The table (``table.md``) and the curves of every recorded run of a budget, beside their records.
-
-    ``base``: ``steps`` is the extension of the ``base`` budget, so a method not run again (it had
-    stopped rising at ``base``, or a longer run costs too much) stands in with its ``base`` runs."""
-    import gymnasium as gym
-
-    import bsr_gym  # noqa: F401
-    from bsr_gym.optimizers import plots
-
-    lines = [f"Budget: {steps:,} simulation steps per run; fitness over the recorded seeds: mean [min, max].", ""]
-    recorded = []  # every record of this budget the tables read (not the stand-ins)
-    summary = {label: {} for label in METHODS}  # label -> env id -> its cell in the table of every figure
-    for env_id in ENVS:
-        env = gym.make(env_id)
-        per_evaluation = env.unwrapped.n_steps
-        env.close()
-        lines += [f"### {env_id} (a full evaluation: {per_evaluation} steps)", "",
-                  "| method | representation | optimizer | seeds done | best | replayable | CPU (s) | wall (s) |",
-                  "|---|---|---|---|---|---|---|---|"]
-        groups, by_label, marks = {}, {}, set()
-        for label, (representation, family, _, _, _) in METHODS.items():
-            paths = [record_of(records, env_id, label, s, steps) for s in range(seeds)]
-            done = [json.loads(p.read_text()) for p in paths if p.is_file()]
-            shown = label
-            if not done and base is not None and not extended(records, env_id, label, base, seeds):
-                done = [json.loads(p.read_text()) for s in range(seeds)
-                        if (p := record_of(records, env_id, label, s, base)).is_file()]
-                if done:
-                    mark = "‡" if still_rising(done, base) else "†"  # ‡: still rising, too costly to run again
-                    shown = f"{label} {mark}"
-                    marks.add(mark)
-            if not done:
-                lines.append(f"| {label} | {representation} | {family} | 0 | | | | |")
-                continue
-            histories = [history_of(r) for r in done]
-            groups[label], by_label[label] = histories, done
-            recorded += done if shown == label else []
-            best = np.array([h["best"][-1] for h in histories])
-            kept = np.array([r["replayable"] for r in done])
-            wall = np.mean([h["elapsed"][-1] for h in histories])
-            cpu = np.mean([h["cpu"][-1] for h in histories])  # nan for a record without the cpu column
-            lines.append(f"| {shown} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
-                         f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
-                         f"{kept.max():.3f}] | {cpu:.0f} | {wall:.0f} |")
-            summary[label][env_id] = f"{kept.mean():.3f}{shown[len(label):]}" + (f" ({len(done)} of {seeds})" if len(done) < seeds else "")
-        notes = {"†": f"† not run at {steps:,}: its best so far had stopped rising at {base:,}, so its {base:,}-step "
-                      "runs stand in (holding their last value)",
-                 "‡": f"‡ still rising at {base:,}, not run again (a run of {steps:,} steps would cost over "
-                      f"{EXTEND_CPU_HOURS:g} CPU hours): its {base:,}-step result is a lower bound"} if marks else {}
-        lines += [""] + [notes[mark] for mark in sorted(marks)] + ["", *verdict(by_label, steps, seeds), ""]
-        if groups:
-            name = env_id.split("/")[1]
-            plots.spread(groups, records / f"steps-{steps}" / f"steps_{name}.png", title=f"{env_id}: best so far against steps",
-                         per_evaluation=per_evaluation)
-            # the machine is shared: CPU seconds, which other work does not inflate, are the time axis
-            timed = {label: hs for label, hs in groups.items() if all(np.isfinite(h["cpu"][-1]) for h in hs)}
-            if timed:
-                plots.spread(timed, records / f"steps-{steps}" / f"cpu_{name}.png",
-                             title=f"{env_id}: best so far against CPU time (one core)", cpu_time=True)
-            # what each run would leave if it stopped there: RL's deterministic policy, a search's best controller
-            left = {label: [policy_curve(r, label) for r in rs] for label, rs in by_label.items()}
-            left = {label: curves for label, curves in left.items() if all(c is not None for c in curves)}
-            plots.spread(left, records / f"steps-{steps}" / f"policy_{name}.png", per_evaluation=per_evaluation,
-                         title=f"{env_id}: the policy a run leaves (agents: deterministic)",
-                         ylabel="return of the policy left")
-    cpu = sum(r["history"].get("cpu", [np.nan])[-1] for r in recorded)
-    wall = sum(r["history"]["elapsed"][-1] for r in recorded)
-    overview = ["", "Every figure at once: the replayable fitness (a search's best controller, an agent's final policy "
-                "acting deterministically), mean over seeds:", "",
-                "| method | " + " | ".join(e.split("/")[1] for e in ENVS) + " |", "|---" * (len(ENVS) + 1) + "|",
-                *[f"| {label} | " + " | ".join(cells.get(e, "") for e in ENVS) + " |" for label, cells in summary.items()]]
-    lines[1:1] = [f"Recorded: {len(recorded)} of {len(ENVS) * len(METHODS) * seeds} runs, {cpu / 3600:.1f} CPU hours "
-                  f"({wall / 3600:.1f} hours of the runs' wall clocks, on a shared machine).", *overview]
-    (records / f"steps-{steps}").mkdir(parents=True, exist_ok=True)
-    (records / f"steps-{steps}" / "table.md").write_text("\n".join(lines))
-    print("\n".join(lines))
 
 
 def main() -> None:

@@ -219,14 +219,15 @@ def test_cli_warm_start_from_a_shipped_controller(tmp_path):
     assert out.returncode == 2 and "found with controller='time'; this run has controller='sensor'" in out.stderr, out.stderr
 
 
-def _rl_study():
-    """examples/rl_study.py as a module (a script of the repository, not of the package)."""
-    import importlib.util
+def _rl_study(part: str = ""):
+    """examples/rl_study.py (or its ``_methods`` or ``_report`` part) as a module: scripts of the
+    repository, not of the package, which import each other as a script run from examples/ does."""
+    import importlib
 
-    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
-    return study
+    examples = str(Path(__file__).parents[1] / "examples")
+    if examples not in sys.path:
+        sys.path.insert(0, examples)
+    return importlib.import_module(f"rl_study{part}")
 
 
 def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_path):
@@ -238,7 +239,7 @@ def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_pat
     record = Path(study.run(job))
     assert record == study.record_of(records, JUMP, "BSR cmaes", 0, 6000) and record.is_file()
     full = optimizers.load_history(study.folder_of(out, JUMP, "BSR cmaes", 0))
-    kept = study.history_of(json.loads(record.read_text()))
+    kept = _rl_study("_report").history_of(json.loads(record.read_text()))
     assert len(kept) < len(full)
     x = np.linspace(1, full["steps"][-1], 500)
 
@@ -277,6 +278,7 @@ def test_a_study_run_whose_record_fails_says_so_at_once_and_is_recorded_at_the_n
     assert record.is_file() and (folder / "history.csv").read_bytes() == history  # recorded, not run again
     assert json.loads(record.read_text())["replayable"] == optimizers.load_history(folder)["best"][-1]
 
+
 def test_closing_the_workers_stops_them_at_once_even_mid_batch():
     """A Ctrl-C lands mid-batch; the driver then closes the evaluator, which must not wait for the
     workers' running evaluations (waiting on an interrupted pool can hang for good)."""
@@ -300,7 +302,7 @@ def test_closing_the_workers_stops_them_at_once_even_mid_batch():
 def test_the_study_report_names_the_winner_of_each_comparison_and_the_leader_at_each_budget():
     """examples/rl_study.py's verdict reads only records: the 2 x 2 cells by mean replayable fitness,
     and the best-so-far leader at each budget (which changes when a slow starter overtakes)."""
-    study = _rl_study()
+    report = _rl_study("_report")
 
     def record(replayable, steps, best):
         return {"replayable": replayable, "history": {"index": list(range(len(steps))), "best": best,
@@ -309,11 +311,11 @@ def test_the_study_report_names_the_winner_of_each_comparison_and_the_leader_at_
     done = {"BSR cmaes": [record(2.0, [1_000, 600_000], [0.1, 2.0])] * 3,  # late but far
             "mlp ppo": [record(-1.0, [1_000, 150_000], [0.5, 0.9])] * 3,  # early, and its final policy keeps little
             "linear cmaes": [record(0.5, [1_000], [0.5]), record(0.7, [1_000], [0.7])]}
-    lines = "\n".join(study.verdict(done, 2_000_000, 3))
+    lines = "\n".join(report.verdict(done, 2_000_000, 3))
     # a method with no record yet (SAC not run, say) leaves the verdict provisional too
     assert ("Provisional: fewer than 3 seeds recorded for BSR sphc (0), BSR shc (0), BSR sa (0), BSR ppo (0), "
             "linear cmaes (2), mlp cmaes (0), mlp sac (0).") in lines
-    assert "Provisional" not in "\n".join(study.verdict(done, 2_000_000, 3, methods=("BSR cmaes", "mlp ppo")))
+    assert "Provisional" not in "\n".join(report.verdict(done, 2_000_000, 3, methods=("BSR cmaes", "mlp ppo")))
     assert "Winner: **BSR cmaes** 2.000 against linear cmaes 0.600 (by 1.400, 3.3x)" in lines
     assert "Representation, with RL: not all recorded" in lines
     assert "Optimizer, with neural: **linear cmaes** 0.600 against mlp ppo -1.000 (by 1.600)" in lines
@@ -324,12 +326,12 @@ def test_the_study_runs_again_longer_what_was_still_rising_and_reports_the_rest_
     """More budget where a curve is still rising: a method whose best so far rose over 10 % in the
     budget's second half runs again at 5x it, unless that costs over 2 CPU hours a run (then its
     result is a lower bound, ‡); one that had stopped rising stands in with its runs (†)."""
-    study = _rl_study()
+    methods, report = _rl_study("_methods"), _rl_study("_report")
     env_id, short, long = "BSR/RexWalk-v0", 2_000_000, 10_000_000
 
     def write(label, steps, best, cpu, budget=short):
         for seed in range(3):
-            path = study.record_of(tmp_path, env_id, label, seed, budget)
+            path = methods.record_of(tmp_path, env_id, label, seed, budget)
             path.parent.mkdir(parents=True, exist_ok=True)
             history = {"index": list(range(len(steps))), "best": best, "elapsed": [cpu] * len(steps),
                        "steps": steps, "cpu": [cpu] * len(steps)}
@@ -338,11 +340,11 @@ def test_the_study_runs_again_longer_what_was_still_rising_and_reports_the_rest_
     write("BSR cmaes", [1_000, 900_000, 1_900_000], [0.1, 1.0, 2.0], 100.0)  # rising, cheap: runs again
     write("mlp ppo", [1_000, 100_000], [0.5, 1.0], 600.0)  # flat since 100,000 steps
     write("mlp sac", [1_000, 900_000, 1_900_000], [0.1, 0.5, 1.5], 8_000.0)  # rising, but 5 x 8,000 s > 2 h
-    assert [study.extended(tmp_path, env_id, label, short, 3) for label in ("BSR cmaes", "mlp ppo", "mlp sac")] == [
+    assert [report.extended(tmp_path, env_id, label, short, 3) for label in ("BSR cmaes", "mlp ppo", "mlp sac")] == [
         True, False, False]
-    assert not study.extended(tmp_path, env_id, "BSR cmaes", short, 4)  # a seed not recorded yet: not decided
+    assert not report.extended(tmp_path, env_id, "BSR cmaes", short, 4)  # a seed not recorded yet: not decided
     write("BSR cmaes", [1_000, 9_000_000], [0.1, 3.0], 500.0, budget=long)
-    study.report(tmp_path, long, 3, base=short)
+    report.report(tmp_path, long, 3, base=short)
     table = (tmp_path / f"steps-{long}" / "table.md").read_text()
     assert "| BSR cmaes | BSR | evolution | 3 | 3.000" in table
     assert "| mlp ppo † | neural | RL | 3 | 1.000" in table and "| mlp sac ‡ | neural | RL | 3 | 1.500" in table

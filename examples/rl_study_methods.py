@@ -1,0 +1,52 @@
+"""What examples/rl_study.py compares: the figures, the nine methods with their hyperparameters,
+the budget and the rule for more where a curve is still rising, and where a run and its record are."""
+from __future__ import annotations
+
+from pathlib import Path
+
+ENVS = ("BSR/RexWalk-v0", "BSR/MrJelloJump-v0", "BSR/BobBiped-v0")
+STEPS = 2_000_000
+SEEDS = 3
+
+# rl-baselines3-zoo, hyperparams/ppo.yml, AntBulletEnv-v0 (<<: *pybullet-defaults, log_std_init=-1)
+ZOO_PPO = {"normalize": True, "n_envs": 16, "batch_size": 128, "n_steps": 512, "gamma": 0.99, "gae_lambda": 0.9,
+           "n_epochs": 20, "ent_coef": 0.0, "sde_sample_freq": 4, "max_grad_norm": 0.5, "vf_coef": 0.5,
+           "learning_rate": 3e-5, "use_sde": True, "clip_range": 0.4,
+           "policy_kwargs": {"log_std_init": -1, "ortho_init": False, "activation_fn": "relu",
+                             "net_arch": {"pi": [256, 256], "vf": [256, 256]}}}
+# rl-baselines3-zoo, hyperparams/sac.yml, AntBulletEnv-v0 (<<: *pybullet-defaults)
+ZOO_SAC = {"learning_rate": 7.3e-4, "buffer_size": 300_000, "batch_size": 256, "ent_coef": "auto", "gamma": 0.98,
+           "tau": 0.02, "train_freq": 8, "gradient_steps": 8, "learning_starts": 10_000, "use_sde": True,
+           "policy_kwargs": {"log_std_init": -3, "net_arch": [400, 300]}}
+
+# label -> (representation, optimizer family, optimizer, where it runs, hyperparameters)
+METHODS = {
+    "BSR cmaes": ("BSR", "evolution", "cmaes", "one-step", {}),
+    "BSR sphc": ("BSR", "evolution", "sphc", "one-step", {}),
+    "BSR shc": ("BSR", "evolution", "shc", "one-step", {}),
+    "BSR sa": ("BSR", "evolution", "sa", "one-step", {}),
+    "BSR ppo": ("BSR", "RL", "ppo", "one-step", {}),
+    "linear cmaes": ("neural", "evolution", "cmaes", "linear", {}),
+    "mlp cmaes": ("neural", "evolution", "cmaes", "mlp", {}),
+    "mlp ppo": ("neural", "RL", "ppo", "twin", ZOO_PPO),
+    "mlp sac": ("neural", "RL", "sac", "twin", ZOO_SAC),
+}
+# the order of a seed's runs: a whole 2 x 2 table first, the paper's searches next, SAC (hours a run) last
+RUN_ORDER = ("BSR cmaes", "mlp cmaes", "mlp ppo", "BSR ppo", "linear cmaes", "BSR sphc", "BSR shc", "BSR sa", "mlp sac")
+assert sorted(RUN_ORDER) == sorted(METHODS)
+
+# more where a curve is still rising
+RISING = 0.1  # a method whose best so far rose more than this share in the budget's second half is still learning
+EXTEND = 5  # a method still rising at the budget runs again, from the start, at 5x it (its own run folders)
+EXTEND_CPU_HOURS = 2.0  # unless such a run would cost more than this (SAC: about 16 CPU hours at 10,000,000 steps)
+
+
+def folder_of(out: Path, env_id: str, label: str, seed: int) -> Path:
+    """A run's folder (its checkpoints) under the study's ``--out``."""
+    return out / env_id.split("/")[1] / f"{label.replace(' ', '-')}-{seed}"
+
+
+def record_of(records: Path, env_id: str, label: str, seed: int, steps: int) -> Path:
+    """Where a run's record is: by budget, so a smoke-sized run never stands for a full one."""
+    return records / f"steps-{steps}" / env_id.split("/")[1] / f"{label.replace(' ', '-')}-{seed}.json"
+
