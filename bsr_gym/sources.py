@@ -20,8 +20,9 @@ EVALUATION_ONLY = ("n_steps", "horizon", "scenarios", "aggregate", "task_options
 
 
 def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
-    """(env id, vector, env kwargs) from a shipped controller's name, a run folder, or a
-    .json/.npy vector and --env."""
+    """(env id, vector, env kwargs) from a shipped controller's name, a run folder, a .json/.npy
+    vector and --env, or a .json file that names its env: ``{"env_id", "env_kwargs", "x"}``, alone or
+    as its ``"controller"`` (a record of examples/rl_study.py)."""
     from bsr_gym import optimizers
     from bsr_gym import pretrained
 
@@ -40,14 +41,25 @@ def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray,
     if not path.is_file():
         raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}) or an env id "
                          "(its shipped controller), a run folder nor a controller file (.json or .npy)")
-    if env_id is None:
-        raise ValueError("a controller file needs --env ENV")
     if path.suffix == ".npy":
-        vector = np.load(path)
+        data = np.load(path)
     else:
-        data = json.loads(path.read_text())
-        vector = np.array(data["x"] if isinstance(data, dict) else data, float)
-    return env_id, vector, {}
+        try:
+            data = json.loads(path.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise ValueError(f"{source} is not a controller file: not JSON ({error})") from None
+    if isinstance(data, dict):
+        data = data.get("controller", data)
+        if not isinstance(data, dict) or "x" not in data:
+            raise ValueError(f"{source} holds no controller: expected a list of numbers or a dict with \"x\"")
+    named = data.get("env_id") if isinstance(data, dict) else None
+    if env_id is None and named is None:
+        raise ValueError("a controller file needs --env ENV")
+    if named is not None and env_id not in (None, named):
+        raise ValueError(f"{source} is a controller for {named}, not for --env {env_id}")
+    if named is None:
+        return env_id, np.array(data["x"] if isinstance(data, dict) else data, float), {}
+    return named, np.array(data["x"], float), dict(data.get("env_kwargs") or {})
 
 
 def start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:

@@ -82,7 +82,8 @@ def target(env_id: str, where: str) -> tuple[str, dict]:
 
 def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     """Write a finished run's record: the history rows where the best so far changed, and the last
-    (the best-so-far curve exactly, a few hundred rows at most), and its replayable fitness."""
+    (the best-so-far curve exactly, a few hundred rows at most), its replayable fitness and, for a
+    search, its best controller (``bsr-gym replay RECORD`` plays it; an agent's policy is in its folder)."""
     from bsr_gym import optimizers
 
     history = optimizers.load_history(folder)
@@ -95,6 +96,10 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     record = dict(job, evaluations=len(history), replayable=replayable(folder, where), history=columns)
     if where == "twin":  # an agent's policy acting deterministically at each checkpoint (optimizers/per_step.py)
         record["policy"] = optimizers.RunFolder(folder).evaluations()
+    else:  # the motion itself, so the study's results can be watched and re-measured without its folders
+        config = optimizers.RunFolder(folder).config
+        record["controller"] = {"env_id": config["env_id"], "env_kwargs": config.get("env_kwargs") or {},
+                                "x": optimizers.RunFolder(folder).best()["x"]}
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(".part")
     partial.write_text(json.dumps(record, indent=1))

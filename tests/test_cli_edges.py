@@ -73,6 +73,27 @@ def test_unknown_env_keyword_on_a_figure_names_it():
     one_line_error(bsr_gym("train", "BSR/RexWalk-v0", "--env-kwarg", "foo=1", "--workers", "1"), "foo")
 
 
+def test_controller_files_of_every_form_replay_or_say_what_is_wrong(jello_run, tmp_path):
+    """A vector file with --env, a file that names its env (alone or as the ``controller`` of a study
+    record) without it; a broken file, one without a vector or one for another env: one line each."""
+    best = json.loads((jello_run / "best.json").read_text())
+    named = {"env_id": JUMP, "env_kwargs": {"n_steps": 60}, "x": best["x"]}
+    files = {"vector.json": best["x"], "named.json": named, "record.json": {"method": "BSR shc", "controller": named},
+             "broken.json": "{truncated", "empty.json": {"fitness": 1.0}, "nested.json": {"controller": [0.1]}}
+    for name, data in files.items():
+        (tmp_path / name).write_text(data if isinstance(data, str) else json.dumps(data))
+    for name in ("named.json", "record.json"):
+        said = bsr_gym("replay", tmp_path / name, "--no-video")
+        assert said.returncode == 0 and f"fitness {best['fitness']:.4f}" in said.stdout, said.stderr
+    assert bsr_gym("replay", tmp_path / "vector.json", "--env", JUMP, "--no-video").returncode == 0
+    one_line_error(bsr_gym("replay", tmp_path / "vector.json", "--no-video"), "needs --env ENV")
+    one_line_error(bsr_gym("replay", tmp_path / "broken.json", "--env", JUMP, "--no-video"), "not JSON")
+    for name in ("empty.json", "nested.json"):
+        one_line_error(bsr_gym("replay", tmp_path / name, "--env", JUMP, "--no-video"), 'a dict with "x"')
+    one_line_error(bsr_gym("replay", tmp_path / "named.json", "--env", "BSR/RexWalk-v0", "--no-video"),
+                   f"a controller for {JUMP}, not for --env BSR/RexWalk-v0")
+
+
 def test_compose_refuses_runs_of_different_figures_before_simulating(jello_run, tmp_path):
     rex = tmp_path / "rex"
     optimizers.optimize("BSR/RexWalk-v0", "shc", budget=2, workers=1, env_kwargs={"n_steps": 30}, out=rex)

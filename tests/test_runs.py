@@ -7,11 +7,13 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from bsr_gym import optimizers
 from bsr_gym.optimizers.evaluation import ProcessEvaluator, SerialEvaluator
+from bsr_gym.sources import controller_source
 
 from .conftest import evaluate_killing_a_worker
 
@@ -248,6 +250,10 @@ def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_pat
 
     np.testing.assert_array_equal(best_so_far(kept), best_so_far(full))
     assert json.loads(record.read_text())["replayable"] == full["best"][-1]
+    env_id, x, env_kwargs = controller_source(str(record), None)  # its best controller, played again
+    env = gym.make(env_id, **env_kwargs)
+    env.reset(seed=0)
+    assert env.step(x)[1] == full["best"][-1]
     stamp = record.stat().st_mtime_ns
     study.run(job)  # done: neither rerun nor rewritten
     assert record.stat().st_mtime_ns == stamp
