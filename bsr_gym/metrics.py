@@ -17,26 +17,41 @@ from bsr_gym.tasks import task_entry
 from bsr_gym.tasks.bars import Bar, body_length  # noqa: F401 (re-exported)
 
 from bsr_gym.tasks.articulated import headings
-from bsr_gym.tasks.footfalls import FOOT_DOWN, FOOT_UP, STEP_AHEAD, Footfall, alternating_forward_steps, footfalls  # noqa: F401 (re-exported)
+from bsr_gym.tasks.footfalls import FOOT_DOWN, FOOT_UP, STEP_AHEAD, Footfall, alternating_forward_steps, footfalls, sliding  # noqa: F401 (re-exported)
 
 _POSE_EVERY = 2  # physics steps between recorded poses for footfall analysis
+
+
+def _soles(body, trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """(heights (n, feet) above the ground under each foot, positions (n, feet, 3)) of the feet's
+    soles in a motion's recorded poses."""
+    positions = np.array([body.sole_positions(*pose) for pose in trajectory.poses])
+    return positions[:, :, 2] - body.world.terrain.height_at(positions[:, :, :2]), positions
 
 
 def foot_events(body, trajectory, pose_dt: float) -> tuple[list[Footfall], int]:
     """Footfalls and the longest run of alternating forward footfalls of a motion whose poses were
     recorded every ``pose_dt`` s; foot heights are measured from the ground under each foot."""
-    positions = np.array([body.sole_positions(*pose) for pose in trajectory.poses])
-    heights = positions[:, :, 2] - body.world.terrain.height_at(positions[:, :, :2])
+    heights, positions = _soles(body, trajectory)
     events = footfalls(heights, positions, np.arange(len(positions)) * pose_dt)
     yaw = float(headings(np.array([trajectory.poses[0][1]]))[0])  # heading at the start
     return events, alternating_forward_steps(events, positions[0], np.array([np.cos(yaw), np.sin(yaw)]))
 
 
-def foot_metrics(env) -> dict[str, float]:
-    """Footfall counts of the last motion of an :class:`ArticulatedEnv` that recorded poses
-    (``record_poses``); its feet are those its character file names."""
-    events, steps = foot_events(env.body, env.last_trajectory, env.record_poses * env.world.config.time_step)
-    return {"footfalls": float(len(events)), "alternating_forward_footfalls": float(steps)}
+def figure_of(env: gym.Env) -> ArticulatedEnv | None:
+    """The articulated one-step env that simulates ``env``'s motions (unwrapped): itself, a per-step
+    twin's (its ``motion_env``) or a policy-search env's twin's; None for a mass-spring figure."""
+    env = getattr(env, "twin", env)  # a policy-search env plays its twin
+    env = getattr(env, "motion_env", env)  # a twin steps its one-step env's body
+    return env if isinstance(env, ArticulatedEnv) else None
+
+
+def foot_metrics(figure: ArticulatedEnv, trajectory) -> dict[str, float]:
+    """Footfall counts and foot sliding of a motion of ``figure`` that recorded poses (its
+    ``record_poses``); its feet are those its character file names."""
+    events, steps = foot_events(figure.body, trajectory, figure.record_poses * figure.world.config.time_step)
+    return {"footfalls": float(len(events)), "alternating_forward_footfalls": float(steps),
+            "foot_slide": sliding(*_soles(figure.body, trajectory))}
 
 
 def bars_of(env_id: str, bars: str = "paper") -> list[Bar]:
@@ -72,19 +87,20 @@ def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, ba
     checked against the ``bars`` set: ``"paper"`` (the task's ``bars``) or ``"robust"`` (its ``robust_bars``,
     which also plays the held-out flat set)."""
     env = gym.make(env_id, **(env_kwargs or {}))
-    articulated = isinstance(env.unwrapped, ArticulatedEnv)
-    if articulated:
-        env.unwrapped.record_poses = _POSE_EVERY  # read at every evaluation; recording changes no result
+    figure = figure_of(env.unwrapped)
+    if figure is not None:
+        figure.record_poses = _POSE_EVERY  # read at every motion's start; recording changes no result
     env.reset(seed=0)
     _, fitness, _, _, info = env.step(np.asarray(x, float))
     metrics = {k: float(v) for k, v in info.items() if np.ndim(v) == 0 and isinstance(v, (int, float, np.number, bool))}
-    if articulated:
-        metrics.update(foot_metrics(env.unwrapped))
+    if figure is not None:
+        metrics.update(foot_metrics(figure, env.unwrapped.last_trajectory))
+        metrics["foot_slide_per_forward"] = metrics["foot_slide"] / max(metrics["forward"], 1e-9)
         metrics["drift_ratio"] = metrics["sideways"] / max(metrics["forward"], 1e-9)
         metrics["turn_error_deg"] = abs(metrics["turn_deg"] - 90.0)
         metrics["abs_turn_deg"] = abs(metrics["turn_deg"])
-        metrics["body_length"] = body_length(env.unwrapped.character)
-        metrics["body_length_with_tail"] = body_length(env.unwrapped.character, with_tail=True)
+        metrics["body_length"] = body_length(figure.character)
+        metrics["body_length_with_tail"] = body_length(figure.character, with_tail=True)
     if "rolling_factor" in metrics:
         metrics["rolled_distance"] = metrics["distance"] * metrics["rolling_factor"]
     report = MotionReport(env_id, float(fitness), metrics)

@@ -93,7 +93,8 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     rows = np.flatnonzero(np.r_[True, best[1:] != best[:-1]])
     rows = np.union1d(rows, [len(history) - 1])
     columns = {name: history[name][rows].tolist() for name in ("index", "best", "elapsed", "steps", "cpu")}
-    record = dict(job, evaluations=len(history), replayable=replayable(folder, where), history=columns)
+    record = dict(job, evaluations=len(history), replayable=replayable(folder, where), numerics=numerics(),
+                  history=columns)
     if where == "twin":  # an agent's policy acting deterministically at each checkpoint (optimizers/per_step.py)
         record["policy"] = optimizers.RunFolder(folder).evaluations()
     else:  # the motion itself, so the study's results can be watched and re-measured without its folders
@@ -104,6 +105,32 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     partial = path.with_suffix(".part")
     partial.write_text(json.dumps(record, indent=1))
     os.replace(partial, path)  # a record is whole or absent, whenever the study is killed
+
+
+def numerics() -> dict:
+    """What a run's floats depend on besides its seed and the code: the CPU, the kernels numpy's
+    OpenBLAS chose for it and torch's CPU code path. Other kernels round dot products differently
+    in the last bits, and a search makes those another run: a record is reproduced bit for bit
+    where ``OPENBLAS_CORETYPE`` names its kernels (on a CPU that has their instructions)."""
+    import platform
+
+    import threadpoolctl
+
+    cpu = platform.processor()
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    blas = sorted({f"{lib['internal_api']} {lib.get('architecture') or ''}".strip()
+                   for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"})
+    found = {"cpu": cpu, "blas": blas}
+    try:
+        import torch
+
+        found["torch"] = torch.backends.cpu.get_cpu_capability()
+    except ImportError:
+        pass
+    return found
 
 
 def run(job: tuple) -> str:

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from bsr_gym.metrics import Footfall, bars_of, alternating_forward_steps, body_length, footfalls, motion_report
+from bsr_gym.metrics import Footfall, bars_of, alternating_forward_steps, body_length, footfalls, motion_report, sliding
 from bsr_gym.characters import load_character
 
 CUJO = load_character("cujo")
@@ -27,6 +27,42 @@ def test_a_footfall_needs_a_lift_and_a_landing():
         for landing, lands in ((0.006, False), (0.004, True)):
             heights = np.array([[0.0], [lift], [landing]])
             assert len(footfalls(heights, np.zeros((3, 1, 3)), np.arange(3.0))) == int(counted and lands)
+
+
+def test_feet_slide_only_along_the_ground():
+    """A planted foot slides nothing, a foot dragged along the ground its whole path, a foot
+    swung through the air nothing, and a foot landing only from the sample it is down."""
+    n = 11
+    x = np.linspace(0, 1, n)  # 1 m along x in 10 sample intervals
+    planted = np.stack([np.zeros(n), np.zeros(n), np.zeros(n)], axis=1)
+    moving = np.stack([x, np.zeros(n), np.zeros(n)], axis=1)
+    positions = np.stack([planted, moving, moving, moving], axis=1)  # (n, feet, 3)
+    heights = np.zeros((n, 4))
+    heights[:, 2] = 0.05  # foot 2 swings through the air
+    heights[:5, 3] = 0.05  # foot 3 lands at sample 5 and slides from there
+    heights[:, 1] = 0.004  # foot 1 drags, just under FOOT_DOWN
+    assert sliding(heights[:, :1], positions[:, :1]) == 0.0
+    assert sliding(heights[:, 1:2], positions[:, 1:2]) == pytest.approx(1.0)
+    assert sliding(heights[:, 2:3], positions[:, 2:3]) == 0.0
+    assert sliding(heights[:, 3:], positions[:, 3:]) == pytest.approx(0.5)
+    assert sliding(heights, positions) == pytest.approx(1.5)
+
+
+def test_a_neural_policys_motion_is_measured_as_a_controllers():
+    """motion_report measures the feet of a motion however it was driven: a BSR controller on the
+    one-step env, or a policy on the policy-search env (it plays the per-step twin), and recording
+    the poses changes no fitness."""
+    import gymnasium as gym
+
+    env = gym.make("BSR/RexWalkPolicy-v0", policy="linear")
+    x = np.random.default_rng(0).uniform(-0.3, 0.3, env.action_space.shape)
+    env.reset(seed=0)
+    fitness = env.step(x)[1]
+    report = motion_report("BSR/RexWalkPolicy-v0", x, {"policy": "linear"})
+    assert report.fitness == fitness and report.metrics["body_length"] == pytest.approx(0.75)
+    assert report.metrics["foot_slide"] > 0 and "alternating_forward_footfalls" in report.metrics
+    assert report.metrics["foot_slide_per_forward"] == pytest.approx(
+        report.metrics["foot_slide"] / max(report.metrics["forward"], 1e-9))
 
 
 def test_alternating_forward_steps_counts_the_longest_run():

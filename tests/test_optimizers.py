@@ -169,8 +169,8 @@ def test_a_warm_start_begins_at_x0(name):
         assert np.linalg.norm(first - jump.x, axis=1).max() < np.linalg.norm(first, axis=1).min()
         assert result.best_fitness > 0.2  # near a jump of 0.486; random controllers score about 0.01
     else:
-        assert result.history["fitness"][0] == jump.fitness
-        assert result.best_fitness >= jump.fitness
+        assert jump.matches(result.history["fitness"][0])  # its first evaluation is x0
+        assert result.best_fitness >= result.history["fitness"][0]
 
 
 def test_bad_x0_is_refused_with_the_expected_form():

@@ -211,8 +211,9 @@ def test_cli_warm_start_from_a_shipped_controller(tmp_path):
     jump = pretrained.load("jello-jump")
     _cli("train", JUMP, "--optimizer", "shc", "--x0", "jello-jump", "--budget", "2", "--workers", "1",
          "--out", str(tmp_path / "warm"), "--quiet", "--no-media")
-    assert json.loads((tmp_path / "warm" / "best.json").read_text())["fitness"] >= jump.fitness
-    assert optimizers.load_history(tmp_path / "warm")["fitness"][0] == jump.fitness  # its first evaluation is x0
+    first = optimizers.load_history(tmp_path / "warm")["fitness"][0]
+    assert jump.matches(first)  # its first evaluation is x0
+    assert json.loads((tmp_path / "warm" / "best.json").read_text())["fitness"] >= first
     for source, says in (("rex-walk", "was found on BSR/RexWalk-v0, not"), ("nope", "neither a shipped controller"),
                          ("bob-biped-time", "was found on BSR/BobBiped-v0, not")):
         out = _cli("train", JUMP, "--x0", source, "--budget", "2", check=False)
@@ -250,6 +251,8 @@ def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_pat
 
     np.testing.assert_array_equal(best_so_far(kept), best_so_far(full))
     assert json.loads(record.read_text())["replayable"] == full["best"][-1]
+    numerics = json.loads(record.read_text())["numerics"]  # what its floats depended on: kernels, CPU
+    assert numerics["cpu"] and numerics["blas"] and all(name.startswith("openblas") for name in numerics["blas"])
     env_id, x, env_kwargs = controller_source(str(record), None)  # its best controller, played again
     env = gym.make(env_id, **env_kwargs)
     env.reset(seed=0)

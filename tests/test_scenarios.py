@@ -83,7 +83,7 @@ def test_scenarios_score_each_play_and_aggregate_as_asked():
         singles.append(env.step(shipped.x)[1])
     plain = gym.make(shipped.env_id)
     plain.reset(seed=0)
-    assert singles[0] == plain.step(shipped.x)[1] == shipped.fitness  # the empty scenario is the env itself
+    assert singles[0] == plain.step(shipped.x)[1] and shipped.matches(singles[0])  # the empty scenario is the env itself
     assert len(set(singles)) == 3  # each disturbance changes the motion
     for aggregate, expected in (("mean", np.mean(singles)), ("min", min(singles)), (0.5, np.median(singles))):
         env = gym.make(shipped.env_id, scenarios=scenarios, aggregate=aggregate)

@@ -40,7 +40,7 @@ def test_a_scene_scores_the_recorded_fitness_and_has_a_frame_every_thirtieth_of_
     shipped = pretrained.load(name)
     scene = motion_scene([shipped_segment(name)])
     segment = scene["segments"][0]
-    assert segment["fitness"] == shipped.fitness
+    assert segment["fitness"] == shipped.replay()[0]
     assert scene["frame_time"] == pytest.approx(1 / 30, rel=1e-9)
     assert len(scene["frames"]) == pytest.approx(segment["seconds"] * 30 + 1, abs=1)
     assert len(scene["com"]) == len(scene["frames"])

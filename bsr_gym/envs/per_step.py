@@ -174,6 +174,7 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     def _start(self) -> ArticulatedMotion:
         self.senses.reset()
         return self.motion_env.body.motion(self.motion_env.start_state, self.n_steps, timed=self.timed,
+                                           record_every=self.motion_env.record_poses,  # analysis (metrics)
                                            track_feet=self.motion_env.task.needs_feet)
 
     def _advance(self, target: np.ndarray) -> bool:

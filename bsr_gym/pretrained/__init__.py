@@ -3,13 +3,20 @@
     from bsr_gym import pretrained
     pretrained.names()                         # ['bob-biped', 'cujo-bound', ...]
     best = pretrained.for_env("BSR/RexWalk-v0")
-    fitness, info = best.replay()              # bit for bit the recorded fitness (tested)
+    fitness, info = best.replay()              # the recorded fitness (best.matches(fitness), tested)
 
 Each controller is one JSON file here: the env id and keywords it was found on (a Rex turn
 carries the walk before it as ``prelude``), the vector, the fitness it scored, how it was found
 (optimizer, seed, budget, evaluations and wall time), and the motion metrics and bars of
 :mod:`bsr_gym.metrics` it met when it was shipped. ``SEQUENCES`` name controllers meant to be
 played one after another as one motion.
+
+A replay is its recorded fitness bit for bit on the kind of CPU that recorded it (Intel with
+AVX-512). Elsewhere the last bits may differ: numpy's dot products go to OpenBLAS, which picks
+its kernels by CPU, and kernels sum in different orders (an AMD EPYC's Zen kernels: up to 2e-14
+relative, measured 2026-12-21). :meth:`Pretrained.matches` allows ``REPLAY_RTOL`` (1e-8) of it:
+far above those last bits, far under what any change to the physics or a controller moves a
+motion; ``OPENBLAS_CORETYPE=SkylakeX`` on an AVX-512 CPU gives the recorded bits (tested).
 """
 from __future__ import annotations
 
@@ -22,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 
 FOLDER = Path(__file__).parent
+REPLAY_RTOL = 1e-8  # share of a recorded fitness a replay on another CPU may differ by (see above)
 SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
              # the same three motions searched on MuJoCo (examples/reproduce.py --backend mujoco)
              "rex-walk-turn-walk-mujoco": ("rex-walk-mujoco", "rex-turn-mujoco", "rex-walk-again-mujoco"),
@@ -46,6 +54,10 @@ class Pretrained:
     def make(self, **kwargs: Any) -> gym.Env:
         """Its env, made with the keywords it was found with (and ``kwargs``, e.g. render_mode)."""
         return gym.make(self.env_id, **{**self.env_kwargs, **kwargs})
+
+    def matches(self, fitness: float) -> bool:
+        """Whether ``fitness`` (a replay's) is the recorded one, to ``REPLAY_RTOL`` (see the module)."""
+        return abs(fitness - self.fitness) <= REPLAY_RTOL * max(abs(self.fitness), 1.0)
 
     def replay(self, **kwargs: Any) -> tuple[float, dict]:
         """(fitness, info) of one evaluation on a fresh env."""

@@ -73,3 +73,12 @@ def alternating_forward_steps(events: list[Footfall], start: np.ndarray, heading
     for event in events:
         steps.add(event)
     return steps.best
+
+
+def sliding(heights: np.ndarray, positions: np.ndarray) -> float:
+    """Metres the feet travel along the ground while down (below ``FOOT_DOWN`` at both ends of a
+    sample interval): a gait that plants its feet slides little; one that skates or drags them, much.
+    ``heights`` (n, feet) above resting height, ``positions`` (n, feet, 3)."""
+    down = (heights[1:] < FOOT_DOWN) & (heights[:-1] < FOOT_DOWN)
+    travel = np.linalg.norm(np.diff(positions[:, :, :2], axis=0), axis=2)
+    return float(travel[down].sum())
