@@ -23,6 +23,13 @@ start: a search from its pickled state, PPO on the BSR vector by replaying its h
 agent (docs/runs.md), an agent on a twin from its saved agent, replay buffer, normalization
 statistics and random states (optimizers/per_step.py).
 
+A run's floats depend on the BLAS kernels too: numpy's OpenBLAS picks them by CPU unless
+``OPENBLAS_CORETYPE`` names them, kernels round dot products differently in the last bits, and a
+search can make those another run. Each record says what it ran with (``numerics``: CPU, BLAS
+kernels, torch's code path); those without it were made with OpenBLAS's SkylakeX kernels, its
+own choice on a CPU with AVX-512, so ``OPENBLAS_CORETYPE=SkylakeX python examples/rl_study.py``
+reproduces them bit for bit there, also on a machine that sets another kernel (docs/rl_vs_evolution.md).
+
 A finished run leaves a **record** (``--records``, default ``<out>/records``): one small JSON file
 with what the report needs (the best-so-far curve at every improvement, which is the whole curve,
 the replayable fitness, the wall and CPU seconds). The report reads only records, and a run whose record

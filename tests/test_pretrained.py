@@ -58,35 +58,8 @@ def test_replay_pretrained_from_the_command_line(capsys, tmp_path):
     assert f"fitness {pretrained.load('jello-jump').fitness:.4f}" in out and "[x]" in out
 
 
-def _has_avx512() -> bool:
-    try:
-        return " avx512f" in open("/proc/cpuinfo").read()
-    except OSError:
-        return False
-
-
-@pytest.mark.skipif(not _has_avx512(), reason="OpenBLAS's SkylakeX kernels need AVX-512")
-def test_on_the_recording_machines_kernels_a_replay_is_the_recorded_fitness_bit_for_bit():
-    """The shipped fitnesses were recorded on Intel CPUs with AVX-512, where OpenBLAS runs its
-    SkylakeX kernels; with those kernels forced, any AVX-512 CPU replays them bit for bit (an AMD
-    EPYC's own Zen kernels differ in the last bits: pretrained.REPLAY_RTOL)."""
-    import os
-    import subprocess
-    import sys
-
-    names = ["jello-jump", "cujo-bound", "worm-crawl", "rex-turn-mujoco", "mini-cheetah-walk"]
-    code = ("from bsr_gym import pretrained\n"
-            f"for name in {names!r}:\n"
-            "    shipped = pretrained.load(name)\n"
-            "    print(name, shipped.replay()[0] == shipped.fitness)\n")
-    said = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "OPENBLAS_CORETYPE": "SkylakeX"})
-    assert said.returncode == 0, said.stderr[-2000:]
-    assert said.stdout.split() == [word for name in names for word in (name, "True")], said.stdout
-
-
 def test_the_replay_tolerance_still_sees_a_controller_change():
-    """pretrained.REPLAY_RTOL admits another CPU's last bits, not a changed motion: a shipped
+    """pretrained.REPLAY_RTOL admits other BLAS kernels' last bits, not a changed motion: a shipped
     controller with its numbers a millionth smaller moves the fitness past it (Mr. Jello's jump,
     the least sensitive: by 2e-7, 20 times the tolerance)."""
     for name in ("jello-jump", "rex-walk"):

@@ -11,12 +11,14 @@ carries the walk before it as ``prelude``), the vector, the fitness it scored, h
 :mod:`bsr_gym.metrics` it met when it was shipped. ``SEQUENCES`` name controllers meant to be
 played one after another as one motion.
 
-A replay is its recorded fitness bit for bit on the kind of CPU that recorded it (Intel with
-AVX-512). Elsewhere the last bits may differ: numpy's dot products go to OpenBLAS, which picks
-its kernels by CPU, and kernels sum in different orders (an AMD EPYC's Zen kernels: up to 2e-14
-relative, measured 2026-12-21). :meth:`Pretrained.matches` allows ``REPLAY_RTOL`` (1e-8) of it:
-far above those last bits, far under what any change to the physics or a controller moves a
-motion; ``OPENBLAS_CORETYPE=SkylakeX`` on an AVX-512 CPU gives the recorded bits (tested).
+A replay is its recorded fitness bit for bit with the BLAS kernels that recorded it (OpenBLAS's
+SkylakeX kernels, its own choice on a CPU with AVX-512). With others the last bits may differ:
+numpy's dot products go to OpenBLAS, whose kernels sum in different orders, and a machine may
+choose them (``OPENBLAS_CORETYPE=Haswell`` is set on some machines where older OpenBLAS builds
+fail; with it, 8 of the 30 shipped controllers differ, by up to 1.4e-12 relative, measured
+2026-12-21 with benchmarks/blas_agreement.py). :meth:`Pretrained.matches` allows ``REPLAY_RTOL``
+(1e-8): far above those last bits, far under what any change to the physics or a controller
+moves a motion (tested).
 """
 from __future__ import annotations
 
