@@ -86,6 +86,8 @@ def test_controller_files_of_every_form_replay_or_say_what_is_wrong(jello_run, t
         said = bsr_gym("replay", tmp_path / name, "--no-video")
         assert said.returncode == 0 and f"fitness {best['fitness']:.4f}" in said.stdout, said.stderr
     assert bsr_gym("replay", tmp_path / "vector.json", "--env", JUMP, "--no-video").returncode == 0
+    measured = bsr_gym("replay", tmp_path / "named.json", "--no-video", "--metrics").stdout
+    assert "  steps: 60" in measured and "  diverged: 0" in measured, measured  # every metric, one a line
     one_line_error(bsr_gym("replay", tmp_path / "vector.json", "--no-video"), "needs --env ENV")
     one_line_error(bsr_gym("replay", tmp_path / "broken.json", "--env", JUMP, "--no-video"), "not JSON")
     for name in ("empty.json", "nested.json"):

@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--pretrained", action="store_true", help="play the controller shipped with the package, "
                         "with its motion checks")
     replay.add_argument("--no-video", action="store_true", help="only the fitness and checks")
+    replay.add_argument("--metrics", action="store_true", help="also every motion metric measured (bsr_gym.metrics: "
+                        "distances, turn, uprightness, footfalls, feet sliding along the ground, ...)")
     replay.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
     replay.add_argument("--out", default=None, help="a .gif or .mp4 path (default: motion.gif, none with --html)")
     replay.add_argument("--html", default=None, metavar="HTML", help="also (or, without --out, instead) write the "

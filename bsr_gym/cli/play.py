@@ -64,6 +64,8 @@ def _replay(args: argparse.Namespace) -> int:
     print(f"{args.source} on {env_id}: fitness {report.fitness:.4f}")
     if report.checks:
         print("\n".join(report.lines()))
+    if args.metrics:
+        print("\n".join(f"  {name}: {value:.4g}" for name, value in sorted(report.metrics.items())))
     if video:
         from bsr_gym.render import write_video
 
@@ -85,6 +87,8 @@ def _replay_pretrained(args: argparse.Namespace, segments: list, video: str | No
               f"found by {how['optimizer']} seed {how['seed']} in {how['evaluations']:,} evaluations"
               + (f", starting from a seed imitating {how['seeded_from']}" if "seeded_from" in how else ""))
         print("\n".join(report.lines()))
+        if args.metrics:
+            print("\n".join(f"  {name}: {value:.4g}" for name, value in sorted(report.metrics.items())))
         if video:
             frames += frames_of(shipped.env_id, shipped.x, **shipped.env_kwargs)
     if frames:
