@@ -186,7 +186,10 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
                 "acting deterministically), mean over seeds:", "",
                 "| method | " + " | ".join(e.split("/")[1] for e in ENVS) + " |", "|---" * (len(ENVS) + 1) + "|",
                 *[f"| {label} | " + " | ".join(cells.get(e, "") for e in ENVS) + " |" for label, cells in summary.items()]]
-    lines[1:1] = [f"Recorded: {len(recorded)} of {len(ENVS) * len(METHODS) * seeds} runs, {cpu / 3600:.1f} CPU hours "
+    # an extension's runs are those of the methods still rising at the base budget (as far as recorded)
+    planned = seeds * (len(ENVS) * len(METHODS) if base is None else
+                       sum(extended(records, env_id, label, base, seeds) for env_id in ENVS for label in METHODS))
+    lines[1:1] = [f"Recorded: {len(recorded)} of {planned} runs, {cpu / 3600:.1f} CPU hours "
                   f"({wall / 3600:.1f} hours of the runs' wall clocks, on a shared machine).", *overview]
     (records / f"steps-{steps}").mkdir(parents=True, exist_ok=True)
     (records / f"steps-{steps}" / "table.md").write_text("\n".join(lines))

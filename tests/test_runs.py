@@ -359,6 +359,7 @@ def test_the_study_runs_again_longer_what_was_still_rising_and_reports_the_rest_
     assert "| mlp ppo † | neural | RL | 3 | 1.000" in table and "| mlp sac ‡ | neural | RL | 3 | 1.500" in table
     assert "its 2,000,000-step result is a lower bound" in table and "stand in (holding their last value)" in table
     assert "Winner: **BSR cmaes** 3.000 against mlp sac 1.500" in table
-    # the overview of every figure marks the stand-ins too, and only the longer runs count as recorded
+    # the overview of every figure marks the stand-ins too, and only the longer runs count as recorded,
+    # out of the runs the longer budget has: the seeds of the methods run again (BSR cmaes)
     assert "| BSR cmaes | 3.000 |  |  |" in table and "| mlp sac | 1.500 ‡ |  |  |" in table
-    assert "Recorded: 3 of 81 runs" in table
+    assert "Recorded: 3 of 3 runs" in table
