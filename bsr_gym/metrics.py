@@ -81,6 +81,10 @@ class MotionReport:
     def lines(self) -> list[str]:
         return [f"  [{'x' if ok else ' '}] {says}: {value:.3f} (bar {bar:.3f})" for says, ok, value, bar in self.checks]
 
+    def metric_lines(self) -> list[str]:
+        """Every metric measured, by name, one a line."""
+        return [f"  {name}: {value:.4g}" for name, value in sorted(self.metrics.items())]
+
 
 def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, bars: str = "paper") -> MotionReport:
     """Replay controller ``x`` on ``env_id`` and measure the motion (footfalls too, for bipeds),

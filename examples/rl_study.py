@@ -93,6 +93,7 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     search, its best controller (``bsr-gym replay RECORD`` plays it; an agent's policy is in its folder)."""
     from bsr_gym import optimizers
 
+    run_folder = optimizers.RunFolder(folder)
     history = optimizers.load_history(folder)
     if not len(history):  # a budget under one episode per env records none
         return
@@ -103,11 +104,11 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     record = dict(job, evaluations=len(history), replayable=replayable(folder, where), numerics=numerics(),
                   history=columns)
     if where == "twin":  # an agent's policy acting deterministically at each checkpoint (optimizers/per_step.py)
-        record["policy"] = optimizers.RunFolder(folder).evaluations()
+        record["policy"] = run_folder.evaluations()
     else:  # the motion itself, so the study's results can be watched and re-measured without its folders
-        config = optimizers.RunFolder(folder).config
+        config = run_folder.config
         record["controller"] = {"env_id": config["env_id"], "env_kwargs": config.get("env_kwargs") or {},
-                                "x": optimizers.RunFolder(folder).best()["x"]}
+                                "x": run_folder.best()["x"]}
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(".part")
     partial.write_text(json.dumps(record, indent=1))

@@ -65,7 +65,7 @@ def _replay(args: argparse.Namespace) -> int:
     if report.checks:
         print("\n".join(report.lines()))
     if args.metrics:
-        print("\n".join(f"  {name}: {value:.4g}" for name, value in sorted(report.metrics.items())))
+        print("\n".join(report.metric_lines()))
     if video:
         from bsr_gym.render import write_video
 
@@ -88,7 +88,7 @@ def _replay_pretrained(args: argparse.Namespace, segments: list, video: str | No
               + (f", starting from a seed imitating {how['seeded_from']}" if "seeded_from" in how else ""))
         print("\n".join(report.lines()))
         if args.metrics:
-            print("\n".join(f"  {name}: {value:.4g}" for name, value in sorted(report.metrics.items())))
+            print("\n".join(report.metric_lines()))
         if video:
             frames += frames_of(shipped.env_id, shipped.x, **shipped.env_kwargs)
     if frames:
