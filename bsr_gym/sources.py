@@ -50,6 +50,9 @@ def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray,
             raise ValueError(f"{source} is not a controller file: not JSON ({error})") from None
     if isinstance(data, dict):
         data = data.get("controller", data)
+        if isinstance(data, dict) and "history" in data and "x" not in data:  # a study record without one
+            raise ValueError(f"{source} is a study record that holds no controller: an agent's policy stays in its "
+                             "run folder, and records written before records held controllers have none")
         if not isinstance(data, dict) or "x" not in data:
             raise ValueError(f"{source} holds no controller: expected a list of numbers or a dict with \"x\"")
     named = data.get("env_id") if isinstance(data, dict) else None

@@ -79,7 +79,8 @@ def test_controller_files_of_every_form_replay_or_say_what_is_wrong(jello_run, t
     best = json.loads((jello_run / "best.json").read_text())
     named = {"env_id": JUMP, "env_kwargs": {"n_steps": 60}, "x": best["x"]}
     files = {"vector.json": best["x"], "named.json": named, "record.json": {"method": "BSR shc", "controller": named},
-             "broken.json": "{truncated", "empty.json": {"fitness": 1.0}, "nested.json": {"controller": [0.1]}}
+             "broken.json": "{truncated", "empty.json": {"fitness": 1.0}, "nested.json": {"controller": [0.1]},
+             "agent.json": {"method": "mlp ppo", "history": {"best": [0.5]}, "policy": {}}}
     for name, data in files.items():
         (tmp_path / name).write_text(data if isinstance(data, str) else json.dumps(data))
     for name in ("named.json", "record.json"):
@@ -92,8 +93,18 @@ def test_controller_files_of_every_form_replay_or_say_what_is_wrong(jello_run, t
     one_line_error(bsr_gym("replay", tmp_path / "broken.json", "--env", JUMP, "--no-video"), "not JSON")
     for name in ("empty.json", "nested.json"):
         one_line_error(bsr_gym("replay", tmp_path / name, "--env", JUMP, "--no-video"), 'a dict with "x"')
+    one_line_error(bsr_gym("replay", tmp_path / "agent.json", "--no-video"), "a study record that holds no controller")
     one_line_error(bsr_gym("replay", tmp_path / "named.json", "--env", "BSR/RexWalk-v0", "--no-video"),
                    f"a controller for {JUMP}, not for --env BSR/RexWalk-v0")
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly():
+    """bsr-gym list | head -1: the pipe closes under the command, which stops without a traceback."""
+    code = "import sys\nfrom bsr_gym.cli import main\nsys.exit(main(['list']))"
+    command = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    command.stdout.close()  # the reader is gone before the first line: every write meets a closed pipe
+    stderr = command.communicate(timeout=120)[1].decode()
+    assert command.returncode == 1 and "Traceback" not in stderr and "BrokenPipe" not in stderr, stderr
 
 
 def test_compose_refuses_runs_of_different_figures_before_simulating(jello_run, tmp_path):

@@ -6,6 +6,7 @@ the parser. Unknown envs, optimizers or options print the valid ones and exit wi
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from bsr_gym.cli.common import DEFAULT_BUDGET, usage_error
@@ -135,5 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # train says where its run resumes; any other command has nothing to keep
         print("bsr-gym: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (bsr-gym list | head): stop quietly, as Python's docs advise
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the exit's flush cannot fail again
+        return 1
 
 
