@@ -24,7 +24,7 @@ REPLAY = """
 import json, threadpoolctl
 from bsr_gym import pretrained
 kernels = sorted({lib.get("architecture") or "?" for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"})
-rows = {name: (pretrained.load(name).replay()[0], pretrained.load(name).fitness) for name in pretrained.names()}
+rows = {shipped.name: (shipped.replay()[0], shipped.fitness) for shipped in map(pretrained.load, pretrained.names())}
 print(json.dumps({"kernels": kernels, "rows": rows}))
 """
 
