@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 FOLDER = Path(__file__).parent
-REPLAY_RTOL = 1e-8  # share of a recorded fitness a replay on another CPU may differ by (see above)
+REPLAY_RTOL = 1e-8  # share of a recorded fitness a replay with other BLAS kernels may differ by (see above)
 SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
              # the same three motions searched on MuJoCo (examples/reproduce.py --backend mujoco)
              "rex-walk-turn-walk-mujoco": ("rex-walk-mujoco", "rex-turn-mujoco", "rex-walk-again-mujoco"),
