@@ -60,7 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rl_study_methods import ENVS, EXTEND, METHODS, RUN_ORDER, SEEDS, STEPS, folder_of, record_of
+from rl_study_methods import ABLATIONS, ENVS, EXTEND, METHODS, SEEDS, STEPS, folder_of, method_of, record_of, run_order
 from rl_study_report import extended, report
 
 
@@ -150,7 +150,7 @@ def run(job: tuple) -> str:
     record = record_of(Path(records), env_id, label, seed, steps)
     if record.is_file():
         return str(record)
-    _, _, optimizer, where, hyperparameters = METHODS[label]
+    (_, _, optimizer, where, hyperparameters), ablated = method_of(label)
     description = {"env_id": env_id, "method": label, "seed": seed, "steps_budget": steps}
     started = time.perf_counter()
     # one run's fault, or its record's, stops that run, not the study, and is said at once (the
@@ -159,6 +159,7 @@ def run(job: tuple) -> str:
     try:
         if not optimizers.RunFolder(folder).finished:
             run_on, env_kwargs = target(env_id, where)
+            env_kwargs = {**env_kwargs, **ablated}
             result = optimizers.optimize(run_on, optimizer, steps=steps, seed=seed, workers=1, out=folder,
                                          resume=(folder / "config.json").exists(), env_kwargs=env_kwargs or None,
                                          checkpoint_every=100, **made(hyperparameters))
@@ -186,7 +187,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=STEPS)
     parser.add_argument("--seeds", type=int, default=SEEDS)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel, one core each")
-    parser.add_argument("--only", nargs="*", choices=sorted(METHODS), default=list(METHODS))
+    parser.add_argument("--only", nargs="*", choices=sorted([*METHODS, *ABLATIONS]), default=[*METHODS, *ABLATIONS])
     parser.add_argument("--envs", nargs="*", choices=ENVS, default=list(ENVS))
     parser.add_argument("--out", default="runs/rl-study", help="the run folders (checkpoints)")
     parser.add_argument("--records", help="the finished runs' records and the report (default: <out>/records)")
@@ -210,9 +211,11 @@ def main() -> None:
         # a whole table at seed 0 first (every cell of representation x optimizer), then the next seed;
         # SAC (hours a run) after every other run, so the other methods' seeds come in first
         jobs = [(env_id, label, seed, args.steps, str(out), str(records)) for label in args.only for seed in range(args.seeds)
-                for env_id in args.envs]
-        jobs.sort(key=lambda job: (job[1] == "mlp sac", job[2], RUN_ORDER.index(job[1])))
-        first, sac = [job for job in jobs if job[1] != "mlp sac"], [job for job in jobs if job[1] == "mlp sac"]
+                for env_id in args.envs if label in METHODS or env_id in ABLATIONS[label][2]]
+        jobs.sort(key=lambda job: (job[1] == "mlp sac", job[2], run_order(job[1])))
+        # the ablations (minutes a run) come with the longer runs, after the study's own and before SAC
+        first = [job for job in jobs if job[1] != "mlp sac" and job[1] in METHODS]
+        sac, ablations = [job for job in jobs if job[1] == "mlp sac"], [job for job in jobs if job[1] in ABLATIONS]
         started = time.perf_counter()
         with ProcessPoolExecutor(args.jobs) as pool:
             list(pool.map(run, first))
@@ -220,9 +223,9 @@ def main() -> None:
             # folders, before SAC: a run of minutes is recorded within a session, where a SAC run (hours)
             # is lost with its folder when a session's machine is not the next one's
             again = [(env_id, label, seed, longer, str(out / f"steps-{longer}"), str(records))
-                     for label in args.only for env_id in args.envs
+                     for label in args.only if label in METHODS for env_id in args.envs
                      if args.extend and extended(records, env_id, label, args.steps, args.seeds) for seed in range(args.seeds)]
-            later = sorted(sac + again, key=lambda job: (job in sac, job[2], RUN_ORDER.index(job[1])))
+            later = sorted(sac + again + ablations, key=lambda job: (job in sac, job[2], run_order(job[1])))
             list(pool.map(run, later))
         print(f"{len(jobs) + len(again)} runs in {time.perf_counter() - started:.0f} s")
     report(records, args.steps, args.seeds)

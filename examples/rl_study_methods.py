@@ -31,9 +31,32 @@ METHODS = {
     "mlp ppo": ("neural", "RL", "ppo", "twin", ZOO_PPO),
     "mlp sac": ("neural", "RL", "sac", "twin", ZOO_SAC),
 }
+# ablations: a study method again with other env keywords, to test one explanation of its result;
+# label -> (the method, its env keywords, the figures). Reported in a table of their own beside the
+# method, never in the verdicts: the agent acts through another interface. Per-step RL on Rex diverges
+# (its PD targets jump with the exploration noise), so: the same agent, the commanded angles following
+# its actions with the sensor BSR's lag (0.05 s, bsr_gym.envs.per_step), where per-step RL lost.
+ABLATIONS = {"mlp ppo lagged": ("mlp ppo", {"command_tau": 0.05}, ("BSR/RexWalk-v0", "BSR/BobBiped-v0"))}
+assert not set(ABLATIONS) & set(METHODS)
+
+
+def method_of(label: str) -> tuple[tuple, dict]:
+    """A method's (representation, optimizer family, optimizer, where, hyperparameters) and the env
+    keywords it adds (an ablation's; none for the study's methods)."""
+    if label in ABLATIONS:
+        base, env_kwargs, _ = ABLATIONS[label]
+        return METHODS[base], env_kwargs
+    return METHODS[label], {}
+
+
 # the order of a seed's runs: a whole 2 x 2 table first, the paper's searches next, SAC (hours a run) last
 RUN_ORDER = ("BSR cmaes", "mlp cmaes", "mlp ppo", "BSR ppo", "linear cmaes", "BSR sphc", "BSR shc", "BSR sa", "mlp sac")
 assert sorted(RUN_ORDER) == sorted(METHODS)
+
+
+def run_order(label: str) -> int:
+    """Where a method's runs come among a seed's (an ablation's with its method's)."""
+    return RUN_ORDER.index(ABLATIONS[label][0] if label in ABLATIONS else label)
 
 # more where a curve is still rising
 RISING = 0.1  # a method whose best so far rose more than this share in the budget's second half is still learning

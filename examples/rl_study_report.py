@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rl_study_methods import ENVS, EXTEND, EXTEND_CPU_HOURS, METHODS, RISING, record_of
+from rl_study_methods import ABLATIONS, ENVS, EXTEND, EXTEND_CPU_HOURS, METHODS, RISING, method_of, record_of
 
 BUDGETS = (100_000, 200_000, 500_000, 1_000_000, 2_000_000, 5_000_000, 10_000_000)  # where the report asks who leads
 
@@ -27,7 +27,7 @@ def policy_curve(record: dict, label: str) -> np.ndarray | None:
     """The return of the policy a run would leave, against its steps, as a history whose ``best``
     is that return: a search's best controller so far (its best so far), an agent's current
     policy acting deterministically (None for an agent's record from before these were kept)."""
-    if METHODS[label][3] != "twin":
+    if method_of(label)[0][3] != "twin":
         return history_of(record)
     policy = record.get("policy") or {}
     if not policy.get("return"):
@@ -114,6 +114,17 @@ def extended(records: Path, env_id: str, label: str, steps: int, seeds: int) -> 
     return still_rising(runs, steps) is not None and EXTEND * cpu <= EXTEND_CPU_HOURS * 3600
 
 
+def row(runs: list[dict]) -> str:
+    """A method's cells of a table: seeds done, best and replayable (mean [min, max]), CPU and wall seconds."""
+    histories = [history_of(r) for r in runs]
+    best = np.array([h["best"][-1] for h in histories])
+    kept = np.array([r["replayable"] for r in runs])
+    wall = np.mean([h["elapsed"][-1] for h in histories])
+    cpu = np.mean([h["cpu"][-1] for h in histories])  # nan for a record without the cpu column
+    return (f"{len(runs)} | {best.mean():.3f} [{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} "
+            f"[{kept.min():.3f}, {kept.max():.3f}] | {cpu:.0f} | {wall:.0f}")
+
+
 def report(records: Path, steps: int, seeds: int, base: int | None = None) -> None:
     """The table (``table.md``) and the curves of every recorded run of a budget, beside their records.
 
@@ -149,22 +160,31 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
             if not done:
                 lines.append(f"| {label} | {representation} | {family} | 0 | | | | |")
                 continue
-            histories = [history_of(r) for r in done]
-            groups[label], by_label[label] = histories, done
+            groups[label], by_label[label] = [history_of(r) for r in done], done
             recorded += done if shown == label else []
-            best = np.array([h["best"][-1] for h in histories])
-            kept = np.array([r["replayable"] for r in done])
-            wall = np.mean([h["elapsed"][-1] for h in histories])
-            cpu = np.mean([h["cpu"][-1] for h in histories])  # nan for a record without the cpu column
-            lines.append(f"| {shown} | {representation} | {family} | {len(done)} | {best.mean():.3f} "
-                         f"[{best.min():.3f}, {best.max():.3f}] | {kept.mean():.3f} [{kept.min():.3f}, "
-                         f"{kept.max():.3f}] | {cpu:.0f} | {wall:.0f} |")
-            summary[label][env_id] = f"{kept.mean():.3f}{shown[len(label):]}" + (f" ({len(done)} of {seeds})" if len(done) < seeds else "")
+            lines.append(f"| {shown} | {representation} | {family} | {row(done)} |")
+            kept = np.mean([r["replayable"] for r in done])
+            summary[label][env_id] = f"{kept:.3f}{shown[len(label):]}" + (f" ({len(done)} of {seeds})" if len(done) < seeds else "")
         notes = {"†": f"† not run at {steps:,}: its best so far had stopped rising at {base:,}, so its {base:,}-step "
                       "runs stand in (holding their last value)",
                  "‡": f"‡ still rising at {base:,}, not run again (a run of {steps:,} steps would cost over "
                       f"{EXTEND_CPU_HOURS:g} CPU hours): its {base:,}-step result is a lower bound"} if marks else {}
         lines += [""] + [notes[mark] for mark in sorted(marks)] + ["", *verdict(by_label, steps, seeds), ""]
+        ablated = {label: runs for label, (_, _, envs) in ABLATIONS.items() if env_id in envs and base is None
+                   and (runs := [json.loads(p.read_text()) for s in range(seeds)
+                                 if (p := record_of(records, env_id, label, s, steps)).is_file()])}
+        if ablated:  # beside their methods, not in the verdicts (another action interface)
+            lines += ["Ablations, each against its method (not in the verdicts above):", "",
+                      "| ablation | env keywords | seeds done | best | replayable | CPU (s) | wall (s) | its method's replayable |",
+                      "|---|---|---|---|---|---|---|---|"]
+            for label, runs in ablated.items():
+                method, env_kwargs, _ = ABLATIONS[label]
+                against = [r["replayable"] for r in by_label.get(method, [])]
+                shown = f"{np.mean(against):.3f} [{min(against):.3f}, {max(against):.3f}]" if against else ""
+                lines.append(f"| {label} | {json.dumps(env_kwargs)} | {row(runs)} | {shown} |")
+                groups[label], recorded = [history_of(r) for r in runs], recorded + runs
+                by_label = {**by_label, label: runs}  # for the plots, after the verdict
+            lines.append("")
         if groups:
             name = env_id.split("/")[1]
             plots.spread(groups, records / f"steps-{steps}" / f"steps_{name}.png", title=f"{env_id}: best so far against steps",
@@ -187,7 +207,7 @@ def report(records: Path, steps: int, seeds: int, base: int | None = None) -> No
                 "| method | " + " | ".join(e.split("/")[1] for e in ENVS) + " |", "|---" * (len(ENVS) + 1) + "|",
                 *[f"| {label} | " + " | ".join(cells.get(e, "") for e in ENVS) + " |" for label, cells in summary.items()]]
     # an extension's runs are those of the methods still rising at the base budget (as far as recorded)
-    planned = seeds * (len(ENVS) * len(METHODS) if base is None else
+    planned = seeds * (len(ENVS) * len(METHODS) + sum(len(envs) for _, _, envs in ABLATIONS.values()) if base is None else
                        sum(extended(records, env_id, label, base, seeds) for env_id in ENVS for label in METHODS))
     lines[1:1] = [f"Recorded: {len(recorded)} of {planned} runs, {cpu / 3600:.1f} CPU hours "
                   f"({wall / 3600:.1f} hours of the runs' wall clocks, on a shared machine).", *overview]

@@ -363,3 +363,36 @@ def test_the_study_runs_again_longer_what_was_still_rising_and_reports_the_rest_
     # out of the runs the longer budget has: the seeds of the methods run again (BSR cmaes)
     assert "| BSR cmaes | 3.000 |  |  |" in table and "| mlp sac | 1.500 ‡ |  |  |" in table
     assert "Recorded: 3 of 3 runs" in table
+
+
+def test_an_ablation_runs_its_method_with_its_env_keywords_and_is_reported_beside_it_not_in_the_verdicts(
+        tmp_path, monkeypatch):
+    """examples/rl_study.py's ablations (the study's PPO per step with lagged commands): a method again
+    with other env keywords, in its own folders and records, reported against its method."""
+    study, methods, report = _rl_study(), _rl_study("_methods"), _rl_study("_report")
+    for label, (method, env_kwargs, envs) in methods.ABLATIONS.items():
+        assert method in methods.METHODS and set(envs) <= set(methods.ENVS) and env_kwargs
+        run_on, kwargs = study.target(envs[0], methods.METHODS[method][3])
+        gym.make(run_on, **kwargs, **env_kwargs).close()  # keywords its env takes
+    WALK = "BSR/RexWalk-v0"  # noqa: N806 (a walk's fitness differs from seed to seed even at 3,000 steps)
+    monkeypatch.setitem(methods.ABLATIONS, "BSR cmaes short", ("BSR cmaes", {"n_steps": 400}, (WALK,)))
+    out, records = tmp_path / "runs", tmp_path / "records"
+    for label in ("BSR cmaes", "BSR cmaes short"):
+        study.run((WALK, label, 0, 3000, str(out), str(records)))
+    config = json.loads((study.folder_of(out, WALK, "BSR cmaes short", 0) / "config.json").read_text())
+    assert config["env_kwargs"] == {"n_steps": 400}
+    ablated = json.loads(study.record_of(records, WALK, "BSR cmaes short", 0, 3000).read_text())
+    assert ablated["controller"]["env_kwargs"] == {"n_steps": 400} and ablated["evaluations"] >= 3000 // 400
+    env_id, x, env_kwargs = controller_source(str(study.record_of(records, WALK, "BSR cmaes short", 0, 3000)), None)
+    env = gym.make(env_id, **env_kwargs)
+    env.reset(seed=0)
+    assert env.step(x)[1] == ablated["replayable"]
+    report.report(records, 3000, 1)
+    table = (records / "steps-3000" / "table.md").read_text()
+    against = json.loads(study.record_of(records, WALK, "BSR cmaes", 0, 3000).read_text())["replayable"]
+    # its row: its seeds, fitness and times, then its method's replayable fitness beside it
+    assert (f'| BSR cmaes short | {{"n_steps": 400}} | {report.row([ablated])} | {against:.3f} [{against:.3f}, '
+            f'{against:.3f}] |') in table
+    verdicts = [line for line in table.splitlines() if line.startswith("- ")]
+    assert verdicts and not any("short" in line for line in verdicts)
+    assert "Recorded: 2 of " in table

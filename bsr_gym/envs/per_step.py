@@ -8,6 +8,7 @@ the undiscounted return of an episode telescopes to the one-step env's fitness o
 """
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -35,9 +36,14 @@ class PerStepEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 48}
 
-    def __init__(self, motion_env: BSREnv, frame_skip: int, render_mode: str | None, normalize_actions: bool) -> None:
+    def __init__(self, motion_env: BSREnv, frame_skip: int, render_mode: str | None, normalize_actions: bool,
+                 command_tau: float | None = None) -> None:
         if int(frame_skip) < 1:
             raise ValueError(f"frame_skip must be a positive integer (physics steps per action), got {frame_skip}")
+        if command_tau is not None and (isinstance(command_tau, bool) or not isinstance(command_tau, numbers.Real)
+                                        or not 0 < command_tau < np.inf):
+            raise ValueError(f"command_tau must be a positive number of seconds (the commands' lag behind the "
+                             f"actions) or None (no lag), got {command_tau!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.motion_env, self.frame_skip, self.render_mode = motion_env, int(frame_skip), render_mode
@@ -46,6 +52,10 @@ class PerStepEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": round(self.control_rate)}
         self.motion = None
         self.normalize_actions = bool(normalize_actions)
+        # the BSR controllers' first-order lag, if asked: each physics step the command moves this
+        # share of the way to the action's target (None: the target is commanded at once)
+        self.command_tau = None if command_tau is None else float(command_tau)
+        self._lag = None if command_tau is None else -np.expm1(-motion_env.physics.time_step / self.command_tau)
         self.timed = False  # benchmarks: accumulate stepSimulation time in motion_env.world.step_seconds
 
     def _spaces(self, low: np.ndarray, high: np.ndarray, n_senses: int) -> None:
@@ -67,6 +77,7 @@ class PerStepEnv(gym.Env):
         """Back to the starting state (deterministic: ``seed`` only seeds ``self.np_random``)."""
         super().reset(seed=seed)
         self.motion = self._start()
+        self._commanded = np.array(self._start_command(), float)  # where the lag starts
         self.fitness, self._scored_samples = 0.0, 1
         self._running = self.task.running()  # the task's score kept up a sample at a time, if it has one
         return self._observe(), {"fitness": 0.0, "steps": 0}
@@ -76,8 +87,11 @@ class PerStepEnv(gym.Env):
             raise RuntimeError(f"{self._name()}: the episode has ended (or never began); call reset() first")
         space = self.action_space
         target = self._command(validate_vector(action, space.shape[0], self._name(), space.low, space.high))
+        lag = self._lag
         for _ in range(self.frame_skip):
-            if self._advance(target):
+            if lag is not None:  # a new array each step: the motion keeps the one it was given
+                target_now = self._commanded = self._commanded + lag * (target - self._commanded)
+            if self._advance(target if lag is None else target_now):
                 break
         motion, info = self.motion, {}
         if self._samples() > self._scored_samples or motion.ended:  # the fitness changes only with new samples
@@ -125,7 +139,10 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     ## Action Space
     ``Box(-1, 1, (A,), float32)``: one target per joint angle, mapped linearly onto the joint
     limits (A = 2(N-1) = 20 for the rod figures, 12 for the URDF quadrupeds). The targets hold for ``frame_skip`` physics steps (5:
-    48 Hz, the sensor controller's rate). Non-finite entries or a wrong shape raise ``ValueError``.
+    48 Hz, the sensor controller's rate). With ``command_tau`` (s) the PD joints track commands that
+    follow the targets with a first-order lag, as the BSR controllers' do (the sensor BSR's is
+    0.05 s); by default they track the targets at once. Non-finite entries or a wrong shape raise
+    ``ValueError``.
 
     ## Observation Space
     ``Box(-1, 1, (S,), float32)``: the sensor BSR controller's senses (:mod:`bsr_gym.sim.senses`),
@@ -152,17 +169,20 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
 
     ## Arguments
     ``character``, ``task``, ``n_steps``, ``physics``, ``prelude`` and ``controller`` (the kind of the
-    prelude's vectors) as :class:`ArticulatedEnv`; ``frame_skip`` (5); ``render_mode`` ("rgb_array").
+    prelude's vectors) as :class:`ArticulatedEnv`; ``frame_skip`` (5); ``command_tau`` (None: no lag);
+    ``render_mode`` ("rgb_array").
 
     ## Version History
     - v0: initial release.
     """
 
     def __init__(self, character: str = "rex", task: str = "walk", controller: str = "time", frame_skip: int = DEFAULT_FRAME_SKIP,
-                 normalize_actions: bool = True, render_mode: str | None = None, **one_step: Any) -> None:
-        EzPickle.__init__(self, character, task, controller, frame_skip, normalize_actions, render_mode, **one_step)
+                 normalize_actions: bool = True, render_mode: str | None = None, command_tau: float | None = None,
+                 **one_step: Any) -> None:
+        EzPickle.__init__(self, character, task, controller, frame_skip, normalize_actions, render_mode, command_tau,
+                          **one_step)
         env = ArticulatedEnv(character, task, controller, render_mode=render_mode, **one_step)  # its meshes, if drawn
-        super().__init__(env, frame_skip, render_mode, normalize_actions)
+        super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau)
         self.senses = env.body.senses()
         self.senses.set_period(self.frame_skip * env.world.config.time_step)
         limits = env.character.angle_limits
@@ -207,7 +227,8 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
     ## Action Space
     ``Box(-1, 1, (24,), float32)``: each spring's rest length, mapped onto natural x (1 +- 0.2) as
     in the BSR controller, held for ``frame_skip`` physics steps (5: 48 Hz). The BSR controller's
-    lag is the controller's, not the body's: an agent may change a rest length at once.
+    lag is the controller's, not the body's: an agent may change a rest length at once, or, with
+    ``command_tau`` (s), have the rest lengths follow its actions with that first-order lag.
 
     ## Observation Space
     ``Box(-1, 1, (63,), float32)``: :class:`bsr_gym.sim.senses.MassSpringSenses` (centre of mass
@@ -231,17 +252,17 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
 
     ## Arguments
     ``task``, ``n_steps``, ``physics`` and the character keywords as :class:`MrJelloEnv`;
-    ``frame_skip`` (5); ``render_mode`` ("rgb_array").
+    ``frame_skip`` (5); ``command_tau`` (None: no lag); ``render_mode`` ("rgb_array").
 
     ## Version History
     - v0: initial release.
     """
 
     def __init__(self, task: str = "jump", frame_skip: int = DEFAULT_FRAME_SKIP, normalize_actions: bool = True,
-                 render_mode: str | None = None, **one_step: Any) -> None:
-        EzPickle.__init__(self, task, frame_skip, normalize_actions, render_mode, **one_step)
+                 render_mode: str | None = None, command_tau: float | None = None, **one_step: Any) -> None:
+        EzPickle.__init__(self, task, frame_skip, normalize_actions, render_mode, command_tau, **one_step)
         env = MrJelloEnv(task, **one_step)
-        super().__init__(env, frame_skip, render_mode, normalize_actions)
+        super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau)
         natural, rest_range = env.spec_data.natural_lengths, env.spec_data.rest_range
         self.senses = MassSpringSenses(env.body)
         self._spaces(natural * (1 - rest_range), natural * (1 + rest_range), self.senses.size)
