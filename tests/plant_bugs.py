@@ -35,6 +35,12 @@ class Mutant:
 
 
 MUTANTS = (
+    Mutant("command-lag-start", "bsr_gym/envs/per_step.py", "self._commanded = np.array(self._start_command(), float)",
+           "self._commanded = np.zeros(len(self._start_command()))", ("tests/test_per_step.py",), "command_tau"),
+    Mutant("command-lag-per-action", "bsr_gym/envs/per_step.py",
+           "target_now = self._commanded = self._commanded + lag * (target - self._commanded)",
+           "target_now = self._commanded = self._commanded + lag * 5 * (target - self._commanded)",
+           ("tests/test_per_step.py",), "command_tau"),
     Mutant("running-score-unwrap", "bsr_gym/tasks/articulated.py", "if abs(dd) >= np.pi else 0.0",
            "if abs(dd) >= 10 else 0.0", ("tests/test_per_step.py",), "running_score"),
     Mutant("resume-in-flight", "optimizers/twin_episodes.py", 'for action in episode["actions"]:',
