@@ -86,19 +86,22 @@ class MotionReport:
         return [f"  {name}: {value:.4g}" for name, value in sorted(self.metrics.items())]
 
 
-def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, bars: str = "paper") -> MotionReport:
-    """Replay controller ``x`` on ``env_id`` and measure the motion (footfalls too, for bipeds),
-    checked against the ``bars`` set: ``"paper"`` (the task's ``bars``) or ``"robust"`` (its ``robust_bars``,
-    which also plays the held-out flat set)."""
-    env = gym.make(env_id, **(env_kwargs or {}))
+def recording_poses(env: gym.Env) -> ArticulatedEnv | None:
+    """The articulated figure of ``env`` (:func:`figure_of`), set to record the poses its feet are
+    measured from (read at every motion's start; recording changes no result); None for a mass-spring figure."""
     figure = figure_of(env.unwrapped)
     if figure is not None:
-        figure.record_poses = _POSE_EVERY  # read at every motion's start; recording changes no result
-    env.reset(seed=0)
-    _, fitness, _, _, info = env.step(np.asarray(x, float))
+        figure.record_poses = _POSE_EVERY
+    return figure
+
+
+def measured(info: dict, figure: ArticulatedEnv | None, trajectory) -> dict[str, float]:
+    """Every metric of a motion: the task's terms (the ``info`` of its last step) and, for an
+    articulated ``figure`` (poses recorded, :func:`recording_poses`), footfalls, feet sliding, drift,
+    turn and body length from its ``trajectory``."""
     metrics = {k: float(v) for k, v in info.items() if np.ndim(v) == 0 and isinstance(v, (int, float, np.number, bool))}
-    if figure is not None:
-        metrics.update(foot_metrics(figure, env.unwrapped.last_trajectory))
+    if figure is not None and "forward" in metrics:  # a diverged motion's last step has no terms
+        metrics.update(foot_metrics(figure, trajectory))
         metrics["foot_slide_per_forward"] = metrics["foot_slide"] / max(metrics["forward"], 1e-9)
         metrics["drift_ratio"] = metrics["sideways"] / max(metrics["forward"], 1e-9)
         metrics["turn_error_deg"] = abs(metrics["turn_deg"] - 90.0)
@@ -107,6 +110,18 @@ def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, ba
         metrics["body_length_with_tail"] = body_length(figure.character, with_tail=True)
     if "rolling_factor" in metrics:
         metrics["rolled_distance"] = metrics["distance"] * metrics["rolling_factor"]
+    return metrics
+
+
+def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, bars: str = "paper") -> MotionReport:
+    """Replay controller ``x`` on ``env_id`` and measure the motion (footfalls too, for bipeds),
+    checked against the ``bars`` set: ``"paper"`` (the task's ``bars``) or ``"robust"`` (its ``robust_bars``,
+    which also plays the held-out flat set)."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    figure = recording_poses(env)
+    env.reset(seed=0)
+    _, fitness, _, _, info = env.step(np.asarray(x, float))
+    metrics = measured(info, figure, env.unwrapped.last_trajectory if figure else None)
     report = MotionReport(env_id, float(fitness), metrics)
     if bars not in BAR_SETS:
         raise ValueError(f"unknown bar set {bars!r}; valid: {', '.join(BAR_SETS)}")

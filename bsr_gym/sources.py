@@ -19,6 +19,20 @@ EVALUATION_ONLY = ("n_steps", "horizon", "scenarios", "aggregate", "task_options
                    "render_mode", "gui")
 
 
+def agent_run(source: str) -> Path | None:
+    """The run folder ``source`` names when a per-step agent learned in it (its best is an episode,
+    not a controller vector), else None."""
+    from bsr_gym import optimizers
+
+    path = Path(source)
+    if not (path / "config.json").is_file():
+        return None
+    try:
+        return path if optimizers.RunFolder(path).best().get("x", ()) is None else None
+    except (OSError, ValueError):  # a broken folder: controller_source says what is wrong with it
+        return None
+
+
 def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
     """(env id, vector, env kwargs) from a shipped controller's name, a run folder, a .json/.npy
     vector and --env, or a .json file that names its env: ``{"env_id", "env_kwargs", "x"}``, alone or

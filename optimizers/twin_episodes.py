@@ -7,6 +7,7 @@ import functools
 import os
 import pickle
 import time
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -94,17 +95,55 @@ def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes
     return float(log["episode_return"])
 
 
-def policy_return(folder: str | os.PathLike) -> float:
-    """The return of one episode of a per-step run's final policy (``policy.zip``, and its
-    ``vecnormalize.pkl`` statistics if it learned with ``normalize=True``) acting deterministically
-    on the run's twin: what the run leaves to replay (its best episode was a sample)."""
+@dataclass
+class PolicyEpisode:
+    """One episode of a per-step run's final policy acting deterministically, measured."""
+
+    env_id: str  # the twin it acted on
+    optimizer: str  # the agent that learned it
+    episode_return: float  # the one-step fitness of the motion (float64 sum of the twin's rewards)
+    metrics: dict[str, float]  # bsr_gym.metrics.measured: the task's terms, and footfalls, slide, drift for a figure
+    frames: list[np.ndarray]  # the twin rendered at every control step (``render=True``)
+    fps: int  # the twin's control rate: the frames' rate
+
+
+def policy_episode(folder: str | os.PathLike, render: bool = False) -> PolicyEpisode:
+    """The final policy of a per-step run (``policy.zip``, seeing observations through its
+    ``vecnormalize.pkl`` statistics, frozen, if it learned with ``normalize=True``) acting
+    deterministically for one episode on a twin of the run's env and keywords, reset with seed 0 as
+    its evaluations are (:func:`deterministic_return`, to the last bit: tested), its motion measured
+    from the simulator's state as a controller's is (``bsr-gym replay RUN --metrics``)."""
     import stable_baselines3
+
+    from bsr_gym.metrics import measured, recording_poses
 
     folder = RunFolder(folder)
     config = folder.config
-    algorithm = sb3_agents()[config["optimizer"]].algorithm
-    model = getattr(stable_baselines3, algorithm).load(folder.path / "policy.zip", device="cpu")
+    model = getattr(stable_baselines3, sb3_agents()[config["optimizer"]].algorithm).load(
+        folder.path / "policy.zip", device="cpu")
     statistics = folder.path / "vecnormalize.pkl"
+    normalize = pickle.loads(statistics.read_bytes()).normalize_obs if statistics.is_file() else None
+    twin = gym.make(config["env_id"], render_mode="rgb_array" if render else None, **config.get("env_kwargs", {}))
+    figure = recording_poses(twin)
+    observation, _ = twin.reset(seed=0)
+    frames, total = [twin.render()] if render else [], 0.0
     with one_torch_thread():  # as the run evaluated its policies
-        return deterministic_return(model, config["env_id"], config.get("env_kwargs", {}),
-                                    statistics.read_bytes() if statistics.is_file() else None)
+        while True:
+            # a batch of one, as the vector env of its evaluations hands it over
+            seen = observation[None] if normalize is None else normalize(observation[None])
+            action, _ = model.predict(seen, deterministic=True)
+            observation, reward, terminated, truncated, info = twin.step(action[0])
+            total += float(reward)
+            frames += [twin.render()] if render else []
+            if terminated or truncated:
+                break
+    motion = twin.unwrapped
+    metrics = measured(info, figure, motion._trajectory() if figure is not None else None)
+    twin.close()
+    return PolicyEpisode(config["env_id"], config["optimizer"], total, metrics, frames, motion.metadata["render_fps"])
+
+
+def policy_return(folder: str | os.PathLike) -> float:
+    """The return of one episode of a per-step run's final policy acting deterministically on the
+    run's twin (:func:`policy_episode`): what the run leaves to replay (its best episode was a sample)."""
+    return policy_episode(folder).episode_return

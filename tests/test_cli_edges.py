@@ -46,9 +46,26 @@ def jello_run(tmp_path_factory):
     return out
 
 
-def test_replay_and_resume_of_an_agent_run_say_what_it_is(agent_run, tmp_path):
-    one_line_error(bsr_gym("replay", agent_run, "--out", tmp_path / "x.gif"), "per-step agent")
+def test_replay_of_an_agent_run_plays_its_final_policy_and_what_cannot_be_done_with_one_says_so(agent_run, tmp_path):
+    """``bsr-gym replay RUN`` of a per-step agent plays its final policy deterministically (the return
+    its last evaluation had), with its metrics; a viewer page, another --env, a run with no final
+    policy yet, a robustness test of a policy and a resume of a finished run are one line each."""
+    import shutil
+
+    said = bsr_gym("replay", agent_run, "--no-video", "--metrics")
+    final = optimizers.RunFolder(agent_run).evaluations()["return"][-1]
+    assert said.returncode == 0, said.stderr
+    assert f"(ppo's final policy, acting deterministically) on BSR/MrJelloJumpControl-v0: return {final:.4f}" in said.stdout
+    assert "  steps: 670" in said.stdout and "  diverged: 0" in said.stdout, said.stdout
+    one_line_error(bsr_gym("replay", agent_run, "--html", tmp_path / "x.html"), "--gui and --html play controller vectors")
+    one_line_error(bsr_gym("replay", agent_run, "--env", JUMP, "--no-video"), f"not on --env {JUMP}")
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(agent_run, unfinished)
+    (unfinished / "policy.zip").unlink()
+    one_line_error(bsr_gym("replay", unfinished, "--no-video"), "has no final policy yet")
+    one_line_error(bsr_gym("robustness", agent_run), "per-step agent")
     one_line_error(bsr_gym("train", "--resume", "--out", agent_run), "cannot resume")
+    assert not (tmp_path / "x.html").exists()
 
 
 def test_resume_of_something_that_is_not_a_run(tmp_path):

@@ -402,3 +402,18 @@ def test_an_agents_policy_is_evaluated_deterministically_at_every_checkpoint_wit
     assert often["steps"] == [670 * 2, 670 * 4, steps] and np.all(np.diff(often["cpu"]) > 0)
     # the last evaluation is the policy the run leaves, as it replays from its files
     assert often["return"][-1] == once["return"][0] == policy_return(tmp_path / "2") == policy_return(tmp_path / "1000")
+
+
+def test_an_agents_final_policy_replays_to_its_last_evaluation_measured_and_drawn(tmp_path):
+    """policy_episode: the final policy acting deterministically on a plain twin (observations through
+    its frozen statistics) is its last evaluation's episode to the last bit, on Rex, whose motion a
+    last bit changes; drawing it changes nothing, and its motion is measured as a controller's."""
+    from bsr_gym.optimizers.twin_episodes import policy_episode
+
+    optimizers.optimize("BSR/RexWalkControl-v0", "ppo", steps=3000, seed=1, out=tmp_path, n_steps=64, batch_size=32,
+                        normalize=True, env_kwargs={"command_tau": 0.05})
+    last = optimizers.RunFolder(tmp_path).evaluations()["return"][-1]
+    seen, drawn = policy_episode(tmp_path), policy_episode(tmp_path, render=True)
+    assert seen.episode_return == drawn.episode_return == last and seen.optimizer == "ppo"
+    assert not seen.frames and len(drawn.frames) == drawn.metrics["steps"] / 5 + 1 and drawn.fps == 48
+    assert seen.metrics["fitness"] == last and {"forward", "foot_slide", "footfalls", "min_up"} <= set(seen.metrics)

@@ -11,7 +11,7 @@ import gymnasium as gym
 from bsr_gym.cli.common import check_output, frames_of, needs_viz, usage_error
 from bsr_gym.engines import require_pybullet
 from bsr_gym.envs import is_articulated
-from bsr_gym.sources import check_composable, controller_source, pretrained_segments
+from bsr_gym.sources import agent_run, check_composable, controller_source, pretrained_segments
 from bsr_gym.viewer.scene import Segment
 
 
@@ -36,6 +36,8 @@ def _write_page(segments: list[Segment], html: str, own_prelude: bool) -> None:
 def _replay(args: argparse.Namespace) -> int:
     if args.gui and args.pretrained:
         return usage_error(f"--gui plays one controller: bsr-gym replay {args.source} --gui (without --pretrained)")
+    if not args.pretrained and (folder := agent_run(args.source)) is not None:
+        return _replay_agent(args, folder)
     try:  # what to play first, then where to write it: both before anything is simulated
         source = pretrained_segments(args.source) if args.pretrained else controller_source(args.source, args.env)
     except ValueError as error:
@@ -72,6 +74,37 @@ def _replay(args: argparse.Namespace) -> int:
         print(write_video(frames_of(env_id, x, **env_kwargs), video))
     if html:
         _write_page([Segment(args.source, env_id, x, env_kwargs)], html, own_prelude=True)
+    return 0
+
+
+def _replay_agent(args: argparse.Namespace, folder: Path) -> int:
+    """Play a per-step agent's final policy deterministically on its twin: its return, metrics, a video."""
+    from bsr_gym import optimizers
+
+    config = optimizers.RunFolder(folder).config
+    if args.gui or args.html:
+        return usage_error(f"{folder} holds {config['optimizer']}'s policy for {config['env_id']}: --gui and --html play "
+                           "controller vectors; a policy plays into a video (--out) or with --no-video")
+    if args.env not in (None, config["env_id"]):
+        return usage_error(f"{folder} is a run on {config['env_id']}, not on --env {args.env}")
+    if not (folder / "policy.zip").is_file():
+        return usage_error(f"{folder} has no final policy yet (policy.zip): bsr-gym train --resume --out {folder} "
+                           "learns on to its budget")
+    video, _, problem = _outputs(args, "motion.gif")
+    if problem:
+        return usage_error(problem)
+    from bsr_gym.metrics import MotionReport
+    from bsr_gym.optimizers.twin_episodes import policy_episode
+
+    episode = policy_episode(folder, render=video is not None)
+    print(f"{args.source} ({episode.optimizer}'s final policy, acting deterministically) on {episode.env_id}: "
+          f"return {episode.episode_return:.4f}")
+    if args.metrics:
+        print("\n".join(MotionReport(episode.env_id, episode.episode_return, episode.metrics).metric_lines()))
+    if video:
+        from bsr_gym.render import write_video
+
+        print(write_video(episode.frames, video, fps=episode.fps))
     return 0
 
 
