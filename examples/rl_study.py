@@ -41,6 +41,11 @@ the second half of the budget runs again from the start at ``EXTEND`` (5) times 
 records of that budget, unless such a run would cost over ``EXTEND_CPU_HOURS``; the longer budget's
 report lets the other methods stand in with their runs, marked (``--no-extend``: only the budget).
 
+Ablations (``ABLATIONS``): a method again with other env keywords, on the figures named, each run at
+the budget after the study's own and before SAC, and reported in a table of its own beside its
+method, never in the verdicts. The first two: the neural policy's optimizers (PPO per step, CMA-ES's
+linear policy) on twins whose commands follow the actions with the sensor BSR's lag, on Rex and Bob.
+
 Hyperparameters of PPO and SAC on the twins: rl-baselines3-zoo's tuned PyBullet locomotion
 settings (hyperparams/ppo.yml and sac.yml, ``AntBulletEnv-v0``: a quadruped in PyBullet, the
 closest published task to these figures), with ``n_envs`` and normalization as there. The

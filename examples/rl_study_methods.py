@@ -33,10 +33,13 @@ METHODS = {
 }
 # ablations: a study method again with other env keywords, to test one explanation of its result;
 # label -> (the method, its env keywords, the figures). Reported in a table of their own beside the
-# method, never in the verdicts: the agent acts through another interface. Per-step RL on Rex diverges
-# (its PD targets jump with the exploration noise), so: the same agent, the commanded angles following
-# its actions with the sensor BSR's lag (0.05 s, bsr_gym.envs.per_step), where per-step RL lost.
-ABLATIONS = {"mlp ppo lagged": ("mlp ppo", {"command_tau": 0.05}, ("BSR/RexWalk-v0", "BSR/BobBiped-v0"))}
+# method, never in the verdicts: the policy acts through another interface. Per-step RL on Rex diverges
+# (its PD targets jump with the exploration noise), so: the neural policy's two optimizers again, the
+# commanded angles following its actions with the sensor BSR's lag (0.05 s, bsr_gym.envs.per_step),
+# where per-step RL lost
+LAG = {"command_tau": 0.05}
+LOST = ("BSR/RexWalk-v0", "BSR/BobBiped-v0")
+ABLATIONS = {"mlp ppo lagged": ("mlp ppo", LAG, LOST), "linear cmaes lagged": ("linear cmaes", {"twin_kwargs": LAG}, LOST)}
 assert not set(ABLATIONS) & set(METHODS)
 
 
