@@ -119,22 +119,26 @@ class RobustnessReport:
 
 def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, set_name: str = "flat",
                       scenarios: Sequence[Scenario] | None = None) -> RobustnessReport:
-    """Play controller ``x`` on every scenario of a held-out set (or ``scenarios``) and measure it."""
-    from bsr_gym.metrics import foot_events
+    """Play controller ``x`` on every scenario of a held-out set (or ``scenarios``) and measure it:
+    a BSR controller on its one-step env, or a neural policy's weights on its policy-search env
+    (``BSR/RexWalkPolicy-v0``: the scenario played through the twin it acts on)."""
+    from bsr_gym.metrics import foot_events, recording_poses
 
     scenarios = held_out(set_name) if scenarios is None else scenarios
     kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in ("scenarios", "aggregate", "n_steps", "horizon")}
-    env = gym.make(env_id, scenarios=[scenarios[0]], record_poses=2, **kwargs).unwrapped
+    env = gym.make(env_id, scenarios=[scenarios[0]], **kwargs).unwrapped
+    figure = recording_poses(env)  # the figure whose poses are measured: the env's own, or its twin's
+    dt = figure.world.config.time_step
     results = []
     try:
         for scenario in scenarios:
             env.scenarios = (scenario,)
             fitness, info = env.evaluate(env.validate(x))
-            (stage, trajectory), = env._plays
+            body, trajectory = _played(env)
             terms = {k: float(v[0]) for k, v in info["scenarios"].items() if np.ndim(v) == 1}
-            horizon = scenario.n_steps(env.n_steps, env.world.config.time_step)
+            horizon = scenario.n_steps(env.n_steps, dt)
             survived = not terms["fell"] and not terms["diverged"] and trajectory.steps == horizon
-            _, steps = foot_events(stage.body, trajectory, env.record_poses * env.world.config.time_step)
+            _, steps = foot_events(body, trajectory, figure.record_poses * dt)
             results.append(ScenarioResult(scenario.name, bool(survived), float(trajectory.times[-1]), terms.get("forward", np.nan),
                                           terms.get("sideways", np.nan), terms.get("turn_deg", np.nan), steps, float(fitness),
                                           trajectory.com[:, :2].copy(), trajectory.times.copy(),
@@ -142,6 +146,13 @@ def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None
     finally:
         env.close()
     return RobustnessReport(env_id, set_name, results)
+
+
+def _played(env) -> tuple:
+    """(the body that moved, its trajectory) in the last play of ``env``: the body of the scenario's
+    ground, a one-step env's own or the twin's a policy acts on."""
+    twin = getattr(env, "twin", None)
+    return (twin.stage.body if twin is not None else env._plays[-1][0].body), env.last_trajectory
 
 
 def plot(report: RobustnessReport, path) -> Path:

@@ -35,6 +35,11 @@ class Mutant:
 
 
 MUTANTS = (
+    Mutant("twin-scenario-pushes", "bsr_gym/envs/per_step.py",
+           "kicks = push_schedule(stage.body, scenario.pushes, dt) if scenario is not None and scenario.pushes else None",
+           "kicks = None", ("tests/test_scenarios.py",), "twin or neural"),
+    Mutant("twin-scenario-ground", "bsr_gym/envs/per_step.py", "ground = Ground() if scenario is None else scenario.ground",
+           "ground = Ground()", ("tests/test_scenarios.py",), "twin"),
     Mutant("command-lag-start", "bsr_gym/envs/per_step.py", "self._commanded = np.array(self._start_command(), float)",
            "self._commanded = np.zeros(len(self._start_command()))", ("tests/test_per_step.py",), "command_tau"),
     Mutant("command-lag-per-action", "bsr_gym/envs/per_step.py",

@@ -113,11 +113,11 @@ def test_controller_files_of_every_form_replay_or_say_what_is_wrong(jello_run, t
     one_line_error(bsr_gym("replay", tmp_path / "agent.json", "--no-video"), "a study record that holds no controller")
     one_line_error(bsr_gym("replay", tmp_path / "named.json", "--env", "BSR/RexWalk-v0", "--no-video"),
                    f"a controller for {JUMP}, not for --env BSR/RexWalk-v0")
-    # a neural policy's vector (a study record's) replays, but the held-out pushes are a one-step env's
-    (tmp_path / "policy.json").write_text(json.dumps({"env_id": "BSR/RexWalkPolicy-v0", "env_kwargs": {"policy": "linear"},
-                                                      "x": [0.0] * 1100}))
-    one_line_error(bsr_gym("robustness", tmp_path / "policy.json"), "a neural policy acts through BSR/RexWalkControl-v0")
-    one_line_error(bsr_gym("robustness", tmp_path / "named.json"), "a mass-spring lattice has none")
+    # the held-out pushes: articulated figures only, a neural policy's included (tests/test_scenarios.py)
+    (tmp_path / "jello-policy.json").write_text(json.dumps({"env_id": "BSR/MrJelloJumpPolicy-v0",
+                                                            "env_kwargs": {"policy": "linear"}, "x": [0.0] * 1536}))
+    for name in ("named.json", "jello-policy.json"):
+        one_line_error(bsr_gym("robustness", tmp_path / name), "a mass-spring lattice has none")
 
 
 def test_a_reader_that_leaves_early_ends_the_command_quietly():

@@ -227,3 +227,48 @@ def test_any_closed_loop_policy_plays_under_the_envs_scenarios():
     script = env.play(env.genome.holding(), scenario)
     np.testing.assert_array_equal(held.com, script.com)
     assert held.fell and env.task.score(held) == env.task.score(script)  # pushed and held stiff, he topples
+
+
+@pytest.mark.parametrize("ground", [Ground(), Ground(bumps=0.03, seed=2, flat_radius=0.0)])  # bumps under him at once
+def test_a_twin_plays_a_scenario_as_the_one_step_env_plays_the_same_commands(ground):
+    """reset(options={"scenario": ...}): the twin's episode is on the scenario's ground, from its start
+    push, to its horizon, under its pushes, as the one-step env plays the commands the twin played."""
+    scenario = Scenario(start_speed=0.2, start_direction=30.0, horizon=1.5, ground=ground,
+                        pushes=(Push(time=0.6, velocity=(0.0, 0.3, 0.0)),))
+    twin = gym.make("BSR/RexWalkControl-v0")
+    env = twin.unwrapped
+    twin.reset(seed=0, options={"scenario": scenario.as_dict()})  # a dict, as a JSON file gives it
+    rng, commands, episode_return = np.random.default_rng(1), [], 0.0
+    while True:
+        action = (env.hold_action() + 0.3 * rng.normal(size=20)).clip(-1, 1)
+        _, reward, terminated, truncated, info = twin.step(action)
+        commands += [env._command(np.asarray(action, float))] * env.frame_skip
+        episode_return += reward
+        if terminated or truncated:
+            break
+    one_step = env.motion_env
+    played = one_step.play_policy(lambda i, q, body: commands[i], scenario)
+    assert info["steps"] == played.steps and (truncated and played.steps == 360 or played.fell)  # 1.5 s at 240 Hz
+    assert episode_return == pytest.approx(one_step.task.score(played)[0], rel=1e-9, abs=1e-12)
+    with pytest.raises(ValueError, match="unknown reset options"):
+        twin.reset(options={"scenarios": [scenario]})
+    with pytest.raises(ValueError, match="a mass-spring lattice takes none"):
+        gym.make("BSR/MrJelloJumpControl-v0").reset(options={"scenario": scenario})
+
+
+def test_a_neural_policy_takes_the_held_out_pushes_through_its_twin():
+    """A policy-search env's scenarios are episodes of its twin under them: the robustness report
+    measures a neural policy as it does a BSR controller (here the zero policy, holding the start pose)."""
+    scenarios = [Scenario(horizon=2.0, name="calm"),
+                 Scenario(horizon=2.0, name="shoved", pushes=(Push(time=0.5, velocity=(0.0, 4.0, 0.0)),))]
+    report = robustness_report("BSR/RexWalkPolicy-v0", np.zeros(1100), {"policy": "linear"}, scenarios=scenarios)
+    calm, shoved = report.results
+    assert calm.survived and calm.seconds == 2.0 and abs(calm.forward) < 0.05  # held still
+    assert not shoved.survived and 0.5 < shoved.seconds < 2.0
+    twin = gym.make("BSR/RexWalkControl-v0")
+    twin.reset(seed=0, options={"scenario": scenarios[1]})
+    total, done = 0.0, False
+    while not done:
+        _, reward, terminated, truncated, _ = twin.step(twin.unwrapped.hold_action())
+        total, done = total + reward, terminated or truncated
+    assert shoved.fitness == pytest.approx(total, abs=1e-12)

@@ -222,10 +222,7 @@ def _robustness(args: argparse.Namespace) -> int:
         env_id, x, env_kwargs = controller_source(args.source, args.env)
     except ValueError as error:
         return usage_error(str(error))
-    if gym.spec(env_id).entry_point == "bsr_gym.envs.policy_search:PolicySearchEnv":
-        return usage_error(f"{env_id}: the held-out sets play a BSR controller on its one-step env; a neural "
-                           f"policy acts through {gym.spec(env_id).kwargs['twin']}, whose episodes take no pushes")
-    if not is_articulated(env_id):
+    if not is_articulated(gym.spec(env_id).kwargs.get("twin", env_id)):  # a neural policy's env: its twin's figure
         return usage_error(f"{env_id}: the held-out sets push and trip articulated figures; a mass-spring lattice has none")
     if args.plot and Path(args.plot).suffix.lower() != ".png":
         return usage_error(f"--plot must be a .png path, got {args.plot}")

@@ -19,9 +19,11 @@ from bsr_gym.controllers.genome import from_unit, to_unit
 from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.envs.base import BSREnv, validate_vector
 from bsr_gym.envs.mr_jello import MrJelloEnv
+from bsr_gym.scenarios import Ground, Scenario, as_scenario
 from bsr_gym.sim.articulated import ArticulatedMotion
 from bsr_gym.sim.kabsch_numba import CompiledKinematics
 from bsr_gym.sim.mass_spring import MassSpringMotion
+from bsr_gym.sim.pushes import push_schedule
 from bsr_gym.sim.senses import MassSpringSenses
 
 DEFAULT_FRAME_SKIP = 5  # physics steps per control step: 48 Hz at 240 Hz, the sensor controller's rate
@@ -74,9 +76,16 @@ class PerStepEnv(gym.Env):
         return to_unit(command, self.low, self.high) if self.normalize_actions else command
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Back to the starting state (deterministic: ``seed`` only seeds ``self.np_random``)."""
+        """Back to the starting state (deterministic: ``seed`` only seeds ``self.np_random``), or, with
+        ``options={"scenario": Scenario or its dict}``, to a held-out scenario's: its ground, start
+        push, horizon and pushes (docs/envs.md; articulated figures)."""
         super().reset(seed=seed)
-        self.motion = self._start()
+        unknown = set(options or {}) - {"scenario"}
+        if unknown:
+            raise ValueError(f"{self._name()}: unknown reset options {sorted(unknown)}; the twins take "
+                             "options={'scenario': Scenario or its dict}")
+        scenario = (options or {}).get("scenario")
+        self.motion = self._start(None if scenario is None else as_scenario(scenario, "options['scenario']"))
         self._commanded = np.array(self._start_command(), float)  # where the lag starts
         self.fitness, self._scored_samples = 0.0, 1
         self._running = self.task.running()  # the task's score kept up a sample at a time, if it has one
@@ -156,12 +165,15 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
 
     ## Starting State
     As the one-step env: the rest pose, or where ``prelude`` controllers left the figure.
+    ``reset(options={"scenario": s})`` (a :class:`bsr_gym.scenarios.Scenario` or its dict) plays
+    the episode as the one-step env plays that scenario: on its ground, from its start push, to its
+    horizon, under its pushes (how ``bsr-gym robustness`` tests a neural policy).
 
     ## Episode End
     ``terminated`` when the figure falls (root tilted past 60 degrees or below its fall height,
     checked every 10 physics steps, as in the one-step env) or the simulation diverges (joint
     speeds over 95 rad/s: the reward then brings the return to the task's divergence fitness,
-    -10); ``truncated`` after ``n_steps`` physics steps (1000: 200 control steps).
+    -10); ``truncated`` after ``n_steps`` physics steps (1000: 200 control steps), or a scenario's horizon.
 
     ## Info
     ``fitness`` (so far), ``steps`` (physics steps so far), ``diverged``, and on steps that took a
@@ -183,19 +195,33 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
                           **one_step)
         env = ArticulatedEnv(character, task, controller, render_mode=render_mode, **one_step)  # its meshes, if drawn
         super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau)
+        self.stage = env._stage(Ground())
         self.senses = env.body.senses()
         self.senses.set_period(self.frame_skip * env.world.config.time_step)
+        self._senses = {Ground(): self.senses}
         limits = env.character.angle_limits
         self._spaces(limits[:, 0], limits[:, 1], self.senses.size)
 
     def _start_command(self) -> np.ndarray:
         return self.motion_env.start_state.command
 
-    def _start(self) -> ArticulatedMotion:
+    def _start(self, scenario: Scenario | None) -> ArticulatedMotion:
+        """A motion as the one-step env plays one: on the scenario's ground (its own world and
+        body), from its start push, to its horizon, under its pushes."""
+        env = self.motion_env
+        dt = env.world.config.time_step
+        ground = Ground() if scenario is None else scenario.ground
+        self.stage = stage = env._stage(ground)
+        if ground not in self._senses:  # each ground's body has its own senses
+            self._senses[ground] = stage.body.senses()
+            self._senses[ground].set_period(self.frame_skip * dt)
+        self.senses = self._senses[ground]
         self.senses.reset()
-        return self.motion_env.body.motion(self.motion_env.start_state, self.n_steps, timed=self.timed,
-                                           record_every=self.motion_env.record_poses,  # analysis (metrics)
-                                           track_feet=self.motion_env.task.needs_feet)
+        n_steps = self.n_steps if scenario is None else scenario.n_steps(self.n_steps, dt)
+        kicks = push_schedule(stage.body, scenario.pushes, dt) if scenario is not None and scenario.pushes else None
+        return stage.body.motion(env._start(scenario), n_steps, timed=self.timed,
+                                 record_every=env.record_poses,  # analysis (metrics)
+                                 track_feet=env.task.needs_feet, kicks=kicks)
 
     def _advance(self, target: np.ndarray) -> bool:
         return self.motion.advance(target)  # on the joints the observation read, if nothing has stepped since
@@ -211,9 +237,9 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
         return (senses if np.isfinite(senses).all() else np.nan_to_num(senses)).astype(np.float32)
 
     def _frame(self) -> np.ndarray:
-        body = self.motion_env.body
-        state = body.get_state(self.motion.target)
-        return self.motion_env._frame(state.base_position, state.base_orientation, state.angles, live=True)
+        state = self.stage.body.get_state(self.motion.target)
+        return self.motion_env._frame(state.base_position, state.base_orientation, state.angles, live=True,
+                                      stage=self.stage)
 
 
 class MrJelloControlEnv(PerStepEnv, EzPickle):
@@ -270,7 +296,10 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
     def _start_command(self) -> np.ndarray:
         return self.motion_env.spec_data.natural_lengths
 
-    def _start(self) -> MassSpringMotion:
+    def _start(self, scenario: Scenario | None) -> MassSpringMotion:
+        if scenario is not None:
+            raise ValueError(f"{self._name()}: the held-out scenarios push and trip articulated figures; "
+                             "a mass-spring lattice takes none")
         motion = self.motion_env.body.motion(self.n_steps, self.timed)
         # rotations fitted a control step's frames at a time: compiled, 10x faster than numpy's SVD
         # at 5 frames a call, the same to 1e-15 (the one-step env keeps the numpy reference)

@@ -22,7 +22,7 @@ weights and bias), so the paper's rule mutation changes one unit at a time.
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -107,15 +107,18 @@ class PolicySearchEnv(BSREnv, EzPickle):
     ## Arguments
     ``twin`` (a per-step twin's id), ``policy`` ("linear", "mlp"), ``hidden`` (the MLP's hidden
     sizes, default (16,)), ``twin_kwargs`` (gym.make keywords of the twin, e.g. ``{"horizon": 10.0}``),
-    ``render_mode`` ("rgb_array", "rgb_array_list": the twin's frames, one every 1/30 s or so).
+    ``render_mode`` ("rgb_array", "rgb_array_list": the twin's frames, one every 1/30 s or so),
+    ``scenarios`` and ``aggregate`` as the one-step envs' (an episode per scenario: its ground,
+    start push, horizon and pushes, played through the twin; articulated figures).
 
     ## Version History
     - v0: initial release.
     """
 
     def __init__(self, twin: str = "BSR/RexWalkControl-v0", policy: str = "linear", hidden: tuple | list | None = None,
-                 twin_kwargs: dict[str, Any] | None = None, render_mode: str | None = None) -> None:
-        EzPickle.__init__(self, twin, policy, hidden, twin_kwargs, render_mode)
+                 twin_kwargs: dict[str, Any] | None = None, render_mode: str | None = None,
+                 scenarios: Sequence | None = None, aggregate: str | float = "mean") -> None:
+        EzPickle.__init__(self, twin, policy, hidden, twin_kwargs, render_mode, scenarios, aggregate)
         from bsr_gym.envs import CONTROL_SPECS
 
         if twin not in CONTROL_SPECS:
@@ -127,7 +130,7 @@ class PolicySearchEnv(BSREnv, EzPickle):
         layers = tuple(POLICIES[policy] if hidden is None else hidden)
         self.twin = gym.make(twin, render_mode="rgb_array" if render_mode else None, **(twin_kwargs or {})).unwrapped
         sizes = (self.twin.observation_space.shape[0], *layers, self.twin.action_space.shape[0])
-        super().__init__(PolicyGenome(sizes), render_mode)
+        super().__init__(PolicyGenome(sizes), render_mode, scenarios, aggregate)
         self.env_name = f"{twin}[{policy} policy]"
         self.task, self.n_steps, self.policy_kind = self.twin.task, self.twin.n_steps, policy
         self.hold = self.twin.hold_action()
@@ -135,11 +138,9 @@ class PolicySearchEnv(BSREnv, EzPickle):
         self._motion_frames: list[np.ndarray] = []
 
     def play(self, vector: np.ndarray, scenario: Scenario | None, timed: bool = False):
-        if scenario is not None:
-            raise ValueError(f"{self._name()}: the per-step twins take no scenarios")
         layers, twin = self.genome.decode(vector), self.twin
         twin.timed = timed
-        observation, _ = twin.reset(seed=0)
+        observation, _ = twin.reset(seed=0, options=None if scenario is None else {"scenario": scenario})
         self._motion_frames, k, done = [], 0, False
         while not done:
             if self.render_mode is not None and k % self._frames_every == 0:
