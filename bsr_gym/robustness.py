@@ -136,16 +136,35 @@ def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None
             fitness, info = env.evaluate(env.validate(x))
             body, trajectory = _played(env)
             terms = {k: float(v[0]) for k, v in info["scenarios"].items() if np.ndim(v) == 1}
-            horizon = scenario.n_steps(env.n_steps, dt)
-            survived = not terms["fell"] and not terms["diverged"] and trajectory.steps == horizon
             _, steps = foot_events(body, trajectory, figure.record_poses * dt)
-            results.append(ScenarioResult(scenario.name, bool(survived), float(trajectory.times[-1]), terms.get("forward", np.nan),
-                                          terms.get("sideways", np.nan), terms.get("turn_deg", np.nan), steps, float(fitness),
-                                          trajectory.com[:, :2].copy(), trajectory.times.copy(),
-                                          tuple(p.time for p in scenario.pushes)))
+            results.append(_result(scenario, float(fitness), {**terms, "alternating_forward_footfalls": steps},
+                                   trajectory, scenario.n_steps(env.n_steps, dt)))
     finally:
         env.close()
     return RobustnessReport(env_id, set_name, results)
+
+
+def agent_robustness_report(folder, set_name: str = "flat", scenarios: Sequence[Scenario] | None = None) -> RobustnessReport:
+    """A per-step agent's final policy (its run folder's ``policy.zip``) acting deterministically on
+    every scenario of a held-out set (or ``scenarios``), through the run's twin, measured as a
+    controller's motion is (:func:`bsr_gym.optimizers.twin_episodes.policy_episode`)."""
+    from bsr_gym.optimizers.twin_episodes import policy_episode
+
+    results = []
+    for scenario in held_out(set_name) if scenarios is None else scenarios:
+        episode = policy_episode(folder, scenario=scenario)
+        results.append(_result(scenario, episode.episode_return, episode.metrics, episode.trajectory, episode.horizon))
+    return RobustnessReport(episode.env_id, set_name, results)
+
+
+def _result(scenario: Scenario, fitness: float, terms: dict, trajectory, horizon: int) -> ScenarioResult:
+    """One scenario's measures: ``terms`` are the task's (``fell``, ``diverged``, ``forward``, ...) and
+    the footfall count; it survived if it neither fell nor diverged before the ``horizon`` (steps)."""
+    survived = not terms["fell"] and not terms["diverged"] and trajectory.steps == horizon
+    return ScenarioResult(scenario.name, bool(survived), float(trajectory.times[-1]), terms.get("forward", np.nan),
+                          terms.get("sideways", np.nan), terms.get("turn_deg", np.nan),
+                          int(terms.get("alternating_forward_footfalls", 0)), float(fitness),
+                          trajectory.com[:, :2].copy(), trajectory.times.copy(), tuple(p.time for p in scenario.pushes))
 
 
 def _played(env) -> tuple:

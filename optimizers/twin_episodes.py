@@ -105,17 +105,21 @@ class PolicyEpisode:
     metrics: dict[str, float]  # bsr_gym.metrics.measured: the task's terms, and footfalls, slide, drift for a figure
     frames: list[np.ndarray]  # the twin rendered at every control step (``render=True``)
     fps: int  # the twin's control rate: the frames' rate
+    trajectory: object  # the motion's samples (an ArticulatedTrajectory or a MassSpringTrajectory)
+    horizon: int  # physics steps the episode would last without a fall: the twin's, or the scenario's
 
 
-def policy_episode(folder: str | os.PathLike, render: bool = False) -> PolicyEpisode:
+def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=None) -> PolicyEpisode:
     """The final policy of a per-step run (``policy.zip``, seeing observations through its
     ``vecnormalize.pkl`` statistics, frozen, if it learned with ``normalize=True``) acting
     deterministically for one episode on a twin of the run's env and keywords, reset with seed 0 as
     its evaluations are (:func:`deterministic_return`, to the last bit: tested), its motion measured
-    from the simulator's state as a controller's is (``bsr-gym replay RUN --metrics``)."""
+    from the simulator's state as a controller's is (``bsr-gym replay RUN --metrics``); or from a
+    held-out ``scenario`` (the twin's ``reset`` option: ``bsr-gym robustness RUN``)."""
     import stable_baselines3
 
     from bsr_gym.metrics import measured, recording_poses
+    from bsr_gym.scenarios import as_scenario
 
     folder = RunFolder(folder)
     config = folder.config
@@ -125,7 +129,7 @@ def policy_episode(folder: str | os.PathLike, render: bool = False) -> PolicyEpi
     normalize = pickle.loads(statistics.read_bytes()).normalize_obs if statistics.is_file() else None
     twin = gym.make(config["env_id"], render_mode="rgb_array" if render else None, **config.get("env_kwargs", {}))
     figure = recording_poses(twin)
-    observation, _ = twin.reset(seed=0)
+    observation, _ = twin.reset(seed=0, options=None if scenario is None else {"scenario": scenario})
     frames, total = [twin.render()] if render else [], 0.0
     with one_torch_thread():  # as the run evaluated its policies
         while True:
@@ -138,9 +142,13 @@ def policy_episode(folder: str | os.PathLike, render: bool = False) -> PolicyEpi
             if terminated or truncated:
                 break
     motion = twin.unwrapped
-    metrics = measured(info, figure, motion._trajectory() if figure is not None else None)
+    trajectory = motion._trajectory()
+    metrics = measured(info, figure, trajectory if figure is not None else None)
+    dt = motion.motion_env.physics.time_step
+    horizon = motion.n_steps if scenario is None else as_scenario(scenario).n_steps(motion.n_steps, dt)
     twin.close()
-    return PolicyEpisode(config["env_id"], config["optimizer"], total, metrics, frames, motion.metadata["render_fps"])
+    return PolicyEpisode(config["env_id"], config["optimizer"], total, metrics, frames, motion.metadata["render_fps"],
+                         trajectory, horizon)
 
 
 def policy_return(folder: str | os.PathLike) -> float:

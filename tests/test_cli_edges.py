@@ -49,7 +49,7 @@ def jello_run(tmp_path_factory):
 def test_replay_of_an_agent_run_plays_its_final_policy_and_what_cannot_be_done_with_one_says_so(agent_run, tmp_path):
     """``bsr-gym replay RUN`` of a per-step agent plays its final policy deterministically (the return
     its last evaluation had), with its metrics; a viewer page, another --env, a run with no final
-    policy yet, a robustness test of a policy and a resume of a finished run are one line each."""
+    policy yet, pushes on a lattice, composing policies and a resume of a finished run are one line each."""
     import shutil
 
     said = bsr_gym("replay", agent_run, "--no-video", "--metrics")
@@ -63,7 +63,8 @@ def test_replay_of_an_agent_run_plays_its_final_policy_and_what_cannot_be_done_w
     shutil.copytree(agent_run, unfinished)
     (unfinished / "policy.zip").unlink()
     one_line_error(bsr_gym("replay", unfinished, "--no-video"), "has no final policy yet")
-    one_line_error(bsr_gym("robustness", agent_run), "per-step agent")
+    one_line_error(bsr_gym("robustness", agent_run), "a mass-spring lattice has none")  # Mr. Jello's twin
+    one_line_error(bsr_gym("compose", agent_run, agent_run), "per-step agent")  # a policy is not a controller vector
     one_line_error(bsr_gym("train", "--resume", "--out", agent_run), "cannot resume")
     assert not (tmp_path / "x.html").exists()
 

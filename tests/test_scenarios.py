@@ -272,3 +272,18 @@ def test_a_neural_policy_takes_the_held_out_pushes_through_its_twin():
         _, reward, terminated, truncated, _ = twin.step(twin.unwrapped.hold_action())
         total, done = total + reward, terminated or truncated
     assert shoved.fitness == pytest.approx(total, abs=1e-12)
+
+
+def test_an_agents_final_policy_takes_the_held_out_pushes_through_its_twin(tmp_path):
+    """bsr-gym robustness RUN of a per-step agent: its final policy on each scenario (policy_episode
+    with the twin's scenario option); with no push and the twin's own horizon, that is its last
+    evaluation's episode, to the last bit."""
+    pytest.importorskip("stable_baselines3")
+    from bsr_gym.robustness import agent_robustness_report
+
+    optimizers.optimize("BSR/RexWalkControl-v0", "ppo", steps=2000, seed=0, out=tmp_path, n_steps=64, batch_size=32)
+    scenarios = [Scenario(name="as trained"), Scenario(horizon=2.0, name="shoved",
+                                                       pushes=(Push(time=0.5, velocity=(0.0, 4.0, 0.0)),))]
+    trained, shoved = agent_robustness_report(tmp_path, scenarios=scenarios).results
+    assert trained.fitness == optimizers.RunFolder(tmp_path).evaluations()["return"][-1]
+    assert trained.survived == (trained.seconds == 1000 / 240) and not shoved.survived and 0.5 < shoved.seconds < 2.0

@@ -55,9 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(run=_train)
 
-    replay = commands.add_parser("replay", help="write a GIF/MP4 of a run's best controller (or a vector file, "
-                                               "or with --pretrained a shipped controller)")
-    replay.add_argument("source", metavar="RUN_OR_VECTOR", help="a run folder or vector file; with --pretrained an env "
+    replay = commands.add_parser("replay", help="write a GIF/MP4 of a run's best controller or a per-step agent's "
+                                               "final policy (or a vector file, or with --pretrained a shipped controller)")
+    replay.add_argument("source", metavar="RUN_OR_VECTOR", help="a run folder (an agent's: its final policy) or "
+                        "vector file; with --pretrained an env "
                         "id (BSR/RexWalk-v0), a shipped controller's name or a sequence (rex-walk-turn-walk)")
     replay.add_argument("--pretrained", action="store_true", help="play the controller shipped with the package, "
                         "with its motion checks")
@@ -109,8 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     robust = commands.add_parser("robustness", help="play a controller on the held-out pushes and starts "
                                  "(20 s each): survived or fell, distance, drift, heading, footfalls")
-    robust.add_argument("source", metavar="CONTROLLER", help="a shipped controller's name, a run folder or a "
-                        ".json/.npy vector (with --env)")
+    robust.add_argument("source", metavar="CONTROLLER", help="a shipped controller's name, a run folder (its best, "
+                        "or a per-step agent's final policy), a neural policy's or a BSR controller's .json/.npy "
+                        "vector (with --env, or a file naming its env)")
     robust.add_argument("--env", choices=envs, metavar="ENV", help="the env of a vector file")
     robust.add_argument("--set", choices=("flat", "bumpy", "both"), default="flat", help="which held-out set")
     robust.add_argument("--plot", default=None, metavar="PNG", help="also draw the paths and survival times")

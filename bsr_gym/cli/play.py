@@ -77,6 +77,18 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _agent_problem(folder: Path, env: str | None) -> str | None:
+    """Why a per-step agent's run cannot be played: another ``--env``, or no final policy yet; or None."""
+    from bsr_gym import optimizers
+
+    env_id = optimizers.RunFolder(folder).config["env_id"]
+    if env not in (None, env_id):
+        return f"{folder} is a run on {env_id}, not on --env {env}"
+    if not (folder / "policy.zip").is_file():
+        return f"{folder} has no final policy yet (policy.zip): bsr-gym train --resume --out {folder} learns on to its budget"
+    return None
+
+
 def _replay_agent(args: argparse.Namespace, folder: Path) -> int:
     """Play a per-step agent's final policy deterministically on its twin: its return, metrics, a video."""
     from bsr_gym import optimizers
@@ -85,12 +97,9 @@ def _replay_agent(args: argparse.Namespace, folder: Path) -> int:
     if args.gui or args.html:
         return usage_error(f"{folder} holds {config['optimizer']}'s policy for {config['env_id']}: --gui and --html play "
                            "controller vectors; a policy plays into a video (--out) or with --no-video")
-    if args.env not in (None, config["env_id"]):
-        return usage_error(f"{folder} is a run on {config['env_id']}, not on --env {args.env}")
-    if not (folder / "policy.zip").is_file():
-        return usage_error(f"{folder} has no final policy yet (policy.zip): bsr-gym train --resume --out {folder} "
-                           "learns on to its budget")
-    video, _, problem = _outputs(args, "motion.gif")
+    problem = _agent_problem(folder, args.env)
+    if problem is None:
+        video, _, problem = _outputs(args, "motion.gif")
     if problem:
         return usage_error(problem)
     from bsr_gym.metrics import MotionReport
@@ -216,18 +225,31 @@ def _studio(args: argparse.Namespace) -> int:
 
 def _robustness(args: argparse.Namespace) -> int:
     """A controller on the held-out scenario sets (bsr_gym.robustness): per scenario and in summary."""
-    from bsr_gym.robustness import SETS, plot, robustness_report
+    from bsr_gym import optimizers
+    from bsr_gym.robustness import SETS, agent_robustness_report, plot, robustness_report
 
-    try:
-        env_id, x, env_kwargs = controller_source(args.source, args.env)
-    except ValueError as error:
-        return usage_error(str(error))
+    folder = agent_run(args.source)
+    if folder is not None:  # a per-step agent's final policy, through its run's twin
+        env_id, problem = optimizers.RunFolder(folder).config["env_id"], _agent_problem(folder, args.env)
+        if problem:
+            return usage_error(problem)
+
+        def report_of(set_name: str):
+            return agent_robustness_report(folder, set_name)
+    else:
+        try:
+            env_id, x, env_kwargs = controller_source(args.source, args.env)
+        except ValueError as error:
+            return usage_error(str(error))
+
+        def report_of(set_name: str):
+            return robustness_report(env_id, x, env_kwargs, set_name)
     if not is_articulated(gym.spec(env_id).kwargs.get("twin", env_id)):  # a neural policy's env: its twin's figure
         return usage_error(f"{env_id}: the held-out sets push and trip articulated figures; a mass-spring lattice has none")
     if args.plot and Path(args.plot).suffix.lower() != ".png":
         return usage_error(f"--plot must be a .png path, got {args.plot}")
     for set_name in SETS if args.set == "both" else (args.set,):
-        report = robustness_report(env_id, x, env_kwargs, set_name)
+        report = report_of(set_name)
         print(f"{args.source} on {env_id}, held-out {set_name} set ({len(report.results)} scenarios of 20 s):")
         print("\n".join(report.lines()))
         if args.plot:
