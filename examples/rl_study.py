@@ -1,7 +1,7 @@
 """RL against evolution at budgets where both learn: representation x optimizer, 2,000,000 steps a run.
 
     python examples/rl_study.py                      # the study: 3 figures x 9 methods x 3 seeds, resumable,
-                                                     # then 5x the budget for the methods still rising
+                                                     # then 5x the budget for the methods still rising, and the ablations
     python examples/rl_study.py --steps 20000 --seeds 1 --out runs/rl-study-smoke   # a smoke-sized run
     python examples/rl_study.py --report             # the table and the curves of what has finished
     python examples/rl_study.py --records docs/rl_study_results   # the study's records (what the docs report)
