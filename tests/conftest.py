@@ -35,3 +35,15 @@ def evaluate_killing_a_worker(evaluator, batch, after: float):
     fitness, _ = evaluator(batch)
     killer.join()
     return fitness, victim
+
+
+def twin_episode(twin, next_action) -> tuple[list[np.ndarray], float, dict, bool]:
+    """One episode of ``twin`` from its reset: the actions ``next_action()`` gave, the sum of the
+    rewards, the last step's info and whether it was truncated (rather than terminated)."""
+    actions, episode_return = [], 0.0
+    while True:
+        actions.append(np.asarray(next_action()))
+        _, reward, terminated, truncated, info = twin.step(actions[-1])
+        episode_return += reward
+        if terminated or truncated:
+            return actions, episode_return, info, truncated

@@ -15,6 +15,8 @@ from bsr_gym.sim.pushes import push_schedule
 from bsr_gym.sim.world import PhysicsConfig, World
 from bsr_gym.characters import load_character
 
+from .conftest import twin_episode
+
 REX = load_character("rex")
 
 DT = 1 / 240
@@ -238,14 +240,10 @@ def test_a_twin_plays_a_scenario_as_the_one_step_env_plays_the_same_commands(gro
     twin = gym.make("BSR/RexWalkControl-v0")
     env = twin.unwrapped
     twin.reset(seed=0, options={"scenario": scenario.as_dict()})  # a dict, as a JSON file gives it
-    rng, commands, episode_return = np.random.default_rng(1), [], 0.0
-    while True:
-        action = (env.hold_action() + 0.3 * rng.normal(size=20)).clip(-1, 1)
-        _, reward, terminated, truncated, info = twin.step(action)
-        commands += [env._command(np.asarray(action, float))] * env.frame_skip
-        episode_return += reward
-        if terminated or truncated:
-            break
+    rng = np.random.default_rng(1)
+    actions, episode_return, info, truncated = twin_episode(
+        twin, lambda: (env.hold_action() + 0.3 * rng.normal(size=20)).clip(-1, 1))
+    commands = np.repeat([env._command(np.asarray(a, float)) for a in actions], env.frame_skip, axis=0)
     one_step = env.motion_env
     played = one_step.play_policy(lambda i, q, body: commands[i], scenario)
     assert info["steps"] == played.steps and (truncated and played.steps == 360 or played.fell)  # 1.5 s at 240 Hz
