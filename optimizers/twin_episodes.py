@@ -119,7 +119,6 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
     import stable_baselines3
 
     from bsr_gym.metrics import measured, recording_poses
-    from bsr_gym.scenarios import as_scenario
 
     folder = RunFolder(folder)
     config = folder.config
@@ -144,8 +143,7 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
     motion = twin.unwrapped
     trajectory = motion._trajectory()
     metrics = measured(info, figure, trajectory if figure is not None else None)
-    dt = motion.motion_env.physics.time_step
-    horizon = motion.n_steps if scenario is None else as_scenario(scenario).n_steps(motion.n_steps, dt)
+    horizon = motion.motion.n_steps  # the scenario's, if one was played
     twin.close()
     return PolicyEpisode(config["env_id"], config["optimizer"], total, metrics, frames, motion.metadata["render_fps"],
                          trajectory, horizon)

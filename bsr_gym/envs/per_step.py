@@ -99,8 +99,8 @@ class PerStepEnv(gym.Env):
         lag = self._lag
         for _ in range(self.frame_skip):
             if lag is not None:  # a new array each step: the motion keeps the one it was given
-                target_now = self._commanded = self._commanded + lag * (target - self._commanded)
-            if self._advance(target if lag is None else target_now):
+                self._commanded = self._commanded + lag * (target - self._commanded)
+            if self._advance(target if lag is None else self._commanded):
                 break
         motion, info = self.motion, {}
         if self._samples() > self._scored_samples or motion.ended:  # the fitness changes only with new samples
