@@ -16,6 +16,7 @@ travel to worker processes and into a run folder's ``config.json`` and come back
 """
 from __future__ import annotations
 
+import math
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Sequence
@@ -136,8 +137,8 @@ class Scenario:
         """The start push in the world frame for a figure facing ``yaw`` (rad), or None."""
         if self.start_speed is None:
             return None
-        angle = yaw + np.radians(self.start_direction)
-        return np.array([np.cos(angle), np.sin(angle), 0.0]) * self.start_speed
+        angle = yaw + math.radians(self.start_direction)
+        return np.array([math.cos(angle), math.sin(angle), 0.0]) * self.start_speed
 
     def n_steps(self, default: int, dt: float) -> int:
         return default if self.horizon is None else steps_of(self.horizon, dt)

@@ -76,7 +76,8 @@ def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes
     """The return of one episode of ``model`` acting deterministically on a twin of its own (reset
     with seed 0), seeing observations through ``statistics`` (a pickled ``VecNormalize``, as
     ``vecnormalize.pkl`` holds it, if it learned with one) frozen: the learner's envs and
-    statistics are not touched."""
+    statistics are not touched. A twin that draws ``scenarios`` is judged on each of them once, in
+    order: the mean of those returns (what a policy-search env's ``aggregate="mean"`` gives)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     env = DummyVecEnv([functools.partial(logged_twin, env_id, env_kwargs)])
@@ -85,14 +86,18 @@ def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes
         frozen.set_venv(env)
         frozen.training, frozen.norm_reward = False, False  # the reward as the task gives it
         env = frozen
-    env.seed(0)
-    observation, log = env.reset(), {}
-    while "episode_return" not in log:
-        action, _ = model.predict(observation, deterministic=True)
-        observation, _, _, infos = env.step(action)
-        log = infos[0]["episode_log"]
+    returns = []
+    for scenario in env_kwargs.get("scenarios") or [None]:
+        env.seed(0)
+        env.set_options(None if scenario is None else {"scenario": scenario})  # for the next reset only
+        observation, log = env.reset(), {}
+        while "episode_return" not in log:
+            action, _ = model.predict(observation, deterministic=True)
+            observation, _, _, infos = env.step(action)
+            log = infos[0]["episode_log"]
+        returns.append(float(log["episode_return"]))
     env.close()
-    return float(log["episode_return"])
+    return float(np.mean(returns))  # one episode: its return, exactly
 
 
 @dataclass
@@ -115,7 +120,8 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
     deterministically for one episode on a twin of the run's env and keywords, reset with seed 0 as
     its evaluations are (:func:`deterministic_return`, to the last bit: tested), its motion measured
     from the simulator's state as a controller's is (``bsr-gym replay RUN --metrics``); or from a
-    held-out ``scenario`` (the twin's ``reset`` option: ``bsr-gym robustness RUN``)."""
+    ``scenario`` (the twin's ``reset`` option: ``bsr-gym robustness RUN``). A run that trained on
+    ``scenarios`` plays the task's own episode here unless given one of them."""
     import stable_baselines3
 
     from bsr_gym.metrics import measured, recording_poses
@@ -126,7 +132,9 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
         folder.path / "policy.zip", device="cpu")
     statistics = folder.path / "vecnormalize.pkl"
     normalize = pickle.loads(statistics.read_bytes()).normalize_obs if statistics.is_file() else None
-    twin = gym.make(config["env_id"], render_mode="rgb_array" if render else None, **config.get("env_kwargs", {}))
+    # the twin as it learned on, without its draw of scenarios: the episode is the one asked for, or the task's own
+    env_kwargs = {k: v for k, v in config.get("env_kwargs", {}).items() if k != "scenarios"}
+    twin = gym.make(config["env_id"], render_mode="rgb_array" if render else None, **env_kwargs)
     figure = recording_poses(twin)
     observation, _ = twin.reset(seed=0, options=None if scenario is None else {"scenario": scenario})
     frames, total = [twin.render()] if render else [], 0.0
@@ -151,5 +159,7 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
 
 def policy_return(folder: str | os.PathLike) -> float:
     """The return of one episode of a per-step run's final policy acting deterministically on the
-    run's twin (:func:`policy_episode`): what the run leaves to replay (its best episode was a sample)."""
-    return policy_episode(folder).episode_return
+    run's twin (:func:`policy_episode`): what the run leaves to replay (its best episode was a
+    sample). A run that trained on ``scenarios``: the mean over them, as its evaluations."""
+    scenarios = RunFolder(folder).config.get("env_kwargs", {}).get("scenarios") or [None]
+    return float(np.mean([policy_episode(folder, scenario=scenario).episode_return for scenario in scenarios]))

@@ -105,7 +105,7 @@ def test_the_walker_found_under_the_sensor_lag_walks_through_a_held_out_push():
 
 
 def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_path):
-    """bob_imitation.py, bob_feedback_walker.py --held-out and robust_gaits.py: a missing or broken
+    """bob_imitation.py, bob_feedback_walker.py --held-out, robust_gaits.py and robust_agents.py: a missing or broken
     walker.json, an --out that is a file, counts below their least: exit 2, one line naming it, no
     folder made."""
     import subprocess
@@ -122,9 +122,31 @@ def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_pa
              ("bob_imitation", ["--teacher", teacher, "--out", out, "--horizon", "nan"], "--horizon"),
              ("bob_feedback_walker", ["--held-out", str(broken)], "broken.json"),
              ("robust_gaits", ["--only", "bob-imitated", "--workers", "0", "--out", out], "--workers"),
-             ("robust_gaits", ["--only", "bob-imitated", "--out", str(broken)], "is a file")]
+             ("robust_gaits", ["--only", "bob-imitated", "--out", str(broken)], "is a file"),
+             ("robust_agents", ["--steps", "0", "--out", out], "--steps"),
+             ("robust_agents", ["--jobs", "-1", "--out", out], "--jobs"),
+             ("robust_agents", ["--out", str(broken)], "is a file")]
     for script, args, named in cases:
         done = subprocess.run([sys.executable, str(EXAMPLES / f"{script}.py"), *args], capture_output=True, text=True)
         assert done.returncode == 2 and named in done.stderr and len(done.stderr.strip().splitlines()) == 1, (script, args,
                                                                                                                done.stderr)
         assert not (tmp_path / "out").exists()
+
+
+def test_the_robust_agents_arms_differ_only_in_their_pushes(tmp_path):
+    """examples/robust_agents.py: both arms' episodes last 10 s from the nominal start's scenario,
+    the pushed arm's are drawn from 8 training scenarios (never the held-out seed), and a run
+    trains PPO with the study's hyperparameters through the lag on them."""
+    from bsr_gym import optimizers
+    from bsr_gym.robustness import HELD_OUT_SEED
+
+    module = _module("robust_agents")
+    arms = module.arms()
+    assert [s["name"] for s in arms["unpushed"]] == ["nominal"] and arms["pushed"][0] == arms["unpushed"][0]
+    assert len(arms["pushed"]) == 8 and all(s["pushes"] for s in arms["pushed"][1:])
+    assert {s["horizon"] for arm in arms.values() for s in arm} == {10.0}
+    assert not any(s["name"].startswith(f"train-{HELD_OUT_SEED}-") for s in arms["pushed"])
+    config = optimizers.RunFolder(module.train("pushed", 0, 3000, tmp_path)).config
+    assert [s["name"] for s in config["env_kwargs"]["scenarios"]] == [s["name"] for s in arms["pushed"]]
+    assert config["env_kwargs"]["command_tau"] == 0.05 and config["env_kwargs"]["task_options"] == {"fall_penalty": 5.0}
+    assert config["hyperparameters"]["n_envs"] == 16 and config["hyperparameters"]["learning_rate"] == 3e-5

@@ -285,3 +285,74 @@ def test_an_agents_final_policy_takes_the_held_out_pushes_through_its_twin(tmp_p
     trained, shoved = agent_robustness_report(tmp_path, scenarios=scenarios).results
     assert trained.fitness == optimizers.RunFolder(tmp_path).evaluations()["return"][-1]
     assert trained.survived == (trained.seconds == 1000 / 240) and not shoved.survived and 0.5 < shoved.seconds < 2.0
+
+
+def test_a_twin_made_with_scenarios_draws_one_each_episode_and_plays_it_as_if_named():
+    """scenarios=[...] on a twin: each reset that names none draws one with the env's generator (a
+    seed gives the same draws), its episode is that scenario's, and an episode in flight replays on
+    a new twin (the driver's exact resume) under the same draw."""
+    from bsr_gym.optimizers.twin_episodes import EpisodeLog
+
+    scenarios = training_scenarios(4, 1, horizon=1.0)
+    draws = []
+    for _ in range(2):
+        twin = gym.make("BSR/RexWalkControl-v0", scenarios=scenarios)
+        draws.append([twin.reset(seed=5)[1]["scenario"]] + [twin.reset()[1]["scenario"] for _ in range(7)])
+    assert draws[0] == draws[1] and len(set(draws[0])) > 1 and set(draws[0]) <= {s["name"] for s in scenarios}
+    named = gym.make("BSR/RexWalkControl-v0")
+    rng = np.random.default_rng(0)
+    actions = [(twin.unwrapped.hold_action() + 0.3 * rng.normal(size=20)).clip(-1, 1) for _ in range(48)]
+
+    def played(env) -> tuple[float, int]:
+        replay = iter(actions)
+        _, total, info, _ = twin_episode(env, lambda: next(replay, actions[-1]))
+        return total, info["steps"]
+
+    for _ in range(3):  # drawn, and named: the same episode
+        drawn = twin.reset()[1]["scenario"]
+        named.reset(options={"scenario": next(s for s in scenarios if s["name"] == drawn)})
+        assert played(twin) == played(named)
+    assert named.reset(options={"scenario": scenarios[0]})[1]["scenario"] == "nominal"  # named beats drawn
+    logged = EpisodeLog(gym.make("BSR/RexWalkControl-v0", scenarios=scenarios))
+    logged.reset(seed=9)
+    logged.reset()  # the second episode's draw comes from the generator as the first left it
+    for action in actions[:10]:
+        logged.step(action)
+    fresh = EpisodeLog(gym.make("BSR/RexWalkControl-v0", scenarios=scenarios))
+    fresh.restore(logged.state())
+    np.testing.assert_array_equal(fresh.step(actions[10])[0], logged.step(actions[10])[0])
+    assert fresh.unwrapped.motion.n_steps == logged.unwrapped.motion.n_steps == 240
+    assert fresh.reset()[1] == logged.reset()[1]  # and the generators go on alike
+
+
+def test_a_twins_scenarios_are_refused_where_they_would_be_ignored():
+    with pytest.raises(ValueError, match="takes no aggregate"):
+        gym.make("BSR/RexWalkControl-v0", aggregate="min")  # the one-step env would take it and never use it
+    with pytest.raises(ValueError, match=r"scenarios\[0\]: horizon"):
+        gym.make("BSR/RexWalkControl-v0", scenarios=[{"horizon": -1}])
+    with pytest.raises(ValueError, match="non-empty list"):
+        gym.make("BSR/BobBipedControl-v0", scenarios=[])
+    with pytest.raises(ValueError, match="a mass-spring lattice takes none"):
+        gym.make("BSR/MrJelloJumpControl-v0", scenarios=training_scenarios(2, 1))
+    with pytest.raises(ValueError, match="not in twin_kwargs"):  # it would play the same draw every evaluation
+        gym.make("BSR/RexWalkPolicy-v0", twin_kwargs={"scenarios": training_scenarios(2, 1)})
+
+
+def test_an_agent_trained_on_scenarios_is_judged_on_each_of_them(tmp_path):
+    """A per-step agent on a twin that draws scenarios: its evaluations are the mean of its
+    deterministic policy's returns over them, each once, and its run folder replays that figure;
+    ``policy_episode`` alone plays the task's own episode."""
+    pytest.importorskip("stable_baselines3")
+    from bsr_gym.optimizers.twin_episodes import policy_episode, policy_return
+
+    scenarios = [Scenario(horizon=0.1, name="calm"),
+                 Scenario(horizon=0.2, name="shoved", pushes=(Push(time=0.05, velocity=(0.0, 4.0, 0.0)),))]
+    optimizers.optimize("BSR/RexWalkControl-v0", "ppo", steps=3000, seed=0, out=tmp_path, n_steps=64, batch_size=32,
+                        env_kwargs={"scenarios": scenarios})
+    lengths = np.diff(optimizers.load_history(tmp_path)["steps"], prepend=0)
+    # 24 or 48 physics steps, or a fall (checked every 10): never the task's own 1000 steps
+    assert set(lengths) <= {10, 20, 24, 30, 40, 48} and {24, 48} <= set(lengths)
+    each = [policy_episode(tmp_path, scenario=s) for s in scenarios]
+    last = optimizers.RunFolder(tmp_path).evaluations()["return"][-1]
+    assert last == float(np.mean([e.episode_return for e in each])) == policy_return(tmp_path)
+    assert each[0].horizon == 24 and each[1].horizon == 48 and policy_episode(tmp_path).horizon == 1000

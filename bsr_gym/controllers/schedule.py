@@ -1,6 +1,7 @@
 """Turning a time-based rule schedule into per-step commands, shared by all time-based BSRs."""
 from __future__ import annotations
 
+import math
 import numpy as np
 
 
@@ -19,7 +20,14 @@ def first_order_lag(active: np.ndarray, targets: np.ndarray, taus: np.ndarray | 
     previous = np.asarray(start, float)
     for begin, end in zip(begins, np.append(begins[1:], len(active))):
         rule = active[begin]
-        decay = np.exp(-dt / taus[rule]) ** np.arange(1, end - begin + 1)
+        decay = powers(math.exp(-dt / taus[rule]), end - begin)
         commands[begin:end] = targets[rule] + (previous - targets[rule]) * decay[:, None]
         previous = commands[end - 1]
     return commands
+
+
+def powers(rate: float, n: int) -> np.ndarray:
+    """``rate ** k`` for k = 1..n by the C library's ``pow``, as on every machine: numpy's array
+    ``**`` goes to SIMD kernels chosen by the CPU (AVX-512's round otherwise in the last bits,
+    and a motion's chaos grows those into another motion)."""
+    return np.array([math.pow(rate, k) for k in range(1, n + 1)])

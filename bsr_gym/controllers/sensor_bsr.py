@@ -23,6 +23,7 @@ Rex 10 x (2 x 54 + 20) = 1280, the paper's counts.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -86,12 +87,13 @@ class SensorPolicy:
         self.low = np.array([r.low for r in rules])
         self.high = np.array([r.high for r in rules])
         self.targets = np.array([r.angles for r in rules])
-        self.log_volume = np.log(np.maximum(self.high - self.low, MIN_WIDTH)).sum(axis=1)
+        widths = np.maximum(self.high - self.low, MIN_WIDTH)  # math.log: as on every CPU
+        self.log_volume = np.array([[math.log(w) for w in rule] for rule in widths]).sum(axis=1)
         self.senses = senses
         senses.reset()
         self.command = np.array(start_command, float)
         self.target = self.command.copy()
-        self.alpha = 1.0 - np.exp(-dt / COMMAND_TAU)
+        self.alpha = 1.0 - math.exp(-dt / COMMAND_TAU)
         self.fired = np.zeros(len(rules), bool)  # which rules were ever chosen
         self.every = steps_per_control(dt)
         senses.set_period(self.every * dt)

@@ -13,6 +13,7 @@ Parameters: C - 1 boundaries + C x (2(N - 1) angles + 1 tau) = 2CN - 1 (87 for R
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,7 +67,7 @@ class TimeBSRGenome(Genome):
                              f"got {n_rules}, {t_per}, {tau_range}")
         self.limits = np.asarray(angle_limits, float)
         self.t_per = float(t_per)
-        self.log_tau = np.log(tau_range)
+        self.log_tau = (math.log(tau_range[0]), math.log(tau_range[1]))  # math: as on every CPU
         n_angles = len(self.limits)
         kinds, rule_of = [], []
         for rule in range(n_rules):
@@ -88,7 +89,7 @@ class TimeBSRGenome(Genome):
             block = vector[self.rule_slice(rule)]
             t_begin = 0.0 if rule == 0 else float(from_unit(block[0], 0.0, self.t_per))
             angles = from_unit(block[-1 - len(self.limits):-1], self.limits[:, 0], self.limits[:, 1])
-            tau = float(np.exp(from_unit(block[-1], *self.log_tau)))
+            tau = math.exp(float(from_unit(block[-1], *self.log_tau)))
             rules.append(AngleRule(t_begin, tuple(map(float, angles)), tau))
         return TimeBSR(tuple(rules), self.t_per)
 
@@ -102,7 +103,7 @@ class TimeBSRGenome(Genome):
             if rule > 0:
                 parts.append([to_unit(r.t_begin, 0.0, self.t_per)])
             parts.append(to_unit(np.array(r.angles), self.limits[:, 0], self.limits[:, 1]))
-            parts.append([to_unit(np.log(r.tau), *self.log_tau)])
+            parts.append([to_unit(math.log(r.tau), *self.log_tau)])
         return np.concatenate([np.atleast_1d(np.asarray(x, float)) for x in parts])
 
 

@@ -8,8 +8,9 @@ the undiscounted return of an episode telescopes to the one-step env's fitness o
 """
 from __future__ import annotations
 
+import math
 import numbers
-from typing import Any
+from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -19,7 +20,7 @@ from bsr_gym.controllers.genome import from_unit, to_unit
 from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.envs.base import BSREnv, validate_vector
 from bsr_gym.envs.mr_jello import MrJelloEnv
-from bsr_gym.scenarios import Ground, Scenario, as_scenario
+from bsr_gym.scenarios import Ground, Scenario, as_scenario, as_scenarios
 from bsr_gym.sim.articulated import ArticulatedMotion
 from bsr_gym.sim.kabsch_numba import CompiledKinematics
 from bsr_gym.sim.mass_spring import MassSpringMotion
@@ -39,7 +40,7 @@ class PerStepEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 48}
 
     def __init__(self, motion_env: BSREnv, frame_skip: int, render_mode: str | None, normalize_actions: bool,
-                 command_tau: float | None = None) -> None:
+                 command_tau: float | None = None, scenarios: Sequence[Scenario | dict] | None = None) -> None:
         if int(frame_skip) < 1:
             raise ValueError(f"frame_skip must be a positive integer (physics steps per action), got {frame_skip}")
         if command_tau is not None and (isinstance(command_tau, bool) or not isinstance(command_tau, numbers.Real)
@@ -57,8 +58,10 @@ class PerStepEnv(gym.Env):
         # the BSR controllers' first-order lag, if asked: each physics step the command moves this
         # share of the way to the action's target (None: the target is commanded at once)
         self.command_tau = None if command_tau is None else float(command_tau)
-        self._lag = None if command_tau is None else -np.expm1(-motion_env.physics.time_step / self.command_tau)
+        self._lag = None if command_tau is None else -math.expm1(-motion_env.physics.time_step / self.command_tau)
         self.timed = False  # benchmarks: accumulate stepSimulation time in motion_env.world.step_seconds
+        # training under disturbances: each reset draws one of these (self.np_random), unless told one
+        self.scenarios = None if scenarios is None else as_scenarios(scenarios)
 
     def _spaces(self, low: np.ndarray, high: np.ndarray, n_senses: int) -> None:
         """Actions in [-1, 1] mapped onto [low, high], or (``normalize_actions=False``) in those units."""
@@ -77,19 +80,25 @@ class PerStepEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Back to the starting state (deterministic: ``seed`` only seeds ``self.np_random``), or, with
-        ``options={"scenario": Scenario or its dict}``, to a held-out scenario's: its ground, start
-        push, horizon and pushes (docs/envs.md; articulated figures)."""
+        ``options={"scenario": Scenario or its dict}``, to a scenario's: its ground, start push,
+        horizon and pushes (docs/envs.md; articulated figures). A twin made with ``scenarios=[...]``
+        draws one of them with ``self.np_random`` at each reset that names none."""
         super().reset(seed=seed)
         unknown = set(options or {}) - {"scenario"}
         if unknown:
             raise ValueError(f"{self._name()}: unknown reset options {sorted(unknown)}; the twins take "
                              "options={'scenario': Scenario or its dict}")
         scenario = (options or {}).get("scenario")
-        self.motion = self._start(None if scenario is None else as_scenario(scenario, "options['scenario']"))
+        if scenario is not None:
+            scenario = as_scenario(scenario, "options['scenario']")
+        elif self.scenarios is not None:
+            scenario = self.scenarios[self.np_random.integers(len(self.scenarios))]
+        self.motion = self._start(scenario)
         self._commanded = np.array(self._start_command(), float)  # where the lag starts
         self.fitness, self._scored_samples = 0.0, 1
         self._running = self.task.running()  # the task's score kept up a sample at a time, if it has one
-        return self._observe(), {"fitness": 0.0, "steps": 0}
+        info = {"fitness": 0.0, "steps": 0} if scenario is None else {"fitness": 0.0, "steps": 0, "scenario": scenario.name}
+        return self._observe(), info
 
     def step(self, action):
         if self.motion is None or self.motion.ended:
@@ -167,7 +176,9 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     As the one-step env: the rest pose, or where ``prelude`` controllers left the figure.
     ``reset(options={"scenario": s})`` (a :class:`bsr_gym.scenarios.Scenario` or its dict) plays
     the episode as the one-step env plays that scenario: on its ground, from its start push, to its
-    horizon, under its pushes (how ``bsr-gym robustness`` tests a neural policy).
+    horizon, under its pushes (how ``bsr-gym robustness`` tests a neural policy). A twin made with
+    ``scenarios=[...]`` draws one of them at each reset that names none (``self.np_random``, so a
+    seed gives the same draws): an agent trains under disturbances (``info["scenario"]``: its name).
 
     ## Episode End
     ``terminated`` when the figure falls (root tilted past 60 degrees or below its fall height,
@@ -182,7 +193,8 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
     ## Arguments
     ``character``, ``task``, ``n_steps``, ``physics``, ``prelude`` and ``controller`` (the kind of the
     prelude's vectors) as :class:`ArticulatedEnv`; ``frame_skip`` (5); ``command_tau`` (None: no lag);
-    ``render_mode`` ("rgb_array").
+    ``scenarios`` (None: every episode the one-step env's own; no ``aggregate``: an episode plays
+    one); ``render_mode`` ("rgb_array").
 
     ## Version History
     - v0: initial release.
@@ -190,11 +202,15 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
 
     def __init__(self, character: str = "rex", task: str = "walk", controller: str = "time", frame_skip: int = DEFAULT_FRAME_SKIP,
                  normalize_actions: bool = True, render_mode: str | None = None, command_tau: float | None = None,
-                 **one_step: Any) -> None:
+                 scenarios: Sequence[Scenario | dict] | None = None, **one_step: Any) -> None:
         EzPickle.__init__(self, character, task, controller, frame_skip, normalize_actions, render_mode, command_tau,
-                          **one_step)
+                          scenarios, **one_step)
+        if "aggregate" in one_step:  # the one-step env's would be taken and never used
+            raise ValueError(f"a twin's episode plays one scenario, so it takes no aggregate (got "
+                             f"{one_step['aggregate']!r}); a policy-search env (BSR/<Env>Policy-v0) aggregates "
+                             "an evaluation's scenarios")
         env = ArticulatedEnv(character, task, controller, render_mode=render_mode, **one_step)  # its meshes, if drawn
-        super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau)
+        super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau, scenarios)
         self.stage = env._stage(Ground())
         self.senses = env.body.senses()
         self.senses.set_period(self.frame_skip * env.world.config.time_step)
@@ -287,6 +303,8 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
     def __init__(self, task: str = "jump", frame_skip: int = DEFAULT_FRAME_SKIP, normalize_actions: bool = True,
                  render_mode: str | None = None, command_tau: float | None = None, **one_step: Any) -> None:
         EzPickle.__init__(self, task, frame_skip, normalize_actions, render_mode, command_tau, **one_step)
+        if "scenarios" in one_step:
+            raise ValueError(self._no_scenarios())
         env = MrJelloEnv(task, **one_step)
         super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau)
         natural, rest_range = env.spec_data.natural_lengths, env.spec_data.rest_range
@@ -296,10 +314,12 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
     def _start_command(self) -> np.ndarray:
         return self.motion_env.spec_data.natural_lengths
 
+    def _no_scenarios(self) -> str:
+        return f"{self._name()}: scenarios push and trip articulated figures; a mass-spring lattice takes none"
+
     def _start(self, scenario: Scenario | None) -> MassSpringMotion:
         if scenario is not None:
-            raise ValueError(f"{self._name()}: the held-out scenarios push and trip articulated figures; "
-                             "a mass-spring lattice takes none")
+            raise ValueError(self._no_scenarios())
         motion = self.motion_env.body.motion(self.n_steps, self.timed)
         # rotations fitted a control step's frames at a time: compiled, 10x faster than numpy's SVD
         # at 5 frames a call, the same to 1e-15 (the one-step env keeps the numpy reference)

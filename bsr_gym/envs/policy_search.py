@@ -127,6 +127,9 @@ class PolicySearchEnv(BSREnv, EzPickle):
             raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
         if hidden is not None and policy == "linear":
             raise ValueError("a linear policy has no hidden layers; hidden= goes with policy='mlp'")
+        if "scenarios" in (twin_kwargs or {}):  # the twin would draw one, the same one every evaluation (seed 0)
+            raise ValueError("a policy-search env plays its own scenarios=[...] (and aggregate=), an episode each; "
+                             "give them to it, not in twin_kwargs")
         layers = tuple(POLICIES[policy] if hidden is None else hidden)
         self.twin = gym.make(twin, render_mode="rgb_array" if render_mode else None, **(twin_kwargs or {})).unwrapped
         sizes = (self.twin.observation_space.shape[0], *layers, self.twin.action_space.shape[0])

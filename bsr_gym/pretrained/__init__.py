@@ -18,7 +18,10 @@ choose them (``OPENBLAS_CORETYPE=Haswell`` is set on some machines where older O
 fail; with it, 8 of the 30 shipped controllers differ, by up to 1.4e-12 relative, measured
 2026-12-21 with benchmarks/blas_agreement.py). :meth:`Pretrained.matches` allows ``REPLAY_RTOL``
 (1e-8): far above those last bits, far under what any change to the physics or a controller
-moves a motion (tested).
+moves a motion (tested). Nothing else in a motion depends on the CPU: numpy's CPU-dispatched
+``exp``/``log``/``**`` (AVX-512 rounds them otherwise) are not used where a figure moves
+(tests/test_portable_numerics.py); 10 controllers recorded before that was so were re-measured
+(their ``provenance["remeasured"]``, docs/reproduction.md).
 """
 from __future__ import annotations
 

@@ -24,10 +24,12 @@ PyBullet neither do they, at the lattice's spacing).
 """
 from __future__ import annotations
 
+import math
 import numba
 import numpy as np
 
 from bsr_gym.characters.mass_spring import MassSpringSpec
+from bsr_gym.controllers.schedule import powers
 from bsr_gym.sim.kabsch_numba import CompiledKinematics
 from bsr_gym.sim.mass_spring import DIVERGENCE_CHECK_EVERY, DIVERGENCE_SPEED, MassSpringTrajectory
 from bsr_gym.sim.world import PhysicsConfig
@@ -207,7 +209,7 @@ class NumbaMassSpring:
         t_mid, targets = genome.decode_batch(vectors)
         motion = NumbaMotion(self, n_steps, candidates=len(t_mid))
         dt, t_per = self.config.time_step, genome.t_per
-        fades = np.exp(-dt / self.spec.actuation_tau) ** np.arange(1, n_steps + 1)
+        fades = powers(math.exp(-dt / self.spec.actuation_tau), n_steps)
         _play(motion.x, motion.v, t_mid, targets, t_per, t_per < n_steps * dt, fades,
               self.spec.natural_lengths, *self.constants, motion.all_positions, motion.all_steps, motion.all_diverged)
         return motion.trajectories()

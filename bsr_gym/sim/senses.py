@@ -17,6 +17,7 @@ is 1 + 3 + 3 + 3 + 2 + 2 + 20 = 34 senses.
 """
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numba
@@ -85,7 +86,7 @@ class Senses(ABC):
 
     def set_period(self, period: float) -> None:
         """How often :meth:`read` is called (s): the filter and the impulse use it."""
-        self.dt, self.keep = period, np.exp(-period / FILTER_TAU)
+        self.dt, self.keep = period, math.exp(-period / FILTER_TAU)
 
     @abstractmethod
     def _measure(self, raw: np.ndarray, first: bool) -> None:
