@@ -63,25 +63,29 @@ def train(arm: str, seed: int, steps: int, out: Path) -> Path:
     return folder
 
 
-def report(folders: list[Path]) -> None:
-    """Each finished run's final policy on the held-out sets: scenarios survived, and where it went."""
+def row(folder: Path) -> str:
+    """One run's line of the report: its final policy on the held-out sets, or that it is not finished."""
     from bsr_gym import optimizers
     from bsr_gym.optimizers.twin_episodes import policy_return
     from bsr_gym.robustness import agent_robustness_report
 
+    if not optimizers.RunFolder(folder).finished:
+        return f"{folder.name:14} not finished"
+    cells = []
+    for set_name in ("flat", "bumpy"):
+        results = agent_robustness_report(folder, set_name).results
+        cells += [f"{sum(r.survived for r in results)} of {len(results)}",
+                  f"{np.median([r.forward for r in results]):.2f} m"]
+    return (f"{folder.name:14} {policy_return(folder):15.3f} {cells[0]:>15} {cells[1]:>15} {cells[2]:>16} "
+            f"{cells[3]:>15}")
+
+
+def report(folders: list[Path], pool: ProcessPoolExecutor) -> None:
+    """Each finished run's final policy on the held-out sets: scenarios survived, and where it went."""
     print(f"{'run':14} {'training figure':>15} {'flat: survived':>15} {'forward median':>15} "
           f"{'bumpy: survived':>16} {'forward median':>15}")
-    for folder in folders:
-        if not optimizers.RunFolder(folder).finished:
-            print(f"{folder.name:14} not finished")
-            continue
-        cells = []
-        for set_name in ("flat", "bumpy"):
-            results = agent_robustness_report(folder, set_name).results
-            cells += [f"{sum(r.survived for r in results)} of {len(results)}",
-                      f"{np.median([r.forward for r in results]):.2f} m"]
-        print(f"{folder.name:14} {policy_return(folder):15.3f} {cells[0]:>15} {cells[1]:>15} {cells[2]:>16} "
-              f"{cells[3]:>15}", flush=True)
+    for line in pool.map(row, folders):
+        print(line, flush=True)
 
 
 def main() -> None:
@@ -99,10 +103,10 @@ def main() -> None:
     if out.exists() and not out.is_dir():
         parser.exit(2, f"robust_agents: --out {out} is a file; give a folder for the run folders\n")
     jobs = [(arm, seed) for seed in range(args.seeds) for arm in arms()]
-    if not args.report:
-        with ProcessPoolExecutor(min(args.jobs, len(jobs), os.cpu_count() or 1)) as pool:
+    with ProcessPoolExecutor(min(args.jobs, len(jobs), os.cpu_count() or 1)) as pool:
+        if not args.report:
             list(pool.map(train, *zip(*jobs), [args.steps] * len(jobs), [out] * len(jobs)))
-    report([out / f"{arm}-{seed}" for arm, seed in jobs])
+        report([out / f"{arm}-{seed}" for arm, seed in jobs], pool)
 
 
 if __name__ == "__main__":
