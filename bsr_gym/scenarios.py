@@ -16,8 +16,8 @@ travel to worker processes and into a run folder's ``config.json`` and come back
 """
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 

@@ -25,6 +25,7 @@ PyBullet neither do they, at the lattice's spacing).
 from __future__ import annotations
 
 import math
+
 import numba
 import numpy as np
 
