@@ -15,23 +15,14 @@ compare the ratios, not the milliseconds across runs.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import time
-from pathlib import Path
 
 import gymnasium as gym
 
 import bsr_gym
+from study_hyperparameters import study_hyperparameters
 
 STUDY_STEPS = 2_000_000
-
-
-def study_settings() -> dict:
-    """The study's SAC hyperparameters, as examples/rl_study.py gives them to SB3."""
-    spec = importlib.util.spec_from_file_location("rl_study", Path(__file__).parents[1] / "examples" / "rl_study.py")
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
-    return study.made(study.ZOO_SAC)
 
 
 def simulation_only(twin_id: str, agent_steps: int) -> float:
@@ -54,7 +45,7 @@ def learning(twin_id: str, agent_steps: int, threads: int) -> tuple[float, float
     from stable_baselines3 import SAC
 
     torch.set_num_threads(threads)
-    settings = dict(study_settings(), learning_starts=1_000)
+    settings = dict(study_hyperparameters("sac"), learning_starts=1_000)
     model = SAC("MlpPolicy", gym.make(twin_id), seed=0, device="cpu", verbose=0, **settings)
     model.learn(1_000 + 8 * 10)  # the buffer's start, and a few training calls (warm-up)
     cpu, wall = time.process_time(), time.perf_counter()

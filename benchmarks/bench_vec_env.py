@@ -12,7 +12,6 @@ own share of the time (its gradient steps are serial).
 from __future__ import annotations
 
 import argparse
-import runpy
 import sys
 import tempfile
 import time
@@ -23,9 +22,9 @@ import numpy as np
 import bsr_gym  # noqa: F401
 from bsr_gym import optimizers
 
-# the study's settings, read from the study itself (made(): as SB3 takes them)
-STUDY = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "rl_study.py"))
-ZOO_PPO = {key: value for key, value in STUDY["made"](STUDY["ZOO_PPO"]).items() if key != "n_envs"}
+from study_hyperparameters import study_hyperparameters
+
+ZOO_PPO = {key: value for key, value in study_hyperparameters("ppo").items() if key != "n_envs"}  # n_envs: --n-envs
 
 
 def main() -> int:
