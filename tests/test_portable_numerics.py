@@ -41,8 +41,9 @@ def trajectory_of(name: str) -> np.ndarray:
 def test_a_motion_does_not_change_when_numpys_dispatched_math_is_off_in_the_last_digits(name, monkeypatch):
     """Every such numpy function off by a millionth when bsr_gym calls it (another CPU's kernel is
     off by an ulp or few, which the figure's discrete choices, a stimulus box or a float32 action,
-    hide but for a rare one; a millionth shows any use): the motion is the same to the last bit (the task's score may use them: it reads the motion, it
-    does not make it). scipy's own calls are left alone: its ``Rotation.align_vectors`` orients
+    hide but for a rare one; a millionth shows any use): the motion is the same to the last bit
+    (the task's score may use them: it reads the motion, it does not make it). scipy's own calls
+    are left alone: its ``Rotation.align_vectors`` orients
     the rods' capsules once per body with numpy's sin (the shipped motions replay bit for bit on
     AVX-512 and AVX2 machines, so those inputs round alike; a new figure's may not)."""
     reference = trajectory_of(name)

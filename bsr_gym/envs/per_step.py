@@ -97,7 +97,9 @@ class PerStepEnv(gym.Env):
         self._commanded = np.array(self._start_command(), float)  # where the lag starts
         self.fitness, self._scored_samples = 0.0, 1
         self._running = self.task.running()  # the task's score kept up a sample at a time, if it has one
-        info = {"fitness": 0.0, "steps": 0} if scenario is None else {"fitness": 0.0, "steps": 0, "scenario": scenario.name}
+        info = {"fitness": 0.0, "steps": 0}
+        if scenario is not None:
+            info["scenario"] = scenario.name
         return self._observe(), info
 
     def step(self, action):
