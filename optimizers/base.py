@@ -19,6 +19,7 @@ import numpy as np
 
 from bsr_gym.controllers.genome import Genome
 from bsr_gym.envs.base import validate_vector
+from bsr_gym.optimizers import saved_state
 
 ENTRY_POINT_GROUP = "bsr_gym.optimizers"
 
@@ -37,9 +38,11 @@ class Optimizer(ABC):
 
     name: ClassVar[str] = ""
     batch_size: int = 1
-    supports_checkpoint = True  # the driver pickles the optimizer to checkpoint a run
-    # not pickled, but deterministic in its seed and the fitness it is told: a resume makes it anew
-    # and replays the run's history into it (its tell() gets infos with only "steps")
+    # the driver checkpoints a run with the optimizer's state as data (state_dict); a resume makes the
+    # optimizer anew from the run's configuration and loads that state into it (load_state_dict)
+    supports_checkpoint = True
+    # checkpointed without its state, as it is deterministic in its seed and the fitness it is told: a
+    # resume makes it anew and replays the run's history into it (its tell() gets infos with only "steps")
     resumes_by_replay = False
     needs_infos = False  # True: tell() needs the envs' motion records (the driver asks envs for them)
 
@@ -100,8 +103,25 @@ class Optimizer(ABC):
     def update(self, x: np.ndarray, fitness: np.ndarray, infos: list[dict]) -> None:
         """Learn from a told batch (validated; best-so-far already updated)."""
 
+    def state_dict(self) -> dict:
+        """The search's state as data, for a checkpoint: every attribute but the genome and functions,
+        which the constructor makes again (``optimizers/saved_state.py`` says what data is). An
+        attribute that is not data (a library's object) raises ``saved_state.NotData``: override
+        this and :meth:`load_state_dict`, or set ``resumes_by_replay``; a run goes on without
+        checkpoints otherwise."""
+        return saved_state.state_of(self, skip=_made_by_the_constructor)
+
+    def load_state_dict(self, state: dict) -> None:
+        """Bring this optimizer, just made with the run's arguments, to ``state`` (:meth:`state_dict`
+        read back from a checkpoint): its random generators set in place, its data replaced."""
+        saved_state.restore(self, state)
+
     def close(self) -> None:
         """Release resources (threads, files). Optimizers that hold none need not override."""
+
+
+def _made_by_the_constructor(value: Any) -> bool:
+    return isinstance(value, (Genome, gym.Space)) or callable(value)
 
 
 _REGISTRY: dict[str, type[Optimizer]] = {}

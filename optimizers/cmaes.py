@@ -19,7 +19,7 @@ class CMAES(Optimizer):
     Pitfalls handled: pycma minimizes (it is told -fitness); its seed 0 or None means "seed from
     the clock", so our seed s becomes pycma seed s + 1 (always fixed, never the clock); by default
     it samples from numpy's global RNG, so it is given its own generator instead (other users of
-    np.random cannot change the run, and a checkpoint carries it);
+    np.random cannot change the run, and a resume that replays the run asks the same candidates);
     the box is enforced by pycma's bound handling and candidates are clipped to it.
 
     ``batch_size`` is the population size lambda, so the driver asks one generation at a time.
@@ -33,11 +33,13 @@ class CMAES(Optimizer):
     """
 
     name = "cmaes"
+    # pycma's state is a library's object, not data: a resume asks and tells the run's history again
+    resumes_by_replay = True
 
     def __init__(self, problem, seed=0, budget=None, sigma0: float = 0.3, popsize: int | None = None,
                  options: dict | None = None, x0=None) -> None:
         super().__init__(problem, seed, budget, x0)
-        self._random = np.random.RandomState(self.seed + 1)  # travels with the optimizer when pickled
+        self._random = np.random.RandomState(self.seed + 1)  # pycma's own, so a replay asks what the run asked
         opts = {"seed": self.seed + 1, "bounds": [-1.0, 1.0], "verbose": -9, "verb_log": 0, "verb_disp": 0,
                 "randn": self._random.randn}
         if popsize is not None:

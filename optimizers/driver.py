@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import pickle
 import time
 import warnings
 from typing import Any, Callable
@@ -15,6 +14,7 @@ from bsr_gym.optimizers.base import Optimizer, check_name, make
 from bsr_gym.optimizers.evaluation import check_executor, make_evaluator
 from bsr_gym.optimizers.result import Result
 from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run, current_history
+from bsr_gym.optimizers.saved_state import NotData
 
 
 def load_history(folder: str | os.PathLike) -> np.ndarray:
@@ -103,21 +103,24 @@ def optimize(
         folder = RunFolder(out)
         saved = folder.config
         if folder.status().get("resumable") is False:
-            raise ValueError(f"{out} cannot be resumed: its optimizer {saved.get('optimizer')!r} could not be pickled "
-                             "for checkpoints (its history and best.json are complete as far as it ran)")
+            raise ValueError(f"{out} cannot be resumed: its optimizer {saved.get('optimizer')!r} wrote no checkpoints "
+                             "(supports_checkpoint is False, or its state is not data; its history and best.json "
+                             "are complete as far as it ran)")
         check_same_run(saved, config)
         folder.lock()
     try:  # a resume that fails here (a damaged checkpoint, workers that do not start) frees the folder
         if folder is not None and folder.has_checkpoint:
             state = folder.checkpoint()
-            opt, done, best, best_info = state["optimizer"], state["done"], state["best"], state["best_info"]
+            done, best, best_info = state["done"], state["best"], state["best_info"]
             history = _room(history, done)
             history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
             cpu_before = state.get("cpu", np.nan)  # a checkpoint from before the cpu column: unknown from here on
             used = max(int(history["steps"][done - 1]), 0) if done else 0
-            if opt is None:  # an optimizer that resumes by replay (its checkpoint holds only the history)
-                opt = new_optimizer()
+            opt = new_optimizer()  # as the run made it, then brought to the checkpoint from data alone
+            if state["optimizer"] is None:  # an optimizer that resumes by replay (its checkpoint holds only the history)
                 asked = replay(opt, history[:done], budget, steps, episode_steps, state["asked"], out)
+            else:
+                load_state(opt, state["optimizer"], out)
             folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
             if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
                 folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
@@ -170,13 +173,13 @@ def optimize(
                     folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
                 if (since_checkpoint >= checkpoint_every or not more()) and resumable:
                     try:
-                        pickled = opt if opt.supports_checkpoint else None  # None: resumed by replay
-                        folder.write_checkpoint({"optimizer": pickled, "done": done, "best": best,
+                        saved = None if opt.resumes_by_replay else opt.state_dict()  # None: resumed by replay
+                        folder.write_checkpoint({"optimizer": saved, "done": done, "best": best,
                                                  "best_info": best_info, "asked": asked,
                                                  "history": history[:done].copy(), "elapsed": elapsed, "cpu": cpu})
-                    except (pickle.PicklingError, TypeError, AttributeError) as error:  # what pickling raises
+                    except NotData as error:
                         resumable = False
-                        warnings.warn(f"{opt.name} cannot be pickled ({error}); the run goes on and keeps its history "
+                        warnings.warn(f"{opt.name}'s state is not data ({error}); the run goes on and keeps its history "
                                       "and best controller, but it cannot be resumed", RuntimeWarning, stacklevel=2)
                     folder.write_status(done=done, steps=used, retried=evaluator.retried, finished=not more(),
                                         resumable=resumable)
@@ -228,6 +231,15 @@ def replay(opt: Optimizer, history: np.ndarray, budget: int, steps: int | None, 
         opt.close()
         raise
     return replayed
+
+
+def load_state(opt: Optimizer, state: dict, out: str | os.PathLike) -> None:
+    """``opt.load_state_dict(state)``; a state that does not fit the optimizer is a ValueError naming the folder."""
+    try:
+        opt.load_state_dict(state)
+    except (ValueError, TypeError, KeyError, AttributeError) as error:
+        opt.close()
+        raise ValueError(f"cannot resume {out}: its checkpoint does not fit {opt.name} ({error})") from None
 
 
 def chained(digest: str, batch: np.ndarray) -> str:

@@ -5,7 +5,8 @@
 until the budget of simulation steps is used up; every finished episode is one history row
 (``fitness`` = its undiscounted return, which equals the one-step env's fitness of the same
 motion), so per-step agents and one-step searches share run folders, histories and plots. The
-best episode's info goes to ``best.json``; the final policy to ``policy.zip``.
+best episode's info goes to ``best.json``; the final policy to ``policy.zip`` (and its
+observation statistics, ``normalize=True``, to ``vecnormalize.npz``).
 
 Determinism: SB3's seed seeds torch, numpy and the envs, and torch runs on one thread during
 learning (multi-threaded CPU kernels may sum in a different order), so a seed gives the same run.
@@ -21,34 +22,36 @@ touch the learning (no random draw, no statistics updated).
 
 Checkpoints and exact resume: after each evaluation, at the start of the next rollout (between
 two of SB3's updates, where no rollout is half collected), the learner is checkpointed: the agent
-(``agent.zip``, with its last observation), its replay buffer (off-policy agents,
-``replay_buffer.pkl``) and observation statistics (``normalize=True``: SB3's ``VecNormalize``,
-``vecnormalize.pkl``), each file atomically and named by the episode count, then
-``checkpoint.pkl`` naming them, with the history, the random states (torch, numpy, python, the
-action space's) and, per env, how its episode in flight began (its generator's state, the reset's
-arguments) and its actions since. A kill at any moment leaves a consistent checkpoint.
-``resume=True`` replays the episodes in flight on new twins (the physics is deterministic), loads
-the rest and learns on: a killed and resumed run is the run that was not killed, bit for bit
-(tested with SIGKILL: PPO with ``VecNormalize``, SAC with gSDE, TD3; PyBullet and MuJoCo).
+(``agent.zip``: SB3's zip, of which only the weights are read back), its replay buffer (off-policy
+agents, ``replay_buffer.npz``) and observation statistics (``normalize=True``: SB3's
+``VecNormalize``, ``vecnormalize.npz``), each file atomically and named by the episode count, then
+``checkpoint.npz`` naming them, with the history, the agent's state beside its weights (step
+counts, last observation), the random states (torch, numpy, python, the action space's) and, per
+env, how its episode in flight began (its generator's state, the reset's arguments) and its
+actions since. Every file is data, never a pickle (optimizers/agent_files.py). A kill at any
+moment leaves a consistent checkpoint. ``resume=True`` makes the agent anew from the run's
+configuration, loads the weights and the state into it, replays the episodes in flight on new
+twins (the physics is deterministic) and learns on: a killed and resumed run is the run that was
+not killed, bit for bit (tested with SIGKILL: PPO with ``VecNormalize``, SAC with gSDE, TD3;
+PyBullet and MuJoCo).
 """
 from __future__ import annotations
 
-import copy
 import functools
 import os
-import pickle
 import random
 import time
 from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from bsr_gym.optimizers import agent_files, saved_state
 from bsr_gym.optimizers.result import Result
 from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run
 from bsr_gym.optimizers.sb3 import one_torch_thread, sb3_agents, silent_logger
 from bsr_gym.optimizers.twin_episodes import deterministic_return, logged_twin
 
-CHECKPOINT_FILES = ("agent.zip", "replay_buffer.pkl", "vecnormalize.pkl")  # each named by the episode count
+CHECKPOINT_FILES = ("agent.zip", "replay_buffer.npz", "vecnormalize.npz")  # each named by the episode count
 VEC_ENVS = ("dummy", "subproc")  # SB3's DummyVecEnv (the twins in this process) or SubprocVecEnv (one process each)
 
 
@@ -60,7 +63,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
 
     ``callback(model, history)`` runs after every finished episode; returning False stops.
     ``normalize``: observations and rewards through SB3's ``VecNormalize`` (as rl-baselines3-zoo's
-    ``normalize: true``); its statistics are saved with the policy (``vecnormalize.pkl``).
+    ``normalize: true``); its statistics are saved with the policy (``vecnormalize.npz``).
     ``vec_env``: ``"dummy"`` runs the ``n_envs`` twins in this process, ``"subproc"`` each in a
     process of its own (SB3's ``SubprocVecEnv``, as rl-baselines3-zoo's ``--vec-env subproc``), so
     stepping them uses more cores; the run is the same, bit for bit, and its CPU time counts theirs.
@@ -78,8 +81,8 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         raise ValueError(f"checkpoint_every must be a positive number of episodes, got {checkpoint_every}")
     if vec_env not in VEC_ENVS:
         raise ValueError(f"vec_env must be one of {list(VEC_ENVS)}, got {vec_env!r}")
-    algorithm, defaults = agents[optimizer].algorithm, agents[optimizer].per_step_defaults
-    settings = copy.deepcopy({**defaults, **hyperparameters})  # SB3 edits policy_kwargs in place
+    algorithm = agents[optimizer].algorithm
+    settings = agent_files.agent_settings(optimizer, hyperparameters)
     shown = {"n_envs": n_envs, **({"normalize": True} if normalize else {}),
              **({"vec_env": vec_env} if vec_env != "dummy" else {}), **hyperparameters}
     config = {"env_id": env_id, "optimizer": optimizer, "seed": seed, "budget": None, "steps": steps,
@@ -92,7 +95,7 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
     try:  # from here on the folder is freed and the twins closed, whatever happens
         make = functools.partial(logged_twin, env_id, env_kwargs or {})
         twins = (SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)([make] * int(n_envs))
-        run = PerStepRun(env_id, env_kwargs or {}, steps, twins, folder, state, algorithm=algorithm,
+        run = PerStepRun(env_id, env_kwargs or {}, steps, twins, folder, state, optimizer=optimizer,
                          normalize=normalize, checkpoint_every=int(checkpoint_every), callback=callback)
         with one_torch_thread():
             model = run.learn(settings, seed)
@@ -136,13 +139,14 @@ class PerStepRun:
     or None for a new run. ``folder`` None: nothing is written (no evaluations, no checkpoints)."""
 
     def __init__(self, env_id: str, env_kwargs: dict, steps: int, twins, folder: RunFolder | None,
-                 state: dict | None, algorithm: str, normalize: bool, checkpoint_every: int,
+                 state: dict | None, optimizer: str, normalize: bool, checkpoint_every: int,
                  callback: Callable | None) -> None:
         from stable_baselines3.common.vec_env import SubprocVecEnv
 
         self.env_id, self.env_kwargs, self.steps, self.twins, self.folder = env_id, env_kwargs, steps, twins, folder
-        self.algorithm, self.normalize, self.checkpoint_every, self.callback = (algorithm, normalize,
+        self.optimizer, self.normalize, self.checkpoint_every, self.callback = (optimizer, normalize,
                                                                                checkpoint_every, callback)
+        self.algorithm = sb3_agents()[optimizer].algorithm
         self.in_subprocesses = isinstance(twins, SubprocVecEnv)
         self.learner = None if state is None else state["learner"]
         saved_envs = [] if self.learner is None else self.learner["envs"]
@@ -202,20 +206,19 @@ class PerStepRun:
 
         agent_class = _checkpointing(getattr(stable_baselines3, self.algorithm), self)
         learner, path = self.learner, self.folder.path if self.folder is not None else None
-        if learner is None:
-            self.agent_env = VecNormalize(self.twins) if self.normalize else self.twins
-            model = agent_class("MlpPolicy", self.agent_env, seed=seed, device="cpu", verbose=0, **settings)
-        else:
+        self.agent_env = VecNormalize(self.twins) if self.normalize else self.twins
+        if learner is not None:  # statistics before the agent: its constructor reads the env's spaces only
             files = self.checkpointed
-            self.agent_env = self.twins
             if self.normalize:
-                self.agent_env = VecNormalize.load(str(path / files["vecnormalize"]), self.twins)
-                self.agent_env.returns = learner["returns"]  # not pickled with it: the discounted returns in flight
-            model = agent_class.load(path / files["agent"], env=self.agent_env, device="cpu", force_reset=False)
+                agent_files.restore(self.agent_env, path / files["vecnormalize"])
+        model = agent_files.make_agent(self.optimizer, self.agent_env, seed, settings, agent_class)
+        if learner is not None:  # made as the run made it, then brought to the checkpoint from data alone
+            agent_files.load_weights(model, path / files["agent"])
+            saved_state.restore(model, learner["agent"])
             if "replay_buffer" in files:
-                model.load_replay_buffer(path / files["replay_buffer"])
-            randomness = learner["random"]  # loading reseeded them
-            torch.set_rng_state(randomness["torch"])
+                agent_files.restore(model.replay_buffer, path / files["replay_buffer"])
+            randomness = learner["random"]  # making the agent reseeded them
+            torch.set_rng_state(torch.from_numpy(np.asarray(randomness["torch"], np.uint8)))
             np.random.set_state(randomness["numpy"])
             random.setstate(randomness["python"])
             model.action_space.np_random.bit_generator.state = randomness["action_space"]
@@ -260,7 +263,7 @@ class PerStepRun:
 
     def _evaluate(self) -> None:
         """The policy now, acting deterministically for one episode (a row of evaluations.json)."""
-        statistics = pickle.dumps(self.agent_env) if self.normalize else None
+        statistics = agent_files.normalizer_state(self.agent_env) if self.normalize else None
         policy = deterministic_return(self.model, self.env_id, self.env_kwargs, statistics)
         self.evaluations.append((len(self.rows), self.used(), time.perf_counter() - self.started, self.cpu(), policy))
         self.folder.write_evaluations(self.evaluations)
@@ -271,25 +274,24 @@ class PerStepRun:
 
         folder, tag, files = self.folder, len(self.rows), {}
         agent, buffer, statistics = CHECKPOINT_FILES
-        writers = {agent: model.save}
+        writers = {agent: lambda path: agent_files.save_agent(model, path)}
         if getattr(model, "replay_buffer", None) is not None:  # off-policy agents
-            writers[buffer] = model.save_replay_buffer
+            writers[buffer] = lambda path: agent_files.write_state(path, agent_files.buffer_state(model))
         if self.normalize:
-            writers[statistics] = self.agent_env.save
+            writers[statistics] = lambda path: agent_files.write_state(path, agent_files.normalizer_state(self.agent_env))
         for kind, write in writers.items():
             stem, suffix = kind.split(".")
             path = folder.path / f"{stem}-{tag}.{suffix}"
-            write(f"{path}.tmp")  # a suffix of its own: SB3 adds none to it
-            os.replace(f"{path}.tmp", path)
+            write(path)
             files[stem] = path.name
-        randomness = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
-                      "action_space": model.action_space.np_random.bit_generator.state}
+        randomness = {"torch": torch.get_rng_state().numpy(), "numpy": np.random.get_state(),
+                      "python": random.getstate(), "action_space": model.action_space.np_random.bit_generator.state}
         folder.write_checkpoint({"done": len(self.rows), "rows": self.rows, "best": self.best,
                                  "elapsed": time.perf_counter() - self.started, "cpu": self.cpu(),
                                  "files": files, "evaluations": self.evaluations,
                                  "learner": {"total": self.total, "since_evaluation": self.since_evaluation,
                                              "random": randomness, "envs": self.twins.env_method("state"),
-                                             "returns": self.agent_env.returns.copy() if self.normalize else None}})
+                                             "agent": agent_files.agent_state(model)}})
         self._drop_checkpoint_files(keep=files.values())  # the checkpoint before is not needed any more
         self.checkpointed = files
 
@@ -306,9 +308,9 @@ class PerStepRun:
         spent = self.used()
         if not self.evaluations or self.evaluations[-1][0] != len(self.rows):
             self._evaluate()
-        model.save(self.folder.path / "policy.zip")
+        agent_files.save_agent(model, self.folder.path / "policy.zip")
         if self.normalize:
-            self.agent_env.save(str(self.folder.path / "vecnormalize.pkl"))
+            agent_files.write_state(self.folder.path / "vecnormalize.npz", agent_files.normalizer_state(self.agent_env))
         finished = spent >= self.steps
         self.folder.write_status(done=len(self.rows), steps=spent, retried=0, finished=finished)
         if finished:

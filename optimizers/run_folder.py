@@ -4,8 +4,9 @@
       config.json      what was run (env, optimizer, seed, budget, hyperparameters, env kwargs)
       history.csv      one row per evaluation: index, fitness, best, elapsed, steps, cpu  (appended as it goes)
       best.json        the best controller so far: fitness, vector, decoded controller, info
-      checkpoint.pkl   optimizer and driver state every N evaluations, for --resume (with its SHA-256;
-                       no optimizer for one that resumes by replaying the history)
+      checkpoint.npz   optimizer and driver state every N evaluations, for --resume: data only (numbers,
+                       arrays, random generators' states; never a pickle, so opening it runs no code),
+                       no optimizer for one that resumes by replaying the history
       status.json      evaluations done, retried evaluations, finished or not, resumable or not
       evaluations.json per-step agents: the current policy acting deterministically, at every checkpoint
       lock             held (flock) by the process that runs in the folder
@@ -13,9 +14,10 @@
 Whole files are written atomically (a temporary file renamed over the old one), so a kill never
 leaves a half-written config, best or checkpoint. The history is appended; on resume it is cut
 back to the checkpoint, so no evaluation before the checkpoint is lost and none after it counted
-twice; a folder killed before its first checkpoint resumes from the start. A checkpoint carries
-the SHA-256 of its bytes, and one that does not match (a garbled disk, a partial copy) is
-refused. One process at a time owns a folder: a second is refused while the first lives, and
+twice; a folder killed before its first checkpoint resumes from the start. A checkpoint is an
+``.npz`` read with pickles refused (optimizers/saved_state.py), whose members carry their CRC-32:
+a damaged one (a garbled disk, a partial copy) is refused, and so is the ``checkpoint.pkl`` of
+an older bsr-gym (a pickle can run code when it is opened). One process at a time owns a folder: a second is refused while the first lives, and
 the kernel drops the lock of a process that dies, so no lock is ever stale.
 """
 from __future__ import annotations
@@ -25,14 +27,16 @@ import fcntl
 import hashlib
 import json
 import os
-import pickle
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bsr_gym.optimizers import saved_state
+
 FORMAT = "bsr-gym-run/1"
-_CHECKSUM = b"sha256:"  # a checkpoint file: this, the hex digest of the pickle, a newline, the pickle
+CHECKPOINT = "checkpoint.npz"
+_PICKLED_CHECKPOINT = "checkpoint.pkl"  # what older versions wrote: refused, never unpickled
 # One row per evaluation (per episode for a per-step agent), all "so far": elapsed = wall seconds,
 # steps = simulation steps, cpu = CPU seconds of the run's processes (the driver's and its workers':
 # on a shared machine the measure of cost that other work does not inflate).
@@ -72,16 +76,40 @@ def jsonable(value: Any) -> Any:
 
 def write_atomic(path: Path, data: bytes | str) -> None:
     """Write a whole file so that a kill or a full disk leaves either the old file or the new one."""
+    write_via(path, lambda temporary: _write_new(temporary, data.encode() if isinstance(data, str) else data))
+
+
+def write_via(path: str | os.PathLike, write) -> None:
+    """``write(temporary)`` (any writer that takes a path: SB3's save, matplotlib's, imageio's), then
+    the file renamed to ``path``. A symlink planted at either name is replaced, never written
+    through: nothing a run writes lands outside its folder."""
+    path = Path(path)
     temporary = path.with_name(path.name + ".tmp")
     try:
-        with open(temporary, "wb") as handle:
-            handle.write(data.encode() if isinstance(data, str) else data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
+        temporary.unlink(missing_ok=True)  # a link left there is removed itself, not what it names
+        write(temporary)
+        os.replace(temporary, path)  # a rename replaces a symlink at path, it does not follow it
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
+
+
+def _write_new(path: Path, data: bytes) -> None:
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+    with os.fdopen(descriptor, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def _open_no_follow(path: Path, flags: int, mode: str):
+    """``path`` opened without following a symlink (an OSError names it if it is one)."""
+    try:
+        return os.fdopen(os.open(path, flags | os.O_NOFOLLOW, 0o644), mode)
+    except OSError as error:
+        if path.is_symlink():
+            raise ValueError(f"{path} is a symbolic link; a run writes only its own files in its folder") from None
+        raise error
 
 
 def check_same_run(saved: dict, asked: dict) -> None:
@@ -127,7 +155,7 @@ class RunFolder:
             raise ValueError(f"{self.path} {missing}")
         try:
             return parse(path)
-        except Exception as error:  # json, csv and pickle raise many types on garbage
+        except Exception as error:  # json, csv and npz raise many types on garbage
             raise ValueError(f"{path} is not a readable bsr-gym {what} ({type(error).__name__}: {error})") from None
 
     @property
@@ -139,7 +167,7 @@ class RunFolder:
         return config
 
     def append_history(self, rows: np.ndarray) -> None:
-        with open(self.path / "history.csv", "a") as handle:
+        with _open_no_follow(self.path / "history.csv", os.O_WRONLY | os.O_APPEND, "a") as handle:
             handle.write(_rows(rows))
 
     def rewrite_history(self, history: np.ndarray) -> None:
@@ -191,35 +219,29 @@ class RunFolder:
         write_atomic(self.path / "status.json", json.dumps(status, default=jsonable))
 
     def write_checkpoint(self, state: dict) -> None:
-        """Raises what pickling raises for an optimizer that cannot be pickled; nothing is written then."""
-        data = pickle.dumps({"format": FORMAT, **state})
-        write_atomic(self.path / "checkpoint.pkl", _CHECKSUM + hashlib.sha256(data).hexdigest().encode() + b"\n" + data)
+        """``state`` as data (optimizers/saved_state.py); raises :class:`saved_state.NotData` for a
+        value that is not data, and nothing is written then."""
+        write_atomic(self.path / CHECKPOINT, saved_state.dumps({"format": FORMAT, **state}))
 
     @property
     def has_checkpoint(self) -> bool:
-        return (self.path / "checkpoint.pkl").is_file()
+        return (self.path / CHECKPOINT).is_file() or (self.path / _PICKLED_CHECKPOINT).is_file()
 
     def checkpoint(self) -> dict:
-        def parse(path: Path) -> dict:
-            raw = path.read_bytes()
-            if raw.startswith(b"\x80"):  # a bare pickle, written before checksums: read unchecked
-                return pickle.loads(raw)
-            header, _, data = raw.partition(b"\n")
-            if not header.startswith(_CHECKSUM):
-                raise ValueError("it starts with neither a checksum line nor a pickle")
-            if hashlib.sha256(data).hexdigest().encode() != header[len(_CHECKSUM):]:
-                raise ValueError("its bytes do not match their SHA-256: the file is damaged")
-            return pickle.loads(data)
-
-        state = self._read("checkpoint.pkl", "checkpoint", "has no checkpoint to resume from", parse)
+        if not (self.path / CHECKPOINT).is_file() and (self.path / _PICKLED_CHECKPOINT).is_file():
+            raise ValueError(f"{self.path / _PICKLED_CHECKPOINT} is a pickle, written by an older bsr-gym; bsr-gym "
+                             "no longer opens pickles (one can run code when it is opened): start the run again in a "
+                             "new folder (this one's history.csv and best.json stay readable)")
+        state = self._read(CHECKPOINT, "checkpoint", "has no checkpoint to resume from",
+                           lambda path: saved_state.loads(path.read_bytes()))
         if not isinstance(state, dict) or state.get("format") != FORMAT:
-            raise ValueError(f"{self.path / 'checkpoint.pkl'} is not a bsr-gym checkpoint (expected format {FORMAT!r})")
+            raise ValueError(f"{self.path / CHECKPOINT} is not a bsr-gym checkpoint (expected format {FORMAT!r})")
         return state
 
     def lock(self) -> None:
         """Own the folder for as long as this process lives (or until :meth:`unlock`); a ValueError if
         another live process owns it."""
-        handle = open(self.path / "lock", "a+")
+        handle = _open_no_follow(self.path / "lock", os.O_RDWR | os.O_CREAT, "r+")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

@@ -5,13 +5,13 @@ from __future__ import annotations
 import copy
 import functools
 import os
-import pickle
 import time
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
+from bsr_gym.optimizers.agent_files import agent_settings, frozen_normalizer, load_weights, make_agent
 from bsr_gym.optimizers.run_folder import RunFolder
 from bsr_gym.optimizers.sb3 import one_torch_thread, sb3_agents
 
@@ -72,20 +72,17 @@ def logged_twin(env_id: str, env_kwargs: dict) -> EpisodeLog:
     return EpisodeLog(gym.make(env_id, **env_kwargs))
 
 
-def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: bytes | None = None) -> float:
+def deterministic_return(model, env_id: str, env_kwargs: dict, statistics: dict | None = None) -> float:
     """The return of one episode of ``model`` acting deterministically on a twin of its own (reset
-    with seed 0), seeing observations through ``statistics`` (a pickled ``VecNormalize``, as
-    ``vecnormalize.pkl`` holds it, if it learned with one) frozen: the learner's envs and
+    with seed 0), seeing observations through ``statistics`` (a ``VecNormalize``'s state, as
+    ``vecnormalize.npz`` holds it, if it learned with one) frozen: the learner's envs and
     statistics are not touched. A twin that draws ``scenarios`` is judged on each of them once, in
     order: the mean of those returns (what a policy-search env's ``aggregate="mean"`` gives)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     env = DummyVecEnv([functools.partial(logged_twin, env_id, env_kwargs)])
     if statistics is not None:
-        frozen = pickle.loads(statistics)  # as VecNormalize.load makes it
-        frozen.set_venv(env)
-        frozen.training, frozen.norm_reward = False, False  # the reward as the task gives it
-        env = frozen
+        env = frozen_normalizer(statistics, env)  # the reward as the task gives it
     returns = []
     for scenario in env_kwargs.get("scenarios") or [None]:
         env.seed(0)
@@ -116,25 +113,20 @@ class PolicyEpisode:
 
 def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=None) -> PolicyEpisode:
     """The final policy of a per-step run (``policy.zip``, seeing observations through its
-    ``vecnormalize.pkl`` statistics, frozen, if it learned with ``normalize=True``) acting
+    ``vecnormalize.npz`` statistics, frozen, if it learned with ``normalize=True``) acting
     deterministically for one episode on a twin of the run's env and keywords, reset with seed 0 as
     its evaluations are (:func:`deterministic_return`, to the last bit: tested), its motion measured
     from the simulator's state as a controller's is (``bsr-gym replay RUN --metrics``); or from a
     ``scenario`` (the twin's ``reset`` option: ``bsr-gym robustness RUN``). A run that trained on
     ``scenarios`` plays the task's own episode here unless given one of them."""
-    import stable_baselines3
-
     from bsr_gym.metrics import measured, recording_poses
 
     folder = RunFolder(folder)
     config = folder.config
-    model = getattr(stable_baselines3, sb3_agents()[config["optimizer"]].algorithm).load(
-        folder.path / "policy.zip", device="cpu")
-    statistics = folder.path / "vecnormalize.pkl"
-    normalize = pickle.loads(statistics.read_bytes()).normalize_obs if statistics.is_file() else None
     # the twin as it learned on, without its draw of scenarios: the episode is the one asked for, or the task's own
     env_kwargs = {k: v for k, v in config.get("env_kwargs", {}).items() if k != "scenarios"}
     twin = gym.make(config["env_id"], render_mode="rgb_array" if render else None, **env_kwargs)
+    model, normalize = final_policy(folder, twin)
     figure = recording_poses(twin)
     observation, _ = twin.reset(seed=0, options=None if scenario is None else {"scenario": scenario})
     frames, total = [twin.render()] if render else [], 0.0
@@ -155,6 +147,30 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
     twin.close()
     return PolicyEpisode(config["env_id"], config["optimizer"], total, metrics, frames, motion.metadata["render_fps"],
                          trajectory, horizon)
+
+
+def final_policy(folder: RunFolder, twin: gym.Env):
+    """A per-step run's final policy: the agent made anew as the run made it (on ``twin``'s spaces),
+    with the weights of ``policy.zip``, and its observation normalization (``vecnormalize.npz``,
+    frozen) or None. Nothing of the folder is unpickled (optimizers/agent_files.py)."""
+    import stable_baselines3
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    config = folder.config
+    optimizer = config["optimizer"]
+    settings = agent_settings(optimizer, config.get("hyperparameters", {}))
+    if issubclass(getattr(stable_baselines3, sb3_agents()[optimizer].algorithm), OffPolicyAlgorithm):
+        settings["buffer_size"] = 1  # the policy acts only: no room for a replay buffer
+    model = make_agent(optimizer, DummyVecEnv([lambda: twin]), 0, settings)
+    load_weights(model, folder.path / "policy.zip")
+    statistics = folder.path / "vecnormalize.npz"
+    if (folder.path / "vecnormalize.pkl").is_file() and not statistics.is_file():
+        raise ValueError(f"{folder.path / 'vecnormalize.pkl'} is a pickle, written by an older bsr-gym; bsr-gym no "
+                         "longer opens pickles (one can run code when it is opened): train the run again")
+    if not statistics.is_file():
+        return model, None
+    return model, frozen_normalizer(statistics, DummyVecEnv([lambda: twin])).normalize_obs
 
 
 def policy_return(folder: str | os.PathLike) -> float:

@@ -194,7 +194,7 @@ def test_ctrl_c_during_train_says_where_the_run_is_in_one_line(tmp_path):
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
-    while time.time() < deadline and not (out / "checkpoint.pkl").exists():
+    while time.time() < deadline and not (out / "checkpoint.npz").exists():
         time.sleep(0.1)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)

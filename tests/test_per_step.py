@@ -197,7 +197,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
     child = subprocess.Popen([sys.executable, "-c", code])
     checkpoint, deadline = None, time.time() + 240
     while checkpoint is None and time.time() < deadline and child.poll() is None:
-        if (killed / "checkpoint.pkl").exists():
+        if (killed / "checkpoint.npz").exists():
             child.send_signal(signal.SIGSTOP)  # it writes nothing while we look
             state = optimizers.RunFolder(killed).checkpoint()
             if any(len(env["episode"]["actions"]) for env in state["learner"]["envs"]):

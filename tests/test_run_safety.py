@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -45,7 +46,7 @@ def test_killed_before_its_first_checkpoint_the_run_resumes_from_the_start(tmp_p
     wait_for_rows(out, 5, process)
     process.kill()
     process.wait()
-    assert not (out / "checkpoint.pkl").exists()
+    assert not (out / "checkpoint.npz").exists()
     again = run(train(out, every=1000))
     assert again.returncode == 2 and "--resume" in again.stderr  # says how to go on
     resumed = run(train(out, every=1000, extra=["--resume"]))
@@ -58,10 +59,10 @@ def test_killed_before_its_first_checkpoint_the_run_resumes_from_the_start(tmp_p
 def test_a_garbled_checkpoint_is_refused_in_one_line(tmp_path):
     out = tmp_path / "run"
     assert run(train(out, budget=40)).returncode == 0
-    raw = bytearray((out / "checkpoint.pkl").read_bytes())
+    raw = bytearray((out / "checkpoint.npz").read_bytes())
     middle = len(raw) // 2
     raw[middle:middle + 256] = bytes(b ^ 0x5A for b in raw[middle:middle + 256])
-    (out / "checkpoint.pkl").write_bytes(bytes(raw))
+    (out / "checkpoint.npz").write_bytes(bytes(raw))
     before = (out / "history.csv").read_text()
     resumed = run(train(out, budget=40, extra=["--resume"]))
     assert resumed.returncode == 2 and "damaged" in resumed.stderr and "Traceback" not in resumed.stderr
@@ -73,7 +74,7 @@ def test_a_resume_refused_in_python_frees_the_folder_for_the_next_try(tmp_path):
     """In a notebook the last error keeps its frames alive; the folder must not stay locked by them."""
     out = tmp_path / "run"
     optimizers.optimize(JUMP, "sa", budget=40, seed=3, workers=1, env_kwargs=CHEAP, out=out, checkpoint_every=20)
-    (out / "checkpoint.pkl").write_bytes(b"garbled")
+    (out / "checkpoint.npz").write_bytes(b"garbled")
     (out / "status.json").unlink()  # unfinished, as if killed
     kept = []
     for _ in range(2):  # the same answer twice, not "in use by process ..." the second time
@@ -136,22 +137,23 @@ def test_workers_end_when_their_parent_is_killed(tmp_path):
 
 
 class Unpicklable(Optimizer):
-    """A random search holding a lambda, as some plug-ins hold handles pickle cannot take."""
+    """A random search holding a lock, as some plug-ins hold handles whose state is not data."""
 
     name = "unpicklable-test"
 
     def __init__(self, problem, seed=0, budget=None) -> None:
         super().__init__(problem, seed, budget)
-        self.draw = lambda n: self.random(n)
+        self.guard = threading.Lock()
 
     def ask(self, n):
-        return self.draw(n)
+        with self.guard:
+            return self.random(n)
 
     def update(self, x, fitness, infos):
         pass
 
 
-def test_an_optimizer_that_cannot_be_pickled_keeps_its_history_and_says_it_cannot_resume(tmp_path):
+def test_an_optimizer_whose_state_is_not_data_keeps_its_history_and_says_it_cannot_resume(tmp_path):
     out = tmp_path / "run"
     with pytest.warns(RuntimeWarning, match="cannot be resumed"):
         result = optimizers.optimize(JUMP, Unpicklable(optimizers.make("random", _genome()).genome), budget=30,
@@ -206,7 +208,7 @@ def test_a_full_disk_at_the_first_checkpoint_leaves_a_folder_that_resumes(tmp_pa
     real_fsync = os.fsync
 
     def full(fd):  # the disk fills while the first checkpoint is written
-        if any(p.name.endswith(".pkl.tmp") for p in out.iterdir()):
+        if any(p.name.endswith(".npz.tmp") for p in out.iterdir()):
             raise OSError(errno.ENOSPC, "No space left on device")
         real_fsync(fd)
 
@@ -214,7 +216,7 @@ def test_a_full_disk_at_the_first_checkpoint_leaves_a_folder_that_resumes(tmp_pa
     with pytest.raises(OSError, match="No space left"):
         optimizers.optimize(JUMP, "sa", budget=30, seed=3, workers=1, env_kwargs=CHEAP, out=out, checkpoint_every=10)
     monkeypatch.setattr(run_folder.os, "fsync", real_fsync)
-    assert not list(out.glob("*.tmp")) and not (out / "checkpoint.pkl").exists()
+    assert not list(out.glob("*.tmp")) and not (out / "checkpoint.npz").exists()
     resumed = optimizers.optimize(JUMP, "sa", budget=30, seed=3, workers=1, env_kwargs=CHEAP, out=out, resume=True)
     np.testing.assert_array_equal(resumed.history["fitness"], reference.history["fitness"])
     np.testing.assert_array_equal(optimizers.load_history(out)["fitness"], reference.history["fitness"])

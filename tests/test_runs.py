@@ -126,8 +126,6 @@ def test_cmaes_resumes_bit_for_bit(tmp_path):
 
 def test_a_run_from_before_the_steps_column_resumes(tmp_path):
     """Checkpoints and history files written before ``steps`` was recorded still resume."""
-    import pickle
-
     reference = optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP)
     out = tmp_path / "run"
     optimizers.optimize(JUMP, "shc", budget=30, seed=2, workers=1, env_kwargs=CHEAP, out=out,
@@ -136,7 +134,7 @@ def test_a_run_from_before_the_steps_column_resumes(tmp_path):
     del state["cpu"]
     fields = ["index", "fitness", "best", "elapsed"]
     state["history"] = state["history"][fields].astype(np.dtype([(f, state["history"].dtype[f]) for f in fields]))
-    (out / "checkpoint.pkl").write_bytes(pickle.dumps(state))  # as it was written then: no checksum line
+    optimizers.RunFolder(out).write_checkpoint({k: v for k, v in state.items() if k != "format"})  # as it was then
     lines = (out / "history.csv").read_text().splitlines()
     (out / "history.csv").write_text("".join(",".join(line.split(",")[:4]) + "\n" for line in lines))
     old = optimizers.load_history(out)
@@ -166,7 +164,7 @@ def test_broken_and_foreign_folders_get_clear_errors(tmp_path):
         optimizers.RunFolder(tmp_path).config
     run = tmp_path / "run"
     optimizers.optimize(JUMP, "random", budget=4, workers=1, env_kwargs=CHEAP, out=run, checkpoint_every=2)
-    (run / "checkpoint.pkl").write_bytes(b"\x80\x04garbage")
+    (run / "checkpoint.npz").write_bytes(b"PK\x03\x04garbage")
     with pytest.raises(ValueError, match="not a readable bsr-gym checkpoint"):
         optimizers.optimize(JUMP, "random", budget=4, workers=1, env_kwargs=CHEAP, out=run, resume=True)
     with pytest.raises(ValueError, match="started with different seed"):
