@@ -12,6 +12,8 @@ from typing import Sequence
 import gymnasium as gym
 import numpy as np
 
+from bsr_gym.inputs import env_keywords, read_json, read_npy, real_vector, registered_env
+
 
 # env keywords that change how a controller is evaluated, not what its vector encodes: a
 # controller found on a 4 s episode plays on a 20 s one, or under scenarios, as the same controller
@@ -47,21 +49,19 @@ def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray,
     if path.is_dir():
         folder = optimizers.RunFolder(path)
         config = folder.config
+        env_id = registered_env(config.get("env_id"), f"{path / 'config.json'}: field 'env_id'")
+        env_kwargs = env_keywords(config.get("env_kwargs"), env_id, f"{path / 'config.json'}")
         best = folder.best()
-        if best.get("x") is None:
+        if not isinstance(best, dict) or "x" not in best:
+            raise ValueError(f"{path / 'best.json'} holds no controller: expected an object with \"x\"")
+        if best["x"] is None:
             raise ValueError(f"{source} was learned by a per-step agent ({config.get('optimizer')}): its controller is "
-                             f"{path / 'policy.zip'}, a policy for {config['env_id']}, not a controller vector")
-        return config["env_id"], np.array(best["x"], float), config.get("env_kwargs", {})
+                             f"{path / 'policy.zip'}, a policy for {env_id}, not a controller vector")
+        return env_id, real_vector(best["x"], f"{path / 'best.json'}: field 'x'"), env_kwargs
     if not path.is_file():
         raise ValueError(f"{source} is neither a shipped controller ({', '.join(pretrained.names())}) or an env id "
                          "(its shipped controller), a run folder nor a controller file (.json or .npy)")
-    if path.suffix == ".npy":
-        data = np.load(path)
-    else:
-        try:
-            data = json.loads(path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise ValueError(f"{source} is not a controller file: not JSON ({error})") from None
+    data = read_npy(path) if path.suffix == ".npy" else read_json(path, "controller file")
     if isinstance(data, dict):
         data = data.get("controller", data)
         if isinstance(data, dict) and "history" in data and "x" not in data:  # a study record without one
@@ -72,11 +72,14 @@ def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray,
     named = data.get("env_id") if isinstance(data, dict) else None
     if env_id is None and named is None:
         raise ValueError("a controller file needs --env ENV")
+    if named is not None:
+        named = registered_env(named, f"{source}: field 'env_id'")
     if named is not None and env_id not in (None, named):
         raise ValueError(f"{source} is a controller for {named}, not for --env {env_id}")
+    x = real_vector(data["x"] if isinstance(data, dict) else data, f"{source}" + (": field 'x'" if isinstance(data, dict) else ""))
     if named is None:
-        return env_id, np.array(data["x"] if isinstance(data, dict) else data, float), {}
-    return named, np.array(data["x"], float), dict(data.get("env_kwargs") or {})
+        return env_id, x, {}
+    return named, x, env_keywords(data.get("env_kwargs"), named, str(source))
 
 
 def start_vector(source: str, env_id: str, env_kwargs: dict) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -60,10 +61,13 @@ def load_weights(model, path: str | os.PathLike) -> None:
     from stable_baselines3.common.save_util import load_from_zip_file, recursive_setattr
 
     try:
-        _, parameters, variables = load_from_zip_file(str(path), device="cpu", load_data=False)
+        with warnings.catch_warnings():  # torch warns of pickle protocols before it refuses what is not tensors
+            warnings.simplefilter("ignore")
+            _, parameters, variables = load_from_zip_file(str(path), device="cpu", load_data=False)
         model.set_parameters(parameters, exact_match=True, device="cpu")
     except Exception as error:  # zipfile, torch's weights-only unpickler and state dicts raise many kinds
-        raise ValueError(f"{path} does not hold the weights of this agent ({type(error).__name__}: {error})") from None
+        said = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        raise ValueError(f"{path} does not hold the weights of this agent ({type(error).__name__}: {said})") from None
     allowed = set(model._get_torch_save_params()[1])
     for name, value in (variables or {}).items():
         if name not in allowed:

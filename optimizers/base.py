@@ -10,6 +10,7 @@ point names an :class:`Optimizer` subclass and its name is the registry name.
 """
 from __future__ import annotations
 
+import warnings
 from abc import ABC, abstractmethod
 from importlib.metadata import entry_points
 from typing import Any, ClassVar, Sequence
@@ -137,13 +138,34 @@ def register(cls: type[Optimizer]) -> type[Optimizer]:
     return cls
 
 
+class PluginWarning(RuntimeWarning):
+    """An installed optimizer plug-in that cannot be used; it is skipped and the others still load."""
+
+
+_SKIPPED: dict[str, str] = {}  # entry point name -> why it was skipped (warned once per process)
+
+
 def _load_entry_points() -> None:
     for point in entry_points(group=ENTRY_POINT_GROUP):
-        if point.name not in _REGISTRY:
+        if point.name in _REGISTRY or point.name in _SKIPPED:
+            continue
+        try:
             cls = point.load()
+            if not (isinstance(cls, type) and issubclass(cls, Optimizer)):
+                raise ValueError(f"it loads {cls!r}, not an Optimizer subclass")
             if getattr(cls, "name", None) != point.name:
-                raise ValueError(f"entry point {point.name!r} loads {cls!r} whose name is {getattr(cls, 'name', None)!r}")
+                raise ValueError(f"it loads {cls.__qualname__}, whose name is {getattr(cls, 'name', None)!r}: an entry "
+                                 "point's name must be its class's name")
             register(cls)
+        except Exception as error:  # a plug-in's import can raise anything; one broken plug-in must not stop the rest
+            _SKIPPED[point.name] = f"{type(error).__name__}: {error}" if not isinstance(error, ValueError) else str(error)
+            warnings.warn(f"optimizer plug-in {point.name!r} ({point.value}) skipped: {_SKIPPED[point.name]}",
+                          PluginWarning, stacklevel=3)
+
+
+def skipped_plugins() -> dict[str, str]:
+    """The installed plug-ins that could not be loaded, and why (after :func:`available`)."""
+    return dict(_SKIPPED)
 
 
 def registered() -> dict[str, type[Optimizer]]:

@@ -32,7 +32,7 @@ class Rod:
     def __post_init__(self) -> None:
         if not set(self.feet) <= set(self.contacts):
             raise ValueError(f"rod {self.name!r}: feet {list(self.feet)} must be among its contacts {list(self.contacts)}")
-        if self.axes[0] not in "xyz" or self.axes[1] not in "xyz" or self.axes[0] == self.axes[1] or len(self.axes) != 2:
+        if len(self.axes) != 2 or not set(self.axes) <= {"x", "y", "z"} or self.axes[0] == self.axes[1]:
             raise ValueError(f"rod {self.name!r}: axes must be two different of 'x', 'y', 'z', got {list(self.axes)}")
         if self.mass <= 0 or self.radius <= 0 or self.length <= 0 or self.max_torque <= 0:
             raise ValueError(f"rod {self.name!r}: mass, radius, length and max_torque must be positive")
@@ -82,8 +82,8 @@ class ArticulatedSpec:
     description: str = ""
 
     def __post_init__(self) -> None:
-        if not self.rods:
-            raise ValueError(f"{self.name}: a figure needs at least one rod")
+        if len(self.rods) < 2:
+            raise ValueError(f"{self.name}: a figure needs a root rod and at least one jointed rod, got {len(self.rods)}")
         names = [r.name for r in self.rods]
         if len(set(names)) != len(names) or self.rods[0].parent is not None:
             raise ValueError(f"{self.name}: rod names must be unique and rods[0] the root")

@@ -29,6 +29,36 @@ VERSION = 1
 KINDS: dict[str, type] = {"articulated": ArticulatedSpec, "mass_spring": MassSpringSpec, "urdf": UrdfSpec}
 _RECORDS: dict[tuple[type, str], type] = {(ArticulatedSpec, "rods"): Rod, (UrdfSpec, "joints"): UrdfJoint}
 _HEADER = ("format", "version", "kind")
+MAX_BYTES = 10_000_000  # a character file larger than this is refused before it is parsed
+
+# The physical range of each quantity a file sets, (smallest, largest), both accepted; a value
+# outside (or not finite) is refused naming the field and the range. The limits are far beyond any
+# figure the simulators hold stably, and keep a typo (a mass of 1e300, friction -5) out of them.
+LIMITS: dict[tuple[type, str], tuple[float, float]] = {
+    **{(Rod, name): limits for name, limits in {
+        "start": (-100.0, 100.0), "end": (-100.0, 100.0),  # m
+        "mass": (1e-4, 1e4), "radius": (1e-4, 10.0), "max_torque": (1e-3, 1e5),  # kg, m, N m
+        "theta_limits": (-math.pi, math.pi), "psi_limits": (-math.pi, math.pi),  # rad
+        "contacts": (0.0, 1.0), "feet": (0.0, 1.0)}.items()},  # fractions along the rod
+    **{(ArticulatedSpec, name): limits for name, limits in {
+        "contact_radius": (1e-4, 1.0), "friction": (0.0, 10.0), "saturation": (1e-3, math.pi),
+        "damping_time": (0.0, 10.0), "fall_height": (0.0, 1.0), "fall_tilt_cos": (-1.0, 1.0),
+        "start_velocity": (-100.0, 100.0)}.items()},
+    **{(MassSpringSpec, name): limits for name, limits in {
+        "nodes": (-100.0, 100.0), "mass": (1e-4, 1e4), "radius": (1e-4, 10.0),
+        "edge_stiffness": (0.0, 1e7), "edge_damping": (0.0, 1e5), "cross_stiffness": (0.0, 1e7),
+        "cross_damping": (0.0, 1e5), "rest_range": (0.0, 1.0), "actuation_tau": (1e-4, 100.0),
+        "friction": (0.0, 10.0), "side": (0.0, 100.0)}.items()},
+    **{(UrdfSpec, name): limits for name, limits in {
+        "friction": (0.0, 10.0), "saturation": (1e-3, math.pi), "damping_time": (0.0, 10.0),
+        "fall_height": (0.0, 1.0), "fall_tilt_cos": (-1.0, 1.0), "start_velocity": (-100.0, 100.0)}.items()},
+}
+# The most of each list a file may hold: a figure past these is no figure a search could move
+# (10,000 rods take seconds to build, then fail in the simulator).
+SIZES: dict[tuple[type, str], tuple[int, int]] = {
+    (ArticulatedSpec, "rods"): (2, 64), (MassSpringSpec, "nodes"): (2, 256), (MassSpringSpec, "springs"): (1, 4096),
+    (Rod, "contacts"): (0, 16),
+}
 
 
 class CharacterFileError(ValueError):
@@ -41,14 +71,12 @@ def read_character(source: str | Path | dict, where: str | None = None):
         return spec_from_dict(source, where or "character", base=Path.cwd())
     path = Path(source)
     where = where or str(path)
+    from bsr_gym.inputs import read_json
+
     try:
-        text = path.read_text()
-    except OSError as error:
-        raise CharacterFileError(f"{where}: cannot read the character file ({error.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise CharacterFileError(f"{where}: not JSON ({error.msg} at line {error.lineno}, column {error.colno})") from None
+        data = read_json(path, "character file", max_bytes=MAX_BYTES)
+    except ValueError as error:
+        raise CharacterFileError(str(error)) from None
     return spec_from_dict(data, where, base=path.parent)
 
 
@@ -137,16 +165,35 @@ def _build(cls: type, fields: dict, where: str):
     for name, value in fields.items():
         record = _RECORDS.get((cls, name))
         label = f"{where}: field {name!r}"
+        if (cls, name) in SIZES:
+            _check_size(value, SIZES[cls, name], label)
         if record is not None:
             if not isinstance(value, list) or not value:
                 raise CharacterFileError(f"{label} must be a non-empty list of {record.__name__} objects")
             values[name] = tuple(_build(record, item, f"{where}: {name}[{i}]") for i, item in enumerate(value))
         else:
             values[name] = _convert(value, hints[name], label)
+            if (cls, name) in LIMITS:
+                _check_range(values[name], LIMITS[cls, name], label)
     try:
         return cls(**values)
     except (ValueError, TypeError) as error:  # the spec's own consistency checks
         raise CharacterFileError(f"{where}: {error}") from None
+
+
+def _check_size(value: Any, sizes: tuple[int, int], label: str) -> None:
+    low, high = sizes
+    if isinstance(value, list) and not low <= len(value) <= high:
+        raise CharacterFileError(f"{label} must hold {low} to {high} entries, got {len(value)}")
+
+
+def _check_range(value: Any, limits: tuple[float, float], label: str) -> None:
+    """Every number of ``value`` (a number, a tuple or an array of them) within ``limits``."""
+    low, high = limits
+    numbers = np.asarray(value, dtype=float).ravel() if value is not None else np.empty(0)
+    outside = numbers[~((numbers >= low) & (numbers <= high))]
+    if outside.size:
+        raise CharacterFileError(f"{label} must be within [{low:g}, {high:g}], got {outside[0]:g}")
 
 
 def _form(hint: Any) -> str:

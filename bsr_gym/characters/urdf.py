@@ -14,6 +14,7 @@ import fnmatch
 import functools
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -70,6 +71,7 @@ class UrdfSpec:
                 if not any(fnmatch.fnmatchcase(j, pattern) for j in self._revolute):
                     raise ValueError(f"{self.name}: {label} key {pattern!r} matches no revolute joint "
                                      f"(joints: {', '.join(self._revolute)})")
+        self._check_files()
         for foot in self.feet:
             if foot not in links:
                 raise ValueError(f"{self.name}: foot {foot!r} is not a link of {self.urdf} (links: {', '.join(links)})")
@@ -81,6 +83,19 @@ class UrdfSpec:
             return ElementTree.parse(self.urdf).getroot()
         except (OSError, ElementTree.ParseError) as error:
             raise ValueError(f"{self.name}: cannot read the URDF {self.urdf!r} ({error})") from None
+
+    def _check_files(self) -> None:
+        """Every file the URDF names (meshes) is a relative path inside the URDF's folder: a robot
+        someone sent cannot make the simulator read files elsewhere on this machine."""
+        folder = Path(self.urdf).resolve().parent
+        for element in self._tree.iter():
+            name = element.get("filename")
+            if name is None:
+                continue
+            target = (folder / name).resolve()
+            if Path(name).is_absolute() or "://" in name or not target.is_relative_to(folder):
+                raise ValueError(f"{self.name}: the URDF {self.urdf!r} names the file {name!r} outside its folder; "
+                                 "a URDF's meshes must be relative paths inside the folder that holds it")
 
     @functools.cached_property
     def _links(self) -> dict[str, float]:

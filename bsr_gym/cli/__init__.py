@@ -8,8 +8,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
-from bsr_gym.cli.common import DEFAULT_BUDGET, usage_error
+from bsr_gym.cli.common import DEFAULT_BUDGET, DEFAULT_OPTIMIZER, usage_error
 from bsr_gym.engines import MissingEngine
 from bsr_gym.cli.info import _bench, _list
 from bsr_gym.cli.play import _compose, _plot, _replay, _robustness, _studio
@@ -31,13 +32,13 @@ def build_parser() -> argparse.ArgumentParser:
     train = commands.add_parser("train", help="search a controller for an env")
     train.add_argument("env", nargs="?", choices=trainable, metavar="ENV",
                        help=f"one of: {', '.join(envs)}; or a per-step twin (ppo, sac, td3): {', '.join(bsr_gym.CONTROL_SPECS)}")
-    train.add_argument("--optimizer", default="sphc-random", metavar="NAME",
-                       help=f"one of: {', '.join(optimizers.available())} (default: %(default)s)"
+    train.add_argument("--optimizer", default=None, metavar="NAME",
+                       help=f"one of: {', '.join(optimizers.available())} (default: {DEFAULT_OPTIMIZER})"
                        + ("" if "ppo" in optimizers.available() else "; ppo, sac, td3 with the rl extra"))
     train.add_argument("--budget", type=int, default=None, help=f"evaluations (default: {DEFAULT_BUDGET})")
     train.add_argument("--steps", type=int, default=None, help="budget in simulation steps instead (per-step twins: "
                        "default 1000 evaluation-equivalents)")
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--seed", type=int, default=None, help="(default: 0)")
     train.add_argument("--workers", type=int, default=None, help="evaluation processes (default: all cores)")
     train.add_argument("--executor", default="process", choices=EXECUTORS)
     train.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
@@ -127,7 +128,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _plugin_warnings_in_one_line(show):
+    """``warnings.showwarning`` that prints a skipped plug-in as one line (the rest as ``show`` does)."""
+    from bsr_gym.optimizers.base import PluginWarning
+
+    def shown(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, PluginWarning):
+            print(f"bsr-gym: warning: {message}", file=file or sys.stderr)
+        else:
+            show(message, category, filename, lineno, file, line)
+
+    return shown
+
+
 def main(argv: list[str] | None = None) -> int:
+    warnings.showwarning = _plugin_warnings_in_one_line(warnings.showwarning)
     args = build_parser().parse_args(argv)
     if args.command == "train" and args.env is None and not args.resume:
         return usage_error("train needs ENV (or --resume --out RUN_FOLDER)")
@@ -135,11 +150,13 @@ def main(argv: list[str] | None = None) -> int:
         return args.run(args)
     except MissingEngine as error:  # a feature of an engine this installation lacks: one line, as bad input
         return usage_error(str(error))
-    except KeyboardInterrupt:  # train says where its run resumes; any other command has nothing to keep
-        print("bsr-gym: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:  # the reader left (bsr-gym list | head): stop quietly, as Python's docs advise
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the exit's flush cannot fail again
         return 1
+    except (ValueError, OSError) as error:  # bad input the command did not catch itself: one line, never a traceback
+        return usage_error(str(error))
+    except KeyboardInterrupt:  # train says where its run resumes; any other command has nothing to keep
+        print("bsr-gym: interrupted", file=sys.stderr)
+        return 130
 
 

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 DEFAULT_BUDGET = 1000  # evaluations of a train without --budget or --steps
+DEFAULT_OPTIMIZER = "sphc-random"
 
 
 def key_values(pairs: list[str], flag: str) -> dict:
@@ -26,7 +27,8 @@ def key_values(pairs: list[str], flag: str) -> dict:
 
 
 def usage_error(message: str) -> int:
-    print(f"bsr-gym: error: {message}", file=sys.stderr)
+    """``message`` on one line of standard error (whatever an exception said), and the status 2."""
+    print(f"bsr-gym: error: {' '.join(message.split())}", file=sys.stderr)
     return 2
 
 

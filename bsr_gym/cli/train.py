@@ -9,8 +9,9 @@ from pathlib import Path
 
 import gymnasium as gym
 
-from bsr_gym.cli.common import DEFAULT_BUDGET, frames_of, key_values, usage_error
+from bsr_gym.cli.common import DEFAULT_BUDGET, DEFAULT_OPTIMIZER, frames_of, key_values, usage_error
 from bsr_gym.engines import MissingEngine
+from bsr_gym.inputs import env_keywords, registered_env
 from bsr_gym.sources import start_vector
 
 
@@ -32,10 +33,26 @@ def _train(args: argparse.Namespace) -> int:
             done = folder.checkpoint()["done"] if folder.has_checkpoint else 0
         except (ValueError, OSError) as error:
             return usage_error(f"cannot resume: {error}")
+        saved = {"ENV": config.get("env_id"), "--optimizer": config.get("optimizer"), "--seed": config.get("seed"),
+                 "--budget": config.get("budget"), "--steps": config.get("steps"),
+                 "--hp": config.get("hyperparameters"), "--env-kwarg": config.get("env_kwargs")}
+        asked = {"ENV": args.env, "--optimizer": args.optimizer, "--seed": args.seed, "--budget": args.budget,
+                 "--steps": args.steps, "--hp": hp or None, "--env-kwarg": env_kwargs or None}
+        if clash := [k for k, v in asked.items() if v is not None and v != saved[k]]:
+            return usage_error(f"cannot resume {out}: it runs " + ", ".join(f"{k} {saved[k]!r}, not {asked[k]!r}"
+                                                                           for k in clash)
+                               + "; leave these out to resume it, or start the new run in another folder")
         args.env, args.optimizer, args.seed, args.budget = config["env_id"], config["optimizer"], config["seed"], config["budget"]
         args.steps = config.get("steps")
         hp, env_kwargs = config["hyperparameters"], config["env_kwargs"]
+        try:
+            registered_env(args.env, f"{out / 'config.json'}: field 'env_id'")
+            env_keywords(env_kwargs, args.env, str(out / "config.json"))
+        except ValueError as error:
+            return usage_error(f"cannot resume: {error}")
     else:
+        args.optimizer = args.optimizer or DEFAULT_OPTIMIZER
+        args.seed = 0 if args.seed is None else args.seed
         if args.policy is not None:  # neuroevolution: the policy's weights, searched on the policy-search env
             if args.optimizer in ("ppo", "sac", "td3"):
                 return usage_error(f"--policy is for searches; {args.optimizer} brings its own policy network")

@@ -157,9 +157,12 @@ def validate_vector(action: Any, size: int, name: str, low: Any = -1.0, high: An
         return ValueError(f"{name}: {what} must be a finite array of shape ({size},) in {bounds}; {text}")
 
     try:
-        vector = np.asarray(action, dtype=np.float64)
+        given = np.asarray(action)
     except (TypeError, ValueError) as error:
-        raise problem(f"cannot convert it to floats ({error})") from None
+        raise problem(f"cannot read it as an array ({error})") from None
+    if given.dtype.kind not in "iuf":  # a bool, complex, string or object array is no action (numpy would cast it)
+        raise problem(f"cannot convert it to floats: it is an array of {given.dtype}")
+    vector = given.astype(np.float64, copy=False)
     if vector.shape != (size,):
         raise problem(f"got shape {vector.shape}")
     if not np.isfinite(vector).all():

@@ -6,6 +6,7 @@ inside the package as one bundle (``static/three.bundle.min.js``, built from the
 """
 from __future__ import annotations
 
+import html
 import json
 import os
 from importlib import resources
@@ -27,10 +28,21 @@ def _inline(text: str) -> str:
     return text.replace("</", "<\\/")
 
 
+# JSON inside a <script> element: "<" and ">" (so no "</script>", "<!--" or "<script" can change the
+# HTML parser's state), "&" and the two line separators JavaScript once read as line ends, escaped
+_SCRIPT_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026", "\u2028": "\\u2028", "\u2029": "\\u2029"}
+
+
+def json_for_script(value: Any) -> str:
+    """``value`` as JSON text that is safe inside an HTML ``<script>`` element, whatever its strings hold."""
+    text = json.dumps(value, separators=(",", ":"), allow_nan=False)
+    return text.translate(str.maketrans(_SCRIPT_ESCAPES))
+
+
 def viewer_html(scene: dict[str, Any]) -> str:
     """The HTML text of the viewer showing ``scene`` (:func:`bsr_gym.viewer.scene.motion_scene`)."""
-    title = str(scene.get("title", "motion")).replace("&", "&amp;").replace("<", "&lt;")
-    data = _inline(json.dumps(scene, separators=(",", ":"), allow_nan=False))
+    title = html.escape(str(scene.get("title", "motion")))
+    data = json_for_script(scene)
     return (f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{title} - bsr-gym</title>\n"
             f"<style>{static_text('viewer.css')}</style>\n</head>\n<body>\n<div id=\"viewer\"></div>\n"
             f"<script>{_inline(static_text('three.bundle.min.js'))}</script>\n"

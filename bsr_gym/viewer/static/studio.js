@@ -23,13 +23,20 @@
     const figure = $("character").value;
     const list = $("library");
     list.textContent = "";
-    for (const entry of state.controllers.filter((c) => c.character === figure)) {
+    for (const entry of state.controllers.filter((c) => c.character === figure || c.unplayable)) {
       const item = document.createElement("li");
       item.dataset.name = entry.name;
       const label = document.createElement("span");
-      label.textContent = `${entry.name} (${entry.controller})`;
-      label.title = entry.env_id;
-      item.append(label, button("add", "add", () => { state.timeline.push(entry.name); drawTimeline(); }));
+      if (entry.unplayable) {  // a run folder the server cannot play: listed with its reason, never added
+        item.className = "unplayable";
+        label.textContent = `${entry.name} (cannot be played)`;
+        label.title = entry.unplayable;
+        item.append(label);
+      } else {
+        label.textContent = `${entry.name} (${entry.controller})`;
+        label.title = entry.env_id;
+        item.append(label, button("add", "add", () => { state.timeline.push(entry.name); drawTimeline(); }));
+      }
       list.appendChild(item);
     }
   }
@@ -99,7 +106,7 @@
 
   request("api/controllers").then((body) => {
     state.controllers = body.controllers;
-    const figures = [...new Set(body.controllers.map((c) => c.character))].sort();
+    const figures = [...new Set(body.controllers.filter((c) => !c.unplayable).map((c) => c.character))].sort();
     for (const figure of figures) {
       const option = document.createElement("option");
       option.value = option.textContent = figure;
