@@ -114,7 +114,7 @@ class SB3Agent(Optimizer):
     defaults: ClassVar[dict[str, Any]] = {}  # on the one-step env
     # on a per-step twin (:mod:`bsr_gym.optimizers.per_step`): 48 Hz locomotion on CPU
     per_step_defaults: ClassVar[dict[str, Any]] = {}
-    supports_checkpoint = False  # the learner is a live thread mid-rollout: it does not pickle, but
+    supports_checkpoint = False  # the learner is a live thread mid-rollout: its state is not data, but
     resumes_by_replay = True  # the same seed told the same rewards learns the same, so a resume replays them
 
     def __init__(self, problem, seed=0, budget=None, n_envs: int = 1, **hp: Any) -> None:

@@ -121,11 +121,15 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
     ``scenarios`` plays the task's own episode here unless given one of them."""
     from bsr_gym.metrics import measured, recording_poses
 
+    from bsr_gym.inputs import env_keywords, registered_env
+
     folder = RunFolder(folder)
     config = folder.config
+    where = str(folder.path / "config.json")
+    env_id = registered_env(config.get("env_id"), f"{where}: field 'env_id'")
     # the twin as it learned on, without its draw of scenarios: the episode is the one asked for, or the task's own
-    env_kwargs = {k: v for k, v in config.get("env_kwargs", {}).items() if k != "scenarios"}
-    twin = gym.make(config["env_id"], render_mode="rgb_array" if render else None, **env_kwargs)
+    env_kwargs = {k: v for k, v in env_keywords(config.get("env_kwargs"), env_id, where).items() if k != "scenarios"}
+    twin = gym.make(env_id, render_mode="rgb_array" if render else None, **env_kwargs)
     model, normalize = final_policy(folder, twin)
     figure = recording_poses(twin)
     observation, _ = twin.reset(seed=0, options=None if scenario is None else {"scenario": scenario})

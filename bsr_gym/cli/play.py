@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 
@@ -150,12 +149,10 @@ def _composition(args: argparse.Namespace) -> tuple[list[str], list]:
         return args.runs, [controller_source(run, None) for run in args.runs]
     from bsr_gym.viewer.studio import Library, StudioError, read_composition
 
+    from bsr_gym.inputs import read_json
+
     try:
-        names = read_composition(json.loads(Path(args.composition).read_text()))
-    except OSError as error:
-        raise ValueError(f"--composition {args.composition}: {error.strerror or error}") from None
-    except json.JSONDecodeError as error:
-        raise ValueError(f"--composition {args.composition} is not JSON ({error})") from None
+        names = read_composition(read_json(args.composition, "composition file"))
     except ValueError as error:
         raise ValueError(f"--composition {args.composition}: {error}") from None
     library = Library(Path(args.runs_folder) if args.runs_folder else None)
