@@ -20,10 +20,13 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[rl,viz,ray,studio,mujoco,test]"
 	touch $@
 
-# A few minutes on all cores; writes history, best controller, learning curve and a GIF of the jump.
+# The search on the compiled mass-spring engine (the same motions as PyBullet's to 3e-8 m, 55-100x
+# faster), then its best controller played on PyBullet, the reference engine: both fitnesses printed.
+# Writes history, best controller, learning curve and a GIF of the jump into $(RUN_OUT).
 run: setup
 	rm -rf $(RUN_OUT)
-	$(BIN)/bsr-gym train BSR/MrJelloJump-v0 --optimizer cmaes --budget 6000 --seed 0 --out $(RUN_OUT)
+	$(BIN)/bsr-gym train BSR/MrJelloJump-v0 --optimizer cmaes --budget 6000 --seed 0 --env-kwarg backend=numba --out $(RUN_OUT)
+	$(BIN)/bsr-gym replay $(RUN_OUT) --env-kwarg backend=pybullet --no-video
 
 # One pytest worker per core (pytest-xdist), at most 4; the Ray tests share one (--dist loadgroup).
 test: setup

@@ -5,11 +5,16 @@ import warnings
 
 import numpy as np
 
-with warnings.catch_warnings():  # without the viz extra pycma warns on import that it cannot plot; we never ask it to
-    warnings.filterwarnings("ignore", message="Could not import matplotlib", category=UserWarning)
-    import cma
-
 from bsr_gym.optimizers.base import Optimizer, register
+
+
+def _cma():
+    """pycma, imported when a CMA-ES is made (it imports matplotlib and scipy.stats: a second that
+    ``bsr-gym --help`` and ``list`` need not wait for)."""
+    with warnings.catch_warnings():  # without the viz extra pycma warns on import that it cannot plot; we never ask it to
+        warnings.filterwarnings("ignore", message="Could not import matplotlib", category=UserWarning)
+        import cma
+    return cma
 
 
 @register
@@ -46,7 +51,7 @@ class CMAES(Optimizer):
             opts["popsize"] = int(popsize)
         opts.update(options or {})
         saved = np.random.get_state()
-        self.es = cma.CMAEvolutionStrategy(np.zeros(self.dim) if self.x0 is None else self.x0, float(sigma0), opts)
+        self.es = _cma().CMAEvolutionStrategy(np.zeros(self.dim) if self.x0 is None else self.x0, float(sigma0), opts)
         np.random.set_state(saved)  # pycma seeds numpy's global RNG; leave the caller's alone
         self.batch_size = int(self.es.popsize)
         self._queue: list[np.ndarray] = []

@@ -211,3 +211,15 @@ def test_a_symmetric_time_controller_plays_its_half_period_mirrored():
     commands = controller.angle_commands(7400, 1 / 240, np.zeros(20))
     late = commands[7200:7300]
     np.testing.assert_allclose(commands[7300:7400], sign * late[:, index], atol=1e-9)
+
+
+def test_an_env_builds_its_world_when_first_used_and_plays_the_same():
+    """Making an env reads its figure and controller only (bsr-gym list makes every env): the flat
+    world is built at the first play, and the motion is the one an env built at once plays."""
+    lazy = gym.make("BSR/RexWalk-v0", n_steps=120).unwrapped
+    assert lazy._stages == {} and lazy.genome.size == 87
+    eager = gym.make("BSR/RexWalk-v0", n_steps=120).unwrapped
+    eager.world  # noqa: B018  (built before anything plays)
+    x = np.linspace(-1, 1, 87)
+    assert lazy.evaluate(x)[0] == eager.evaluate(x)[0]
+    assert set(lazy._stages) == set(eager._stages)

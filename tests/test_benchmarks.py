@@ -27,6 +27,7 @@ SMOKE = {
     "bench_read_actuate": [],
     "bench_scenarios": ["--k", "2", "--repeats", "1", "--horizon", "1"],
     "bench_sensor": ["--evaluations", "1"],
+    "bench_startup": ["--rounds", "1", "--budget", "4"],
     "bench_studio": ["--repeats", "1"],
     "bench_vec_env": ["--steps", "1000", "--n-envs", "2"],
     "bench_workers": ["--evaluations", "40", "--rounds", "1"],

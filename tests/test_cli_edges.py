@@ -265,3 +265,21 @@ def test_mr_jellos_camera_keeps_the_ground_in_view():
 
     assert top_row_of_him(0.4) < top_row_of_him(0.0) - 20
     env.close()
+
+
+def test_a_search_made_on_the_compiled_engine_replays_on_pybullet_as_make_run_confirms_it(tmp_path):
+    out = tmp_path / "jump"
+    trained = bsr_gym("train", JUMP, "--optimizer", "cmaes", "--budget", "40", "--env-kwarg", "backend=numba",
+                      "--out", str(out), "--no-media")
+    assert trained.returncode == 0, trained.stderr
+    best = json.loads((out / "best.json").read_text())["fitness"]
+    confirmed = bsr_gym("replay", str(out), "--env-kwarg", "backend=pybullet", "--no-video")
+    assert confirmed.returncode == 0, confirmed.stderr
+    assert f"(backend='pybullet'): fitness {best:.4f}" in confirmed.stdout
+    one_line_error(bsr_gym("replay", str(out), "--env-kwarg", "wings=2", "--no-video"), "wings")
+    one_line_error(bsr_gym("replay", "jello-jump", "--pretrained", "--env-kwarg", "backend=numba", "--no-video"),
+                   "plays as it was recorded")
+    # in a log (stderr not a terminal) progress is a line at a time, never the same update twice, timed from the start
+    lines = [line for line in trained.stderr.splitlines() if "evals, best" in line]
+    assert lines and lines[-1].startswith(f"{JUMP} cmaes: 40/40 evals, best {best:.4f}")
+    assert len(lines) == len(set(lines)) and "\r" not in trained.stderr

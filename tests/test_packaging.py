@@ -60,14 +60,20 @@ def test_one_registry_names_the_sb3_agents_for_both_kinds_of_env():
 
 
 def test_every_package_folder_is_installed():
-    listed = _pyproject_packages()
+    """Every folder of code, and every folder of data (listed in package-data, so setuptools ships
+    it without a warning), and nothing else."""
+    listed, data = _pyproject_packages()
     found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "bsr_gym").rglob("__init__.py")}
-    assert found | {"bsr_gym.optimizers"} == set(listed), "pyproject.toml [tool.setuptools] packages is out of date"
+    data_folders = set(data) - found
+    assert all((ROOT / Path(*name.split("."))).is_dir() for name in data_folders), data_folders
+    assert found | {"bsr_gym.optimizers"} | data_folders == set(listed), \
+        "pyproject.toml [tool.setuptools] packages is out of date"
 
 
-def _pyproject_packages() -> list[str]:
+def _pyproject_packages() -> tuple[list[str], dict]:
     try:
         import tomllib
     except ModuleNotFoundError:  # Python 3.10
         pytest.skip("tomllib is Python 3.11+")
-    return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    return setuptools["packages"], setuptools["package-data"]

@@ -72,6 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "motion as a self-contained 3D viewer page that opens offline in any browser")
     replay.add_argument("--gui", action="store_true", help="play in PyBullet's window instead (needs a display)")
     replay.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    replay.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gym.make keyword over "
+                        "the controller's own, e.g. backend=pybullet to confirm a search made on another engine")
     replay.set_defaults(run=_replay)
 
     plot = commands.add_parser("plot", help="learning-curve PNGs of run folders")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import ast
 import sys
+import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -24,6 +25,40 @@ def key_values(pairs: list[str], flag: str) -> dict:
         except (ValueError, SyntaxError):
             parsed[key] = value
     return parsed
+
+
+class Progress:
+    """A run's progress from the moment the command started (its workers' start-up counted): a bar
+    on a terminal; in a log (standard error not a terminal), one line at most every ``every``
+    seconds and one at the end. Nothing is shown before the first result, so an error before it
+    stays one line."""
+
+    def __init__(self, total: int, initial: int, unit: str, desc: str, quiet: bool, every: float = 10.0) -> None:
+        self.total, self.initial, self.unit, self.desc, self.every = total, initial, unit, desc, every
+        self.quiet, self.started, self.shown_at, self.bar, self.n = quiet, time.perf_counter(), None, None, initial
+
+    def update(self, n: int, best: float) -> None:
+        self.n = n
+        if self.quiet:
+            return
+        if not sys.stderr.isatty():
+            now = time.perf_counter()
+            if self.shown_at is None or now - self.shown_at >= self.every or n >= self.total:
+                self.shown_at = now
+                print(f"{self.desc}: {n}/{self.total} {self.unit}s, best {best:.4f}, {now - self.started:.1f} s",
+                      file=sys.stderr, flush=True)
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.total, initial=self.initial, dynamic_ncols=True, unit=self.unit, desc=self.desc)
+            self.bar.start_t -= time.perf_counter() - self.started  # its rate and times count the start-up too
+        self.bar.set_postfix(best=f"{best:.4f}", refresh=False)  # one refresh an update, by update()
+        self.bar.update(n - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def usage_error(message: str) -> int:

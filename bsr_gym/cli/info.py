@@ -21,11 +21,16 @@ def _list(args: argparse.Namespace) -> int:
             print(f"{env_id:26s} (needs PyBullet, not installed)")
             continue
         counts = {}
-        for kind in getattr(env, "controller_kinds", ()):
-            try:
-                counts[kind] = gym.make(env_id, controller=kind).unwrapped.genome.size
-            except ValueError:  # a controller this figure cannot have (a URDF robot has no mirror)
-                pass
+        if hasattr(env, "controller_kinds"):  # each kind's genome from the env's own registry of them, no world built
+            from bsr_gym.envs.articulated import CONTROLLERS
+
+            made = gym.spec(env_id).kwargs
+            for kind in env.controller_kinds:
+                try:
+                    counts[kind] = CONTROLLERS[kind](env.character, made.get("n_rules"), made.get("t_per"),
+                                                     env.physics.time_step).size
+                except ValueError:  # a controller this figure cannot have (a URDF robot has no mirror)
+                    pass
         counts = counts or {"time": env.genome.size}
         character = getattr(env, "character", None)
         name = character.name if character is not None else env.spec_data.name

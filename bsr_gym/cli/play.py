@@ -7,11 +7,10 @@ from pathlib import Path
 
 import gymnasium as gym
 
-from bsr_gym.cli.common import check_output, frames_of, needs_viz, usage_error
+from bsr_gym.cli.common import check_output, frames_of, key_values, needs_viz, usage_error
 from bsr_gym.engines import require_pybullet
 from bsr_gym.envs import is_articulated
 from bsr_gym.sources import agent_run, check_composable, controller_source, pretrained_segments
-from bsr_gym.viewer.scene import Segment
 
 
 def _outputs(args: argparse.Namespace, default_video: str) -> tuple[str | None, str | None, str | None]:
@@ -26,7 +25,7 @@ def _outputs(args: argparse.Namespace, default_video: str) -> tuple[str | None, 
     return video, args.html, problem
 
 
-def _write_page(segments: list[Segment], html: str, own_prelude: bool) -> None:
+def _write_page(segments: list, html: str, own_prelude: bool) -> None:
     from bsr_gym.viewer import motion_scene, write_html
 
     print(f"viewer: {write_html(motion_scene(segments, own_prelude=own_prelude), html)}")
@@ -50,8 +49,19 @@ def _replay(args: argparse.Namespace) -> int:
     if problem:
         return usage_error(problem)
     if args.pretrained:
+        if args.env_kwarg:
+            return usage_error("--env-kwarg plays a run's or a file's controller with other keywords; a shipped "
+                               "controller plays as it was recorded (its variants: bsr-gym list)")
         return _replay_pretrained(args, source, video, html)
     env_id, x, env_kwargs = source
+    if overrides := key_values(args.env_kwarg, "--env-kwarg"):
+        from bsr_gym.optimizers.driver import make_probe
+
+        env_kwargs = {**env_kwargs, **overrides}
+        make_probe(env_id, env_kwargs).close()  # a keyword the env does not take: one line, before anything plays
+        env_id_shown = f"{env_id} ({', '.join(f'{k}={v!r}' for k, v in overrides.items())})"
+    else:
+        env_id_shown = env_id
     if args.gui:
         if not os.environ.get("DISPLAY"):
             return usage_error("--gui needs a display (DISPLAY is not set); omit it to write a video")
@@ -62,7 +72,7 @@ def _replay(args: argparse.Namespace) -> int:
     from bsr_gym.metrics import motion_report
 
     report = motion_report(env_id, x, env_kwargs)
-    print(f"{args.source} on {env_id}: fitness {report.fitness:.4f}")
+    print(f"{args.source} on {env_id_shown}: fitness {report.fitness:.4f}")
     if report.checks:
         print("\n".join(report.lines()))
     if args.metrics:
@@ -72,6 +82,8 @@ def _replay(args: argparse.Namespace) -> int:
 
         print(write_video(frames_of(env_id, x, **env_kwargs), video))
     if html:
+        from bsr_gym.viewer.scene import Segment
+
         _write_page([Segment(args.source, env_id, x, env_kwargs)], html, own_prelude=True)
     return 0
 
@@ -93,6 +105,9 @@ def _replay_agent(args: argparse.Namespace, folder: Path) -> int:
     from bsr_gym import optimizers
 
     config = optimizers.RunFolder(folder).config
+    if args.env_kwarg:
+        return usage_error(f"{folder} holds {config['optimizer']}'s policy for {config['env_id']}, which plays on the "
+                           "twin it learned on: --env-kwarg is for controller vectors")
     if args.gui or args.html:
         return usage_error(f"{folder} holds {config['optimizer']}'s policy for {config['env_id']}: --gui and --html play "
                            "controller vectors; a policy plays into a video (--out) or with --no-video")
@@ -137,6 +152,8 @@ def _replay_pretrained(args: argparse.Namespace, segments: list, video: str | No
 
         print(write_video(frames, video))
     if html:
+        from bsr_gym.viewer.scene import Segment
+
         _write_page([Segment(s.name, s.env_id, s.x, s.env_kwargs) for s in segments], html, own_prelude=True)
     return 0
 
@@ -192,6 +209,8 @@ def _compose(args: argparse.Namespace) -> int:
 
         print(write_video(frames, video))
     if html:
+        from bsr_gym.viewer.scene import Segment
+
         _write_page([Segment(n, *s) for n, s in zip(names, segments)], html, own_prelude=False)
     return 0
 

@@ -9,15 +9,13 @@ from pathlib import Path
 
 import gymnasium as gym
 
-from bsr_gym.cli.common import DEFAULT_BUDGET, DEFAULT_OPTIMIZER, frames_of, key_values, usage_error
+from bsr_gym.cli.common import DEFAULT_BUDGET, DEFAULT_OPTIMIZER, Progress, frames_of, key_values, usage_error
 from bsr_gym.engines import MissingEngine
 from bsr_gym.inputs import env_keywords, registered_env
 from bsr_gym.sources import start_vector
 
 
 def _train(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     import bsr_gym
     import bsr_gym.envs
     from bsr_gym import optimizers
@@ -71,15 +69,11 @@ def _train(args: argparse.Namespace) -> int:
             except ValueError as error:
                 return usage_error(f"--x0: {error}")
     in_steps = args.steps is not None or args.env in bsr_gym.CONTROL_SPECS
-    bars = []  # the progress bar, made at the first result: an error before it is then one line
+    progress = Progress(args.steps if in_steps else args.budget, done, "step" if in_steps else "eval",
+                        f"{args.env} {args.optimizer}", args.quiet)
 
     def report(opt, history) -> None:
-        if not bars:
-            bars.append(tqdm(total=args.steps if in_steps else args.budget, initial=done, dynamic_ncols=True,
-                             unit="step" if in_steps else "eval", disable=args.quiet, desc=f"{args.env} {args.optimizer}"))
-        bar = bars[0]
-        bar.update((int(history["steps"][-1]) if in_steps else len(history)) - bar.n)
-        bar.set_postfix(best=f"{history['best'][-1]:.4f}")
+        progress.update(int(history["steps"][-1]) if in_steps else len(history), float(history["best"][-1]))
 
     start = time.perf_counter()
     try:
@@ -89,15 +83,15 @@ def _train(args: argparse.Namespace) -> int:
             executor=args.executor, address=args.address, callback=report, out=out, resume=args.resume,
             checkpoint_every=args.checkpoint_every, env_kwargs=env_kwargs or None, **hp)
     except (ValueError, OSError) as error:
-        [bar.close() for bar in bars]
+        progress.close()
         return usage_error(str(error))
     except KeyboardInterrupt:
-        [bar.close() for bar in bars]
+        progress.close()
         where = f"; it resumes from its last checkpoint with: bsr-gym train --resume --out {out}" if out else \
             " (no --out: nothing was saved)"
         print(f"bsr-gym: interrupted{where}", file=sys.stderr)
         return 130
-    [bar.close() for bar in bars]
+    progress.close()
     unit = "episodes" if result.best_x is None else "evaluations"
     print(f"best fitness {result.best_fitness:.4f} after {len(result.history)} {unit} in "
           f"{time.perf_counter() - start:.1f} s ({result.retried} re-run after a worker died)")

@@ -204,14 +204,40 @@ class ArticulatedEnv(BSREnv, EzPickle):
         self._stages: dict[Ground, _Stage] = {}
         self._painters: dict[Ground, _Stage] = {}  # PyBullet worlds that draw another engine's motions
         self._plays: list[tuple[_Stage, Any]] = []  # (stage, trajectory) of each play of the last evaluation
-        flat = self._stage(Ground())
-        self.world, self.body, self.senses = flat.world, flat.body, flat.senses
-        self.start_state: FigureState = self.body.rest
+        self._start_state: FigureState | None = None  # the flat world is built when first used (bsr-gym list builds none)
         for index, vector in enumerate(prelude):
             trajectory = self.play(self.validate(vector), None, stop_on_fall=False)
             if trajectory.diverged:
                 raise ValueError(f"{self.env_name}: prelude controller {index} diverged")
-            self.start_state = trajectory.final
+            self._start_state = trajectory.final
+        if gui:  # a window opens when the env is made, as it was asked for (and an engine without one says so now)
+            self._stage(Ground())
+
+    @property
+    def world(self):
+        """The simulator's world on flat ground (made at first use)."""
+        return self._stage(Ground()).world
+
+    @property
+    def body(self):
+        """The figure in the flat world."""
+        return self._stage(Ground()).body
+
+    @property
+    def senses(self):
+        """The sensor controller's senses of the figure in the flat world (None for other controllers)."""
+        return self._stage(Ground()).senses
+
+    @property
+    def start_state(self) -> FigureState:
+        """Where every play starts: the rest pose, or where the prelude left the figure."""
+        if self._start_state is None:
+            self._start_state = self.body.rest
+        return self._start_state
+
+    @start_state.setter
+    def start_state(self, state: FigureState) -> None:
+        self._start_state = state
 
     def _stage(self, ground: Ground) -> _Stage:
         """The world of this ground (made once; each ground has its own PyBullet client)."""
@@ -302,7 +328,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
             self._rollouts = Rollouts(self.body, self.threads)
         start, dt = self.start_state, self.world.config.time_step
         commands = np.stack([self.genome.decode(v).angle_commands(self.n_steps, dt, start.command) for v in vectors])
-        flat = self._stages[Ground()]
+        flat = self._stage(Ground())
         results = []
         for trajectory in self._rollouts.run(commands, start, track_feet=self.task.needs_feet):
             self.policy, self._play_steps, self._plays = None, self.n_steps, [(flat, trajectory)]
@@ -320,7 +346,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
     def _frame(self, position, orientation, angles, live: bool = False, stage: _Stage | None = None) -> np.ndarray:
         """A frame of the figure in this pose; ``live=True``: it is in that pose now, mid-motion
         (a per-step env), so nothing is moved."""
-        stage = stage or self._stages[Ground()]
+        stage = stage or self._stage(Ground())
         if not isinstance(stage.world, World):  # another engine's motion: PyBullet draws it in that pose, as any figure
             if not HAS_PYBULLET:
                 return stage.body.frame(position, orientation, angles, live)
