@@ -21,16 +21,19 @@ import ast
 import functools
 import multiprocessing as mp
 import os
-import sys
 import signal
+import sys
 import threading
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from bsr_gym.engines import EngineWarning
 
 MAX_RETRIES = 3  # per evaluation; one that kills its worker every time is a bug to report
 
@@ -166,6 +169,7 @@ def _init_worker(env_id: str, env_kwargs: dict | None, parent: int) -> None:
     global _worker_env
     _exit_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle, once
+    warnings.simplefilter("ignore", EngineWarning)  # the parent said which engine runs the figure, once
     _worker_env = make_env(env_id, env_kwargs)
 
 

@@ -7,6 +7,7 @@ minute with pip's cache, a few without); skipped, saying why, where there is no 
 """
 import glob
 import os
+import re
 import shutil
 import sys
 import subprocess
@@ -81,14 +82,23 @@ def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     assert "own URDF robot on mujoco" in run.stdout
     cli = venv / "bin" / "bsr-gym"
     train = subprocess.run([str(cli), "train", "BSR/RexWalk-v0", "--optimizer", "cmaes", "--budget", "20", "--workers",
-                            "1", "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, cwd=tmp_path,
+                            "2", "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, cwd=tmp_path,
                            env=env)
     assert train.returncode == 0, train.stdout + train.stderr
+    # which engine runs the figure, said once, in one line, whatever the workers
+    assert train.stderr.count("bsr-gym: warning: PyBullet is not installed: the rod figures run on MuJoCo") == 1
+    assert run.stderr.count("EngineWarning: PyBullet is not installed: the rod figures run on MuJoCo") == 1
     assert "(no plot or GIF: No module named 'matplotlib'" in train.stdout  # no viz extra: it says so, and the run stands
     assert (tmp_path / "run" / "best.json").exists()
     replay = subprocess.run([str(cli), "replay", "rex-walk", "--pretrained", "--no-video"], capture_output=True,
                             text=True, cwd=tmp_path, env=env)
-    assert replay.returncode == 0 and "rex-walk on BSR/RexWalk-v0: fitness" in replay.stdout, replay.stderr
+    # found on PyBullet: said first, in one line, and its variant searched on MuJoCo plays to its own record
+    said, played = replay.stdout.splitlines()[:2]
+    assert replay.returncode == 0 and "rex-walk: it was found on pybullet, which is not installed here; playing " \
+        "rex-walk-mujoco" in said, replay.stdout + replay.stderr
+    fitness, recorded = re.search(r"rex-walk-mujoco on BSR/RexWalk-v0: fitness ([\d.]+) \(recorded ([\d.]+)\)",
+                                  played).groups()
+    assert fitness == recorded
     replay = subprocess.run([str(cli), "replay", "a1-walk", "--pretrained", "--no-video"],
                             capture_output=True, text=True, cwd=tmp_path, env=env)
     assert replay.returncode == 2 and replay.stderr.count("\n") == 1 and "needs PyBullet" in replay.stderr, replay.stderr
@@ -109,7 +119,7 @@ def _own_robot(folder: Path) -> None:
 
 
 @pytest.mark.parametrize("command, says", [
-    (["studio"], "the studio (its viewer reads motions off PyBullet) needs PyBullet"),
+    (["studio"], "the studio needs PyBullet (its viewer reads motions off it): pip install 'bsr-gym[pybullet]'"),
     (["replay", "rex-walk", "--pretrained", "--html", "x.html"], "the 3D viewer"),
     (["replay", "a1-walk", "--pretrained", "--no-video"],
      "the URDF robot 'a1/a1.urdf' (its files ship in pybullet_data) needs PyBullet"),
@@ -135,3 +145,37 @@ def test_list_says_what_needs_pybullet(tmp_path):
     listing = subprocess.run([sys.executable, "-m", "bsr_gym.cli", "list"], capture_output=True, text=True, cwd=tmp_path,
                              env=env)
     assert listing.returncode == 0 and "BSR/A1Walk-v0              (needs PyBullet, not installed)" in listing.stdout
+
+
+def test_every_shipped_controller_plays_as_recorded_or_says_why_first(tmp_path):
+    """Without PyBullet each shipped controller plays on its engine, or its MuJoCo variant plays (to
+    its own record), or a line says its fitness here is not its record, or its figure cannot be made
+    (a URDF robot's files): whichever, decided before anything plays; and list marks them."""
+    env = _hiding_pybullet(tmp_path)
+    code = textwrap.dedent("""
+        from bsr_gym import pretrained
+        for name in pretrained.names():
+            shipped = pretrained.load(name)
+            played, note = pretrained.on_this_install(shipped)
+            if shipped.unplayable() is None:
+                kind = "as recorded"
+            elif played is not shipped:
+                assert played.unplayable() is None and note.startswith(name + ": "), (name, note)
+                kind = "variant"
+            elif note is not None:
+                assert "not its record" in note, note
+                kind = "another engine"
+            else:
+                assert "files ship inside PyBullet" in shipped.unplayable(), name
+                kind = "cannot be made"
+            print(name, kind, sep=": ")
+    """)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert run.returncode == 0, run.stderr
+    kinds = dict(line.split(": ") for line in run.stdout.splitlines())
+    assert kinds["rex-walk"] == "variant" and kinds["rex-walk-mujoco"] == "as recorded"
+    assert kinds["jello-jump"] == "another engine" and kinds["a1-walk-mujoco"] == "cannot be made"
+    listing = subprocess.run([sys.executable, "-m", "bsr_gym.cli", "list"], capture_output=True, text=True,
+                             cwd=tmp_path, env=env).stdout
+    assert "(*) not as recorded on this installation: " in listing and "rex-walk: it was found on pybullet" in listing
+    assert not re.search(r"^rex-walk-mujoco .*\(\*\)$", listing, re.M)

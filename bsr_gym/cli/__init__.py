@@ -130,12 +130,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _plugin_warnings_in_one_line(show):
-    """``warnings.showwarning`` that prints a skipped plug-in as one line (the rest as ``show`` does)."""
+def _our_warnings_in_one_line(show):
+    """``warnings.showwarning`` that prints bsr-gym's own notices (a skipped plug-in, the engine that
+    runs a figure when PyBullet is missing) as one line each; the rest as ``show`` does."""
+    from bsr_gym.engines import EngineWarning
     from bsr_gym.optimizers.base import PluginWarning
 
     def shown(message, category, filename, lineno, file=None, line=None) -> None:
-        if issubclass(category, PluginWarning):
+        if issubclass(category, (PluginWarning, EngineWarning)):
             print(f"bsr-gym: warning: {message}", file=file or sys.stderr)
         else:
             show(message, category, filename, lineno, file, line)
@@ -144,7 +146,7 @@ def _plugin_warnings_in_one_line(show):
 
 
 def main(argv: list[str] | None = None) -> int:
-    warnings.showwarning = _plugin_warnings_in_one_line(warnings.showwarning)
+    warnings.showwarning = _our_warnings_in_one_line(warnings.showwarning)
     args = build_parser().parse_args(argv)
     if args.command == "train" and args.env is None and not args.resume:
         return usage_error("train needs ENV (or --resume --out RUN_FOLDER)")

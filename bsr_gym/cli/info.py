@@ -71,15 +71,23 @@ def _characters() -> None:
 def _shipped() -> None:
     from bsr_gym import pretrained
 
-    print(f"\n{'shipped controller':20s} {'env id':22s} {'controller':10s} {'fitness':>8s}  found by")
-    for name in pretrained.names():
-        shipped = pretrained.load(name)
+    shipped_all = [pretrained.load(name) for name in pretrained.names()]
+    width = max(len(s.name) for s in shipped_all) + 1
+    ids = max(len(s.env_id) for s in shipped_all) + 1
+    print(f"\n{'shipped controller':{width}s} {'env id':{ids}s} {'controller':11s} {'fitness':>8s}  found by")
+    cannot = {}
+    for shipped in shipped_all:
         kind = shipped.env_kwargs.get("controller") or gym.spec(shipped.env_id).kwargs.get("controller", "time")
         if gym.spec(shipped.env_id).entry_point.startswith("bsr_gym.envs.mr_jello"):
             kind = "mass-spring"
         how = shipped.provenance
-        print(f"{name:20s} {shipped.env_id:22s} {kind:10s} {shipped.fitness:8.3f}  {how['optimizer']}, "
-              f"{how['evaluations']:,} evaluations")
+        reason = shipped.unplayable()
+        if reason is not None:
+            cannot[shipped.name] = reason
+        print(f"{shipped.name:{width}s} {shipped.env_id:{ids}s} {kind:11s} {shipped.fitness:8.3f}  {how['optimizer']}, "
+              f"{how['evaluations']:,} evaluations" + ("  (*)" if reason else ""))
+    if cannot:
+        print("(*) not as recorded on this installation: " + "; ".join(f"{n}: {r}" for n, r in cannot.items()))
     print("sequences: " + ", ".join(f"{k} ({' + '.join(v)})" for k, v in pretrained.SEQUENCES.items())
           + "; play one with: bsr-gym replay NAME --pretrained")
 

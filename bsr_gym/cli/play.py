@@ -8,7 +8,6 @@ from pathlib import Path
 import gymnasium as gym
 
 from bsr_gym.cli.common import check_output, frames_of, key_values, needs_viz, usage_error
-from bsr_gym.engines import require_pybullet
 from bsr_gym.envs import is_articulated
 from bsr_gym.sources import agent_run, check_composable, controller_source, pretrained_segments
 
@@ -135,7 +134,15 @@ def _replay_pretrained(args: argparse.Namespace, segments: list, video: str | No
     """Play shipped controllers: their fitness, motion checks and a video or viewer page."""
     from bsr_gym.metrics import motion_report
 
-    frames = []
+    from bsr_gym.pretrained import on_this_install
+
+    frames, playable = [], []
+    for shipped in segments:  # each on the engine it was found on, or its variant for the engine at hand: said first
+        shipped, note = on_this_install(shipped)
+        if note:
+            print(note)
+        playable.append(shipped)
+    segments = playable
     for shipped in segments:
         report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs, shipped.bars)
         how = shipped.provenance
@@ -219,9 +226,15 @@ def _studio(args: argparse.Namespace) -> int:
     """Serve the studio (bsr_gym.viewer.studio) until Ctrl-C."""
     from importlib.util import find_spec
 
-    if find_spec("flask") is None:
-        return usage_error("the studio needs the studio extra (flask missing): pip install 'bsr-gym[studio]'")
-    require_pybullet("the studio (its viewer reads motions off PyBullet)")  # main() makes it one line, exit 2
+    from bsr_gym.engines import HAS_PYBULLET, PYBULLET_ADVICE
+
+    missing = [what for what, here in (("the studio extra (flask)", find_spec("flask") is not None),
+                                       ("PyBullet (its viewer reads motions off it)", HAS_PYBULLET)) if not here]
+    if missing:  # all that is missing, in one piece of advice
+        extras = ",".join(extra for extra, what in (("studio", "flask"), ("pybullet", "PyBullet"))
+                          if any(what in m for m in missing))
+        return usage_error(f"the studio needs {' and '.join(missing)}: pip install 'bsr-gym[{extras}]'"
+                           + (f" ({PYBULLET_ADVICE.split(': ', 1)[1]})" if not HAS_PYBULLET else ""))
     if args.runs is not None and not Path(args.runs).is_dir():
         return usage_error(f"--runs {args.runs} is not a folder")
     if not 0 <= args.port <= 65535:

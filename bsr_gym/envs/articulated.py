@@ -11,7 +11,7 @@ from gymnasium.utils import EzPickle
 from bsr_gym.characters import ArticulatedSpec, UrdfSpec, load_character
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
-from bsr_gym.engines import HAS_PYBULLET, MissingEngine, default_backend
+from bsr_gym.engines import HAS_PYBULLET, MissingEngine, default_backend, require_pybullet, say_fallback
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
@@ -175,7 +175,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
         # pickled and copied as Gymnasium's envs are: rebuilt from these arguments, a PyBullet client of its own
         EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
                           record_senses, record_poses, task_options, horizon, scenarios, aggregate, backend, threads)
-        backend = default_backend("articulated") if backend is None else backend
+        defaulted, backend = backend is None, default_backend("articulated") if backend is None else backend
         if backend not in ENGINES:
             raise ValueError(f"unknown backend {backend!r} for an articulated figure; valid: {', '.join(ENGINES)} "
                              "(backend='numba' simulates the mass-spring lattices only)")
@@ -190,6 +190,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
             raise ValueError(f"{self.character.name} ({kind.__name__}) runs on "
                              f"{', '.join(b for b, (kinds, _) in ENGINES.items() if kind in kinds)} only, "
                              f"not on backend={backend!r}")
+        if backend == "pybullet":  # its world is built at first use: say now what it needs
+            require_pybullet("a PyBullet world")
         self._world_class, self._bodies = ENGINES[backend][1]()
         self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
         super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, physics.time_step), render_mode,
@@ -212,6 +214,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
             self._start_state = trajectory.final
         if gui:  # a window opens when the env is made, as it was asked for (and an engine without one says so now)
             self._stage(Ground())
+        if defaulted:
+            say_fallback("articulated")
 
     @property
     def world(self):

@@ -9,7 +9,7 @@ from gymnasium.utils import EzPickle
 
 from bsr_gym.characters import MassSpringSpec, load_character
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
-from bsr_gym.engines import default_backend
+from bsr_gym.engines import default_backend, say_fallback
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
 from bsr_gym.render import steps_per_frame
 from bsr_gym.sim.mass_spring import MassSpringBody, MassSpringPainter
@@ -121,7 +121,7 @@ class MrJelloEnv(BSREnv, EzPickle):
     ) -> None:
         EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, character, backend,
                           **overrides)
-        backend = default_backend("mass_spring") if backend is None else backend
+        defaulted, backend = backend is None, default_backend("mass_spring") if backend is None else backend
         if backend not in ENGINES:
             raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(ENGINES)}")
         entry = task_entry(task, "mass_spring")
@@ -145,6 +145,8 @@ class MrJelloEnv(BSREnv, EzPickle):
         self.body = ENGINES[backend](self.spec_data, physics, gui)
         self.world = getattr(self.body, "world", None)  # the numba engine has none (frames: a world of their own)
         self._painter = None
+        if defaulted:
+            say_fallback("mass_spring")
 
     def play(self, vector: np.ndarray, scenario=None, timed: bool = False):
         return self.body.play_batch(self.genome, vector[None], self.n_steps, timed)[0]

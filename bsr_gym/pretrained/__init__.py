@@ -56,6 +56,27 @@ class Pretrained:
     checks: list  # [says, passed, value, bar] per bar of its bar set, as shipped
     bars: str = "paper"  # bsr_gym.metrics.BAR_SETS: the paper's results, or "robust" (gaits that keep going)
 
+    @property
+    def engine(self) -> str:
+        """The engine it was found on: its ``backend`` keyword, else PyBullet (every env's default then)."""
+        return self.env_kwargs.get("backend", "pybullet")
+
+    def unplayable(self) -> str | None:
+        """Why this installation cannot play it as it was found, or None: its engine is missing, or
+        its robot's files are (a URDF robot's ship inside PyBullet)."""
+        from bsr_gym.characters import load_character
+        from bsr_gym.engines import MissingEngine, installed
+
+        if not installed(self.engine):
+            return f"it was found on {self.engine}, which is not installed here"
+        character = {**gym.spec(self.env_id).kwargs, **self.env_kwargs}.get("character")
+        try:
+            if isinstance(character, str):
+                load_character(character)
+        except MissingEngine:
+            return "its robot's files ship inside PyBullet, which is not installed here"
+        return None
+
     def make(self, **kwargs: Any) -> gym.Env:
         """Its env, made with the keywords it was found with (and ``kwargs``, e.g. render_mode)."""
         return gym.make(self.env_id, **{**self.env_kwargs, **kwargs})
@@ -88,6 +109,26 @@ def load(name: str) -> Pretrained:
         kwargs["prelude"] = [np.array(v, float) for v in kwargs["prelude"]]
     return Pretrained(name, data["env_id"], kwargs, np.array(data["x"], float), float(data["fitness"]),
                       data["provenance"], data["metrics"], data["checks"], data.get("bars", "paper"))
+
+
+def on_this_install(shipped: Pretrained) -> tuple[Pretrained, str | None]:
+    """What this installation plays for ``shipped``, and a line to say before it plays (or None): the
+    controller itself where it plays as it was found; else its variant found on the engine at hand
+    (``NAME-mujoco``, which replays to its own record); else itself on the engine at hand, saying
+    that its fitness there is not its record. A figure this installation cannot make at all is left
+    to the env, which says what it needs."""
+    from bsr_gym.engines import PYBULLET_ADVICE
+
+    reason = shipped.unplayable()
+    if reason is None:
+        return shipped, None
+    variant = f"{shipped.name}-mujoco"
+    if variant in names() and load(variant).unplayable() is None:
+        return load(variant), f"{shipped.name}: {reason}; playing {variant}, the same task searched on MuJoCo"
+    if "files" in reason:
+        return shipped, None
+    return shipped, (f"{shipped.name}: {reason}, so its fitness below is another engine's, not its record "
+                     f"({PYBULLET_ADVICE})")
 
 
 def for_env(env_id: str) -> Pretrained:
