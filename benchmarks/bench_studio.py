@@ -24,8 +24,9 @@ from werkzeug.serving import make_server
 
 from bsr_gym.viewer.studio import create_app
 
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run"]
+# software WebGL for our own pages, asked for by name (Chromium deprecated falling back to it silently)
+ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
 SEQUENCE = ["rex-walk", "rex-turn", "rex-walk-again"]
 
 

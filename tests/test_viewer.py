@@ -239,8 +239,9 @@ def test_the_studio_serves_only_its_own_files(client):
 
 # --- in a real browser -------------------------------------------------------------------------------------
 
-BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-                "--disable-sync", "--no-first-run"]
+# software WebGL for our own pages, asked for by name (Chromium deprecated falling back to it silently)
+BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
 @pytest.fixture(scope="module")
@@ -286,6 +287,19 @@ def test_the_viewer_draws_plays_and_scrubs_in_a_browser(page, tmp_path):
     page.click(".bsr-play")
     page.wait_for_function("window.bsrViewer.frame > 30")
     assert page.errors == []
+
+
+def test_the_first_view_shows_every_mass_of_mr_jello(page, tmp_path):
+    """The camera frames the whole figure, from the ground up: every mass projects inside the canvas."""
+    path = write_html(motion_scene([shipped_segment("jello-jump")]), tmp_path / "jump.html")
+    page.goto(path.as_uri())
+    page.wait_for_function("window.bsrViewer && window.bsrViewer.ready")
+    corners = page.evaluate("""() => {
+        const viewer = window.bsrViewer;
+        viewer.camera.updateMatrixWorld();
+        return viewer.bodies.masses.map((m) => m.position.clone().project(viewer.camera)).map((p) => [p.x, p.y]);
+    }""")
+    assert len(corners) == 8 and all(abs(x) < 0.95 and abs(y) < 0.95 for x, y in corners), corners
 
 
 @pytest.fixture(scope="module")

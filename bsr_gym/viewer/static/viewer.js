@@ -198,9 +198,12 @@
       const low = [Infinity, Infinity, Infinity], high = [-Infinity, -Infinity, -Infinity];
       for (const c of points) for (let a = 0; a < 3; a++) { low[a] = Math.min(low[a], c[a]); high[a] = Math.max(high[a], c[a]); }
       const centre = low.map((v, a) => (v + high[a]) / 2);
-      const span = Math.max(1.0, high[0] - low[0], high[1] - low[1]);
-      this.controls.target.set(centre[0], centre[1], Math.max(0.2, centre[2]));
-      this.camera.position.set(centre[0] + 0.6 * span, centre[1] - 1.2 * span, centre[2] + 0.7 * span);
+      // the figure reaches about half a metre around its centre of mass: from the ground to above
+      // its highest point, and along its path, all in view
+      const top = high[2] + 0.5;
+      const span = Math.max(1.0, high[0] - low[0] + 0.6, high[1] - low[1] + 0.6, 1.3 * top);
+      this.controls.target.set(centre[0], centre[1], top / 2);
+      this.camera.position.set(centre[0] + 0.6 * span, centre[1] - 1.2 * span, top / 2 + 0.7 * span);
       this.controls.update();
     }
 
