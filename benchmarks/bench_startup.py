@@ -20,7 +20,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 COMMAND = [sys.executable, "-m", "bsr_gym.cli"]
 FIRST = re.compile(r": \d+/\d+ evals, best [-\d.]+, ([\d.]+) s")

@@ -127,7 +127,7 @@ def frozen_normalizer(path_or_state, venv):
     if isinstance(path_or_state, (str, os.PathLike)):
         restore(normalizer, Path(path_or_state))
     else:
-        saved_state.restore(normalizer, saved_state.loads(saved_state.dumps(path_or_state)))
+        saved_state.restore(normalizer, saved_state.loads(saved_state.dumps(path_or_state)))  # a copy: frozen
     normalizer.training, normalizer.norm_reward = False, False
     normalizer.returns = np.zeros(venv.num_envs)  # the learner's returns in flight are its envs', not these
     return normalizer

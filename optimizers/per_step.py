@@ -81,7 +81,6 @@ def learn_per_step(env_id: str, optimizer: str, steps: int, seed: int = 0, callb
         raise ValueError(f"checkpoint_every must be a positive number of episodes, got {checkpoint_every}")
     if vec_env not in VEC_ENVS:
         raise ValueError(f"vec_env must be one of {list(VEC_ENVS)}, got {vec_env!r}")
-    algorithm = agents[optimizer].algorithm
     settings = agent_files.agent_settings(optimizer, hyperparameters)
     shown = {"n_envs": n_envs, **({"normalize": True} if normalize else {}),
              **({"vec_env": vec_env} if vec_env != "dummy" else {}), **hyperparameters}

@@ -34,7 +34,13 @@ class NotData(TypeError):
     """A value that is not data (a function, an open file, a library's object): it cannot be saved."""
 
 
-def _encode(value: Any, arrays: list[np.ndarray], where: str, skip: Callable[[Any], bool] | None) -> Any:
+class Saved(dict):
+    """An object's attributes as data (:func:`state_of`, or read back by :func:`loads`): what
+    :func:`restore` writes into an object of the same class made by its constructor."""
+
+
+def _encode(value: Any, arrays: list[np.ndarray], where: str) -> Any:
+    """``value`` as JSON, its arrays appended to ``arrays``; :class:`NotData` for what is not data."""
     if value is None or type(value) in (bool, int, str):
         return value
     if type(value) is float:
@@ -48,28 +54,22 @@ def _encode(value: Any, arrays: list[np.ndarray], where: str, skip: Callable[[An
         arrays.append(array)
         return {"$array": len(arrays) - 1}
     if type(value) in (list, tuple):
-        items = [_encode(v, arrays, f"{where}[{k}]", skip) for k, v in enumerate(value)]
+        items = [_encode(v, arrays, f"{where}[{k}]") for k, v in enumerate(value)]
         return items if type(value) is list else {"$tuple": items}
     if type(value) is collections.deque:
-        return {"$deque": [_encode(v, arrays, f"{where}[{k}]", skip) for k, v in enumerate(value)],
-                "maxlen": value.maxlen}
-    if type(value) is Saved:  # a state read back, written again as it was read
-        return {"$object": {k: _encode(v, arrays, f"{where}.{k}", skip) for k, v in value.items()}}
+        return {"$deque": [_encode(v, arrays, f"{where}[{k}]") for k, v in enumerate(value)], "maxlen": value.maxlen}
+    if type(value) is Saved:
+        return {"$object": {k: _encode(v, arrays, f"{where}.{k}") for k, v in value.items()}}
     if type(value) is dict:
         if all(type(k) is str and not k.startswith("$") for k in value):
-            return {k: _encode(v, arrays, f"{where}.{k}", skip) for k, v in value.items()}
-        return {"$items": [[_encode(k, arrays, where, skip), _encode(v, arrays, f"{where}[{k!r}]", skip)]
-                           for k, v in value.items()]}
+            return {k: _encode(v, arrays, f"{where}.{k}") for k, v in value.items()}
+        return {"$items": [[_encode(k, arrays, where), _encode(v, arrays, f"{where}[{k!r}]")] for k, v in value.items()]}
     if isinstance(value, np.random.Generator):
-        return {"$generator": _encode(value.bit_generator.state, arrays, where, skip)}
+        return {"$generator": _encode(value.bit_generator.state, arrays, where)}
     if isinstance(value, np.random.RandomState):
-        return {"$random_state": _encode(value.get_state(legacy=False), arrays, where, skip)}
+        return {"$random_state": _encode(value.get_state(legacy=False), arrays, where)}
     if isinstance(value, (types.FunctionType, types.MethodType, types.BuiltinFunctionType, type, types.ModuleType)):
         raise NotData(f"{where}: {type(value).__name__} {getattr(value, '__name__', '')!r} is code, not data")
-    if _plain_object(value):
-        if where.count(".") > 32:
-            raise NotData(f"{where}: objects nested this deep (or a cycle) are not data")
-        return {"$object": _attributes(value, arrays, where, skip)}
     raise NotData(f"{where}: a {type(value).__module__}.{type(value).__qualname__} is not data")
 
 
@@ -84,72 +84,53 @@ def _plain_object(value: Any) -> bool:
                     for cls in type(value).__mro__))
 
 
-def _attributes(obj: Any, arrays: list[np.ndarray], where: str, skip: Callable[[Any], bool] | None,
-                exclude: tuple[str, ...] = ()) -> dict:
-    saved = {}
-    for name, value in vars(obj).items():
-        if name in exclude or (skip is not None and skip(value)):
-            continue
-        saved[name] = _encode(value, arrays, f"{where}.{name}", skip)
-    return saved
+def _as_data(value: Any, where: str, skip: Callable[[Any], bool] | None, lenient: bool) -> Any:
+    """``value`` with the plain objects in it as their :class:`Saved` states; NotData if it is not data."""
+    if _plain_object(value):
+        if where.count(".") > 32:
+            raise NotData(f"{where}: objects nested this deep (or a cycle) are not data")
+        return state_of(value, skip, lenient, where=where)
+    if type(value) in (list, tuple):
+        return type(value)(_as_data(v, f"{where}[{k}]", skip, lenient) for k, v in enumerate(value))
+    if type(value) is collections.deque:
+        return collections.deque((_as_data(v, f"{where}[{k}]", skip, lenient) for k, v in enumerate(value)),
+                                 maxlen=value.maxlen)
+    if type(value) is dict:
+        return {k: _as_data(v, f"{where}[{k!r}]", skip, lenient) for k, v in value.items()}
+    _encode(value, [], where)  # a leaf: data, or NotData naming it
+    return value
 
 
 def state_of(obj: Any, skip: Callable[[Any], bool] | None = None, lenient: bool = False,
-             exclude: tuple[str, ...] = ()) -> dict:
-    """``obj``'s attributes as a tree of data (see the module docstring), for :func:`restore`.
+             exclude: tuple[str, ...] = (), where: str | None = None) -> Saved:
+    """``obj``'s attributes as data (see the module docstring), for :func:`dumps` and :func:`restore`.
 
     ``skip(value)`` True leaves an attribute out: what the object's constructor makes again from
-    the run's configuration (a genome, a function), and so does a name in ``exclude``. Any other value that is not data raises
-    :class:`NotData`, naming it, unless ``lenient``: then it is left out too (for a library's
-    object, whose constructor remakes what is not data and whose resume is tested bit for bit)."""
-    arrays: list[np.ndarray] = []
-    if lenient:
-        def skip_or_not_data(value: Any, outer=skip) -> bool:
-            if outer is not None and outer(value):
-                return True
-            try:
-                _encode(value, [], "", skip_or_not_data)
-            except NotData:
-                return True
-            return False
-
-        tree = _attributes(obj, arrays, type(obj).__name__, skip_or_not_data, tuple(exclude))
-    else:
-        tree = _attributes(obj, arrays, type(obj).__name__, skip, tuple(exclude))
-    return {"$state": tree, "$arrays": arrays}
+    the run's configuration (a genome, a function), and so does a name in ``exclude``. Any other
+    value that is not data raises :class:`NotData`, naming it, unless ``lenient``: then it is left
+    out too (for a library's object, whose constructor remakes what is not data and whose resume
+    is tested bit for bit)."""
+    where = where or type(obj).__name__
+    saved = Saved()
+    for name, value in vars(obj).items():
+        if name in exclude or (skip is not None and skip(value)):
+            continue
+        try:
+            saved[name] = _as_data(value, f"{where}.{name}", skip, lenient)
+        except NotData:
+            if not lenient:
+                raise
+    return saved
 
 
 def dumps(tree: Any) -> bytes:
     """``tree`` (data, with any :func:`state_of` inside) as the bytes of an ``.npz``."""
     arrays: list[np.ndarray] = []
-    encoded = _encode_tree(tree, arrays)
+    encoded = _encode(tree, arrays, "state")
     buffer = io.BytesIO()
     np.savez(buffer, **{_TREE: np.frombuffer(json.dumps(encoded).encode(), np.uint8)},
              **{f"a{k}": array for k, array in enumerate(arrays)})
     return buffer.getvalue()
-
-
-def _encode_tree(tree: Any, arrays: list[np.ndarray]) -> Any:
-    """:func:`_encode`, with the states of :func:`state_of` spliced in (their arrays renumbered)."""
-    if type(tree) is dict and "$state" in tree:
-        offset = len(arrays)
-        arrays.extend(tree["$arrays"])
-        return {"$object": _renumber(tree["$state"], offset)}
-    if type(tree) is dict:
-        return {k: _encode_tree(v, arrays) for k, v in tree.items()}
-    if type(tree) is list:
-        return [_encode_tree(v, arrays) for v in tree]
-    return _encode(tree, arrays, "checkpoint", None)
-
-
-def _renumber(node: Any, offset: int) -> Any:
-    if type(node) is dict:
-        if set(node) == {"$array"}:
-            return {"$array": node["$array"] + offset}
-        return {k: _renumber(v, offset) for k, v in node.items()}
-    if type(node) is list:
-        return [_renumber(v, offset) for v in node]
-    return node
 
 
 def loads(data: bytes) -> Any:
@@ -167,10 +148,6 @@ def loads(data: bytes) -> Any:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError) as error:
         raise ValueError(f"the file is damaged or not a state ({type(error).__name__}: {error})") from None
     return _decode(tree, arrays)
-
-
-class Saved(dict):
-    """An object's saved attributes, read from a file: :func:`restore` writes them into an object."""
 
 
 def _decode(node: Any, arrays: dict[str, np.ndarray]) -> Any:

@@ -1,12 +1,10 @@
 """What a new user trips over: each failure one clear line with exit status 2, nothing of theirs
 overwritten, commands that say what they did. One test per class of fault."""
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
