@@ -174,3 +174,21 @@ def test_vector_envs_stack_every_env(env_id):
             _, reward, terminated, truncated, info = envs.step(actions)
             assert reward.shape == (2,) and np.isfinite(reward).all()
         envs.close()
+
+
+def _engine_started(env) -> bool:
+    """Whether ``env`` (a one-step env or a twin) has started its simulator: a world or an engine."""
+    motion = getattr(env.unwrapped, "motion_env", env.unwrapped)
+    return bool(getattr(motion, "_stages", None)) or getattr(motion, "_body", None) is not None
+
+
+@pytest.mark.parametrize("env_id", [*ENV_IDS, *bsr_gym.CONTROL_SPECS])
+def test_making_an_env_starts_no_simulator_until_it_is_used(env_id):
+    """What ``bsr-gym list`` reads (the spaces, the genome) is there at once; the simulator starts at
+    the first reset or evaluation, and the motion is the same as ever (the pinned replays)."""
+    env = gym.make(env_id)
+    assert not _engine_started(env) and env.action_space.shape[0] > 0 and env.observation_space.shape
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    assert _engine_started(env)
+    env.close()

@@ -141,12 +141,24 @@ class MrJelloEnv(BSREnv, EzPickle):
         self.task: Task = entry.make(self.spec_data)
         self.env_name = f"{spec.name}[{task}]"
         self.physics, self.backend = physics, backend
-        # the engine that simulates: a PyBullet body (in self.world) or the numba engine
-        self.body = ENGINES[backend](self.spec_data, physics, gui)
-        self.world = getattr(self.body, "world", None)  # the numba engine has none (frames: a world of their own)
+        self._body, self._gui = None, gui  # the engine is started at first use (bsr-gym list starts none)
         self._painter = None
+        if gui:  # a window opens when the env is made, as it was asked for
+            self.body  # noqa: B018
         if defaulted:
             say_fallback("mass_spring")
+
+    @property
+    def body(self):
+        """The engine that simulates: a PyBullet body (in :attr:`world`) or the numba engine."""
+        if self._body is None:
+            self._body = ENGINES[self.backend](self.spec_data, self.physics, self._gui)
+        return self._body
+
+    @property
+    def world(self):
+        """The PyBullet world of the body, or None (the numba engine has none: frames have a world of their own)."""
+        return getattr(self.body, "world", None)
 
     def play(self, vector: np.ndarray, scenario=None, timed: bool = False):
         return self.body.play_batch(self.genome, vector[None], self.n_steps, timed)[0]
@@ -188,7 +200,7 @@ class MrJelloEnv(BSREnv, EzPickle):
         return self._painter.frame(positions, live and self.backend == "pybullet")
 
     def close(self) -> None:
-        if self.world is not None:
+        if self._body is not None and self.world is not None:
             self.world.close()
         if self._painter is not None:
             self._painter.world.close()  # the numba backend's drawing world (for PyBullet's, closed already)

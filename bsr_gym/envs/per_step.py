@@ -25,7 +25,7 @@ from bsr_gym.sim.articulated import ArticulatedMotion
 from bsr_gym.sim.kabsch_numba import CompiledKinematics
 from bsr_gym.sim.mass_spring import MassSpringMotion
 from bsr_gym.sim.pushes import push_schedule
-from bsr_gym.sim.senses import MassSpringSenses
+from bsr_gym.sim.senses import MassSpringSenses, sense_count
 
 DEFAULT_FRAME_SKIP = 5  # physics steps per control step: 48 Hz at 240 Hz, the sensor controller's rate
 
@@ -213,27 +213,35 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
                              "an evaluation's scenarios")
         env = ArticulatedEnv(character, task, controller, render_mode=render_mode, **one_step)  # its meshes, if drawn
         super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau, scenarios)
-        self.stage = env._stage(Ground())
-        self.senses = env.body.senses()
-        self.senses.set_period(self.frame_skip * env.world.config.time_step)
-        self._senses = {Ground(): self.senses}
+        # the ground of the episode (flat until a scenario's reset); its world and senses are made when
+        # first used (bsr-gym list makes none)
+        self._ground, self._senses = Ground(), {}
         limits = env.character.angle_limits
-        self._spaces(limits[:, 0], limits[:, 1], self.senses.size)
+        self._spaces(limits[:, 0], limits[:, 1], sense_count(env.character))
 
     def _start_command(self) -> np.ndarray:
         return self.motion_env.start_state.command
+
+    @property
+    def stage(self):
+        """The world and body of the episode's ground."""
+        return self.motion_env._stage(self._ground)
+
+    @property
+    def senses(self):
+        """What the twin observes of the figure on the episode's ground (each ground's body has its own)."""
+        if self._ground not in self._senses:
+            senses = self._senses[self._ground] = self.stage.body.senses()
+            senses.set_period(self.frame_skip * self.motion_env.physics.time_step)
+        return self._senses[self._ground]
 
     def _start(self, scenario: Scenario | None) -> ArticulatedMotion:
         """A motion as the one-step env plays one: on the scenario's ground (its own world and
         body), from its start push, to its horizon, under its pushes."""
         env = self.motion_env
         dt = env.world.config.time_step
-        ground = Ground() if scenario is None else scenario.ground
-        self.stage = stage = env._stage(ground)
-        if ground not in self._senses:  # each ground's body has its own senses
-            self._senses[ground] = stage.body.senses()
-            self._senses[ground].set_period(self.frame_skip * dt)
-        self.senses = self._senses[ground]
+        self._ground = Ground() if scenario is None else scenario.ground
+        stage = self.stage
         self.senses.reset()
         n_steps = self.n_steps if scenario is None else scenario.n_steps(self.n_steps, dt)
         kicks = push_schedule(stage.body, scenario.pushes, dt) if scenario is not None and scenario.pushes else None
@@ -310,8 +318,15 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
         env = MrJelloEnv(task, **one_step)
         super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau)
         natural, rest_range = env.spec_data.natural_lengths, env.spec_data.rest_range
-        self.senses = MassSpringSenses(env.body)
-        self._spaces(natural * (1 - rest_range), natural * (1 + rest_range), self.senses.size)
+        self._senses = None  # made when first used, with the engine (bsr-gym list starts none)
+        self._spaces(natural * (1 - rest_range), natural * (1 + rest_range), MassSpringSenses.count(env.spec_data))
+
+    @property
+    def senses(self) -> MassSpringSenses:
+        """What the twin observes of the lattice."""
+        if self._senses is None:
+            self._senses = MassSpringSenses(self.motion_env.body)
+        return self._senses
 
     def _start_command(self) -> np.ndarray:
         return self.motion_env.spec_data.natural_lengths

@@ -169,13 +169,18 @@ class MassSpringSenses:
     They are the state itself, so unlike the figures' senses they are not low-pass filtered.
     """
 
+    @staticmethod
+    def count(spec) -> int:
+        """Number of senses of a lattice: 7 + 7 per mass."""
+        return 7 + 7 * len(spec.nodes)
+
     def __init__(self, body) -> None:
         spec = body.spec
         self.reference, self.radius, self.side = spec.nodes, spec.radius, spec.side
         self.weights = body.masses / body.masses.sum()
         self.inv_dt = 1.0 / body.time_step
         n = len(body.start)
-        self.size = 7 + 7 * n
+        self.size = self.count(spec)
         self.names = (["com_height"] + [f"com_velocity.{a}" for a in "xyz"] + [f"up.{a}" for a in "xyz"]
                       + [f"position.{m}.{a}" for m in range(n) for a in "xyz"]
                       + [f"velocity.{m}.{a}" for m in range(n) for a in "xyz"] + [f"contact.{m}" for m in range(n)])
