@@ -176,7 +176,9 @@ def run(mutant: Mutant, copy: Path) -> tuple[bool, float, str]:
     last = (out.stdout.strip().splitlines() or [""])[-1]
     if out.returncode == 5:
         raise SystemExit(f"{mutant.name}: no test selected by {mutant.tests} -k {mutant.select!r}")
-    return out.returncode != 0, time.perf_counter() - started, last
+    if out.returncode not in (0, 1):  # pytest itself failed (a test file missing, a usage error): nothing was tested
+        raise SystemExit(f"{mutant.name}: pytest could not run {mutant.tests} (exit {out.returncode}): {last}")
+    return out.returncode == 1, time.perf_counter() - started, last
 
 
 def main() -> int:
