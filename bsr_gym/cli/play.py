@@ -226,15 +226,15 @@ def _studio(args: argparse.Namespace) -> int:
     """Serve the studio (bsr_gym.viewer.studio) until Ctrl-C."""
     from importlib.util import find_spec
 
-    from bsr_gym.engines import HAS_PYBULLET, PYBULLET_ADVICE
+    from bsr_gym.engines import HAS_PYBULLET
 
-    missing = [what for what, here in (("the studio extra (flask)", find_spec("flask") is not None),
-                                       ("PyBullet (its viewer reads motions off it)", HAS_PYBULLET)) if not here]
-    if missing:  # all that is missing, in one piece of advice
-        extras = ",".join(extra for extra, what in (("studio", "flask"), ("pybullet", "PyBullet"))
-                          if any(what in m for m in missing))
-        return usage_error(f"the studio needs {' and '.join(missing)}: pip install 'bsr-gym[{extras}]'"
-                           + (f" ({PYBULLET_ADVICE.split(': ', 1)[1]})" if not HAS_PYBULLET else ""))
+    # extra -> what it brings, for each the studio lacks: all of them in one piece of advice
+    lacking = {extra: what for extra, what, here in (
+        ("studio", "the studio extra (flask)", find_spec("flask") is not None),
+        ("pybullet", "PyBullet (its viewer reads motions off it)", HAS_PYBULLET)) if not here}
+    if lacking:
+        return usage_error(f"the studio needs {' and '.join(lacking.values())}: "
+                           f"pip install 'bsr-gym[{','.join(lacking)}]'")
     if args.runs is not None and not Path(args.runs).is_dir():
         return usage_error(f"--runs {args.runs} is not a folder")
     if not 0 <= args.port <= 65535:

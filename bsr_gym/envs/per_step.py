@@ -8,6 +8,7 @@ the undiscounted return of an episode telescopes to the one-step env's fitness o
 """
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from typing import Any, Sequence
@@ -213,35 +214,38 @@ class ArticulatedControlEnv(PerStepEnv, EzPickle):
                              "an evaluation's scenarios")
         env = ArticulatedEnv(character, task, controller, render_mode=render_mode, **one_step)  # its meshes, if drawn
         super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau, scenarios)
-        # the ground of the episode (flat until a scenario's reset); its world and senses are made when
-        # first used (bsr-gym list makes none)
-        self._ground, self._senses = Ground(), {}
+        self._senses = {}  # each ground's, made when first used (bsr-gym list makes none)
         limits = env.character.angle_limits
         self._spaces(limits[:, 0], limits[:, 1], sense_count(env.character))
 
     def _start_command(self) -> np.ndarray:
         return self.motion_env.start_state.command
 
-    @property
+    # the world and body, and the senses, of the episode's ground: the flat ground's until a reset
+    # sets them (plain attributes from then on: the control steps read them)
+    @functools.cached_property
     def stage(self):
-        """The world and body of the episode's ground."""
-        return self.motion_env._stage(self._ground)
+        return self.motion_env._stage(Ground())
 
-    @property
+    @functools.cached_property
     def senses(self):
-        """What the twin observes of the figure on the episode's ground (each ground's body has its own)."""
-        if self._ground not in self._senses:
-            senses = self._senses[self._ground] = self.stage.body.senses()
+        return self._senses_on(Ground())
+
+    def _senses_on(self, ground: Ground):
+        """The senses of the figure on ``ground`` (each ground's body has its own), made once."""
+        if ground not in self._senses:
+            senses = self._senses[ground] = self.motion_env._stage(ground).body.senses()
             senses.set_period(self.frame_skip * self.motion_env.physics.time_step)
-        return self._senses[self._ground]
+        return self._senses[ground]
 
     def _start(self, scenario: Scenario | None) -> ArticulatedMotion:
         """A motion as the one-step env plays one: on the scenario's ground (its own world and
         body), from its start push, to its horizon, under its pushes."""
         env = self.motion_env
         dt = env.world.config.time_step
-        self._ground = Ground() if scenario is None else scenario.ground
-        stage = self.stage
+        ground = Ground() if scenario is None else scenario.ground
+        self.stage = stage = env._stage(ground)
+        self.senses = self._senses_on(ground)
         self.senses.reset()
         n_steps = self.n_steps if scenario is None else scenario.n_steps(self.n_steps, dt)
         kicks = push_schedule(stage.body, scenario.pushes, dt) if scenario is not None and scenario.pushes else None
@@ -318,15 +322,12 @@ class MrJelloControlEnv(PerStepEnv, EzPickle):
         env = MrJelloEnv(task, **one_step)
         super().__init__(env, frame_skip, render_mode, normalize_actions, command_tau)
         natural, rest_range = env.spec_data.natural_lengths, env.spec_data.rest_range
-        self._senses = None  # made when first used, with the engine (bsr-gym list starts none)
         self._spaces(natural * (1 - rest_range), natural * (1 + rest_range), MassSpringSenses.count(env.spec_data))
 
-    @property
+    @functools.cached_property
     def senses(self) -> MassSpringSenses:
-        """What the twin observes of the lattice."""
-        if self._senses is None:
-            self._senses = MassSpringSenses(self.motion_env.body)
-        return self._senses
+        """What the twin observes of the lattice (made when first used, with the engine: bsr-gym list starts none)."""
+        return MassSpringSenses(self.motion_env.body)
 
     def _start_command(self) -> np.ndarray:
         return self.motion_env.spec_data.natural_lengths

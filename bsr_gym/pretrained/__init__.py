@@ -117,7 +117,7 @@ def on_this_install(shipped: Pretrained) -> tuple[Pretrained, str | None]:
     (``NAME-mujoco``, which replays to its own record); else itself on the engine at hand, saying
     that its fitness there is not its record. A figure this installation cannot make at all is left
     to the env, which says what it needs."""
-    from bsr_gym.engines import PYBULLET_ADVICE
+    from bsr_gym.engines import PYBULLET_ADVICE, installed
 
     reason = shipped.unplayable()
     if reason is None:
@@ -125,7 +125,7 @@ def on_this_install(shipped: Pretrained) -> tuple[Pretrained, str | None]:
     variant = f"{shipped.name}-mujoco"
     if variant in names() and load(variant).unplayable() is None:
         return load(variant), f"{shipped.name}: {reason}; playing {variant}, the same task searched on MuJoCo"
-    if "files" in reason:
+    if installed(shipped.engine):  # its engine is here but its figure is not: the env says what it needs
         return shipped, None
     return shipped, (f"{shipped.name}: {reason}, so its fitness below is another engine's, not its record "
                      f"({PYBULLET_ADVICE})")
