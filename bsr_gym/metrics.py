@@ -104,7 +104,8 @@ def measured(info: dict, figure: ArticulatedEnv | None, trajectory) -> dict[str,
         metrics.update(foot_metrics(figure, trajectory))
         metrics["foot_slide_per_forward"] = metrics["foot_slide"] / max(metrics["forward"], 1e-9)
         metrics["drift_ratio"] = metrics["sideways"] / max(metrics["forward"], 1e-9)
-        metrics["turn_error_deg"] = abs(metrics["turn_deg"] - 90.0)
+        # against the turn task's own target (Turn(target_deg=...)); the paper's 90 for other tasks
+        metrics["turn_error_deg"] = abs(metrics["turn_deg"] - getattr(figure.task, "target", 90.0))
         metrics["abs_turn_deg"] = abs(metrics["turn_deg"])
         metrics["body_length"] = body_length(figure.character)
         metrics["body_length_with_tail"] = body_length(figure.character, with_tail=True)

@@ -223,3 +223,17 @@ def test_an_env_builds_its_world_when_first_used_and_plays_the_same():
     x = np.linspace(-1, 1, 87)
     assert lazy.evaluate(x)[0] == eager.evaluate(x)[0]
     assert set(lazy._stages) == set(eager._stages)
+
+
+@pytest.mark.parametrize("env_id", ["BSR/RexWalk-v0", "BSR/BobBiped-v0"])
+def test_the_soles_in_a_pose_are_the_feet_among_all_contact_points_bit_for_bit(env_id):
+    """The footfall analysis poses the figure at every recorded pose and reads only the feet's links
+    (one call); it gives what posing it and reading every contact point gives."""
+    body = gym.make(env_id).unwrapped.body
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        quaternion = rng.normal(size=4)
+        pose = (tuple(rng.normal(0, 1, 3)), tuple(quaternion / np.linalg.norm(quaternion)),
+                rng.uniform(-1, 1, len(body.joints)))
+        every = body.contact_positions(*pose)[body.spec.foot_indices] - (0.0, 0.0, body.spec.contact_radius)
+        assert np.array_equal(body.sole_positions(*pose), every)

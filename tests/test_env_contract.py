@@ -192,3 +192,31 @@ def test_making_an_env_starts_no_simulator_until_it_is_used(env_id):
     env.step(env.action_space.sample())
     assert _engine_started(env)
     env.close()
+
+
+@pytest.mark.parametrize("env_id", ["BSR/RexWalk-v0", "BSR/MrJelloJump-v0", "BSR/A1Walk-v0"])
+def test_an_env_dropped_without_close_frees_its_physics_server(env_id):
+    """A PyBullet client lives until it is disconnected (100 MB for a URDF robot): a world that is
+    no longer referenced disconnects its own, and a closed one is not disconnected twice."""
+    import gc
+
+    from bsr_gym.engines import pybullet as p
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    client = env.unwrapped.world.client
+    assert p.isConnected(client)
+    del env
+    gc.collect()
+    assert not p.isConnected(client)
+    closed = gym.make(env_id)
+    closed.reset(seed=0)
+    world = closed.unwrapped.world
+    closed.close()
+    other = gym.make(env_id)  # may be given the closed one's client id
+    other.reset(seed=0)
+    del world, closed
+    gc.collect()
+    assert p.isConnected(other.unwrapped.world.client), "collecting a closed world leaves other clients alone"
+    other.close()

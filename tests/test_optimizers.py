@@ -106,6 +106,7 @@ def cheap_runs():
     }
 
 
+@pytest.mark.xdist_group("beat-random")  # on one pytest worker: the runs are made once, not once per worker
 @pytest.mark.parametrize("name", list(BEAT_RANDOM))
 def test_searches_beat_random_search(cheap_runs, name):
     """One-sided Mann-Whitney U over 8 seeds each: p < 0.01 that the search's best beats random's,

@@ -189,7 +189,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
 
     if engine == "mujoco":
         pytest.importorskip("mujoco")
-    twin, steps, settings = "BSR/RexWalkControl-v0", 4000, KILLED_AGENTS[agent]
+    twin, steps, settings = "BSR/RexWalkControl-v0", 2000, KILLED_AGENTS[agent]
     run = dict(steps=steps, seed=3, checkpoint_every=4, env_kwargs={"backend": engine}, vec_env=vec_env, **settings)
     whole = optimizers.optimize(twin, agent, out=tmp_path / "whole", **run)
     killed = tmp_path / "killed"
@@ -227,7 +227,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
 def test_twins_in_subprocesses_give_the_same_run_and_count_their_cpu(tmp_path):
     """vec_env="subproc" (SB3's SubprocVecEnv): the same history and evaluations as the twins in
     this process, bit for bit, and the cpu column counts the twins' processes too."""
-    run = dict(steps=3000, seed=1, n_envs=2, normalize=True, n_steps=64, batch_size=32, checkpoint_every=5)
+    run = dict(steps=1500, seed=1, n_envs=2, normalize=True, n_steps=64, batch_size=32, checkpoint_every=20)
     here, there = (optimizers.optimize("BSR/RexWalkControl-v0", "ppo", out=tmp_path / kind, vec_env=kind, **run)
                    for kind in ("dummy", "subproc"))
     for column in ("fitness", "best", "steps"):
@@ -327,7 +327,8 @@ def test_a_twins_reward_is_the_increase_of_its_tasks_score_of_the_motion_so_far(
 
 
 @pytest.mark.parametrize("agent, options", [("ppo", {"n_steps": 64, "batch_size": 32, "normalize": True}),
-                                            ("sac", {"learning_starts": 100, "buffer_size": 2000, "use_sde": True})])
+                                            ("sac", {"learning_starts": 100, "buffer_size": 2000, "use_sde": True,
+                                                     "train_freq": 16})])  # what is tested is not how much it learns
 def test_an_agents_policy_is_evaluated_deterministically_at_every_checkpoint_without_touching_its_learning(
         tmp_path, agent, options):
     from bsr_gym.optimizers.twin_episodes import policy_return

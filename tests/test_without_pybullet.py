@@ -70,11 +70,13 @@ def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([PYTHON_3_12, "-m", "venv", str(venv)], check=True)
     python = venv / "bin" / "python"
-    install = subprocess.run([str(python), "-m", "pip", "install", "--quiet", str(ROOT)], capture_output=True,
-                             text=True)
+    # --no-compile: byte-compiling every installed module (scipy, numba, ...) was half the install's time
+    install = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--no-compile", "--disable-pip-version-check",
+                              str(ROOT)], capture_output=True, text=True)
     assert install.returncode == 0, install.stderr[-3000:]
     assert subprocess.run([str(python), "-c", "import pybullet"], capture_output=True).returncode != 0
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    # the first run byte-compiles what it imports into the new venv (pip did not), the next ones read it
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONDONTWRITEBYTECODE")}
     _own_robot(tmp_path / "own_robot")
     run = subprocess.run([str(python), "-c", SCRIPT], capture_output=True, text=True, cwd=tmp_path, env=env)
     assert run.returncode == 0 and run.stdout.endswith("ok\n"), run.stdout + run.stderr[-3000:]

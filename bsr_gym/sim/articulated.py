@@ -25,7 +25,7 @@ from bsr_gym.sim.world import World
 
 def _in_world(origin, orientation, offset: np.ndarray) -> np.ndarray:
     """World position of a point at ``offset`` in a frame at ``origin`` with ``orientation`` (quaternion)."""
-    return np.asarray(origin) + np.reshape(p.getMatrixFromQuaternion(orientation), (3, 3)) @ offset
+    return np.asarray(origin) + np.array(p.getMatrixFromQuaternion(orientation)).reshape(3, 3) @ offset
 
 
 class Figure(Simulates):
@@ -104,11 +104,13 @@ class Figure(Simulates):
             0.0, 0.0, self.spec.contact_radius)
 
     def show_pose(self, base_position, base_orientation, angles) -> None:
-        """Put the figure in a pose (for rendering; the next simulate() resets it)."""
+        """Put the figure in a pose, at rest (for rendering and analysis; the next motion resets it).
+        One call for all joints: the analysis of a motion poses it every other step."""
         c = self.world.client
         p.resetBasePositionAndOrientation(self.id, base_position, base_orientation, physicsClientId=c)
-        for j, q in zip(self.joints, np.asarray(angles).tolist()):
-            p.resetJointState(self.id, j, q, 0.0, physicsClientId=c)
+        angles = np.asarray(angles).tolist()
+        p.resetJointStatesMultiDof(self.id, self.joints, [[q] for q in angles], [[0.0]] * len(angles),
+                                   physicsClientId=c)
 
 
 class ArticulatedBody(Figure):
@@ -225,6 +227,18 @@ class ArticulatedBody(Figure):
         if not self.world.terrain.flat:
             soles[:, 2] -= self.world.terrain.height_at(soles[:, :2])
         return soles
+
+    def sole_positions(self, base_position, base_orientation, angles) -> np.ndarray:
+        """World positions (feet, 3) of the soles, the lowest points of the feet, in a pose (analysis;
+        poses the figure): the feet's links only, in one call."""
+        self.show_pose(base_position, base_orientation, angles)
+        if -1 in self._foot_links:  # a foot on the root rod
+            frames = [self.link_frame(link) for link in self._foot_links]
+        else:
+            frames = [s[4:6] for s in p.getLinkStates(self.id, self._foot_links, computeForwardKinematics=True,
+                                                      physicsClientId=self.world.client)]
+        centres = [_in_world(*frame, offset) for frame, offset in zip(frames, self._foot_offsets)]
+        return np.array(centres) - (0.0, 0.0, self.spec.contact_radius)
 
     def contact_positions(self, base_position, base_orientation, angles) -> np.ndarray:
         """World positions (k, 3) of the spec's contact points in a pose (analysis; poses the figure)."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+import weakref
 from dataclasses import dataclass
 
 
@@ -49,6 +50,8 @@ class World:
         self.config, self.gui, self.visuals = config, gui, visuals or gui
         self.terrain = ground if ground is not None else Ground()
         self.client = p.connect(p.GUI if gui else p.DIRECT)
+        # a world dropped without close() still frees its physics server (a URDF robot's is 100 MB)
+        self._release = weakref.finalize(self, _disconnect, self.client)
         p.setGravity(0.0, 0.0, -config.gravity, physicsClientId=self.client)
         p.setPhysicsEngineParameter(
             fixedTimeStep=config.time_step,
@@ -107,6 +110,10 @@ class World:
         return timed_step
 
     def close(self) -> None:
-        if self.client is not None and p.isConnected(self.client):
-            p.disconnect(self.client)
+        self._release()  # at most once: a closed world is not disconnected again when collected
         self.client = None
+
+
+def _disconnect(client: int) -> None:
+    if p.isConnected(client):
+        p.disconnect(client)
