@@ -1,10 +1,10 @@
 """What a per-step agent's learning costs beside the simulation it learns from, and what that makes a study run.
 
-    python benchmarks/bench_agent_cost.py [--env BSR/RexWalk-v0] [--agent-steps 400]
+    python benchmarks/bench_agent_cost.py [--env BSR/RexWalk-v0] [--agent-steps 400] [--warm-up 1000]
 
 SAC with the study's hyperparameters (examples/rl_study.py, rl-baselines3-zoo's for
-AntBulletEnv-v0) on a figure's twin: it learns from 1,000 agent steps on (``learning_starts``
-lowered from the zoo's 10,000, so the timed steps train), then ``--agent-steps`` more are
+AntBulletEnv-v0) on a figure's twin: it learns from ``--warm-up`` agent steps on (1,000;
+``learning_starts`` lowered from the zoo's 10,000, so the timed steps train), then ``--agent-steps`` more are
 timed, once with torch on one thread (the study's runs: one core each) and once on two. Beside
 it, the same number of twin steps with random actions: the simulation alone. Printed: ms per
 agent step (a twin step is ``frame_skip`` = 5 simulation steps, and SAC makes one gradient step
@@ -39,15 +39,15 @@ def simulation_only(twin_id: str, agent_steps: int) -> float:
     return (time.process_time() - start) / agent_steps * 1e3
 
 
-def learning(twin_id: str, agent_steps: int, threads: int) -> tuple[float, float]:
-    """(CPU ms, wall ms) per agent step of SAC learning on ``threads`` torch threads."""
+def learning(twin_id: str, agent_steps: int, threads: int, warm_up: int) -> tuple[float, float]:
+    """(CPU ms, wall ms) per agent step of SAC learning on ``threads`` torch threads, after ``warm_up`` steps."""
     import torch
     from stable_baselines3 import SAC
 
     torch.set_num_threads(threads)
-    settings = dict(study_hyperparameters("sac"), learning_starts=1_000)
+    settings = dict(study_hyperparameters("sac"), learning_starts=warm_up)
     model = SAC("MlpPolicy", gym.make(twin_id), seed=0, device="cpu", verbose=0, **settings)
-    model.learn(1_000 + 8 * 10)  # the buffer's start, and a few training calls (warm-up)
+    model.learn(warm_up + 8 * 10)  # the buffer's start, and a few training calls
     cpu, wall = time.process_time(), time.perf_counter()
     model.learn(agent_steps, reset_num_timesteps=False)
     return (time.process_time() - cpu) / agent_steps * 1e3, (time.perf_counter() - wall) / agent_steps * 1e3
@@ -57,9 +57,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="BSR/RexWalk-v0", help="a one-step env; its twin is timed")
     parser.add_argument("--agent-steps", type=int, default=400, help="agent steps timed (a multiple of 8)")
+    parser.add_argument("--warm-up", type=int, default=1_000, help="agent steps learned before the timed ones")
     args = parser.parse_args()
     if args.agent_steps < 8 or args.agent_steps % 8:
         parser.exit(2, f"bench_agent_cost: --agent-steps must be a positive multiple of 8, got {args.agent_steps}\n")
+    if args.warm_up < 1:
+        parser.exit(2, f"bench_agent_cost: --warm-up must be 1 or more, got {args.warm_up}\n")
     try:
         twin_id = bsr_gym.control_twin(args.env)
     except Exception as error:  # an unknown env id: its message names the ids there are
@@ -72,7 +75,7 @@ def main() -> None:
     print(f"{'':24} {'CPU ms/step':>12} {'wall ms/step':>13} {'simulation share':>17} {'run: CPU h':>11} {'run: wall h':>12}")
     print(f"{'simulation alone':24} {simulated:12.2f} {'':>13} {'':>17} {simulated * agent_steps_of_run / 3.6e6:11.2f}")
     for threads in (1, 2):
-        cpu, wall = learning(twin_id, args.agent_steps, threads)
+        cpu, wall = learning(twin_id, args.agent_steps, threads, args.warm_up)
         print(f"{f'SAC, {threads} torch thread(s)':24} {cpu:12.2f} {wall:13.2f} {simulated / cpu:17.1%} "
               f"{cpu * agent_steps_of_run / 3.6e6:11.2f} {wall * agent_steps_of_run / 3.6e6:12.2f}")
 

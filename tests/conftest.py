@@ -7,6 +7,12 @@ import bsr_gym
 ENV_IDS = list(bsr_gym.ENV_SPECS)
 
 
+def pytest_collection_modifyitems(items):
+    """The tests marked ``long`` first: pytest-xdist hands tests out in this order, so a long one
+    does not start when the other workers are nearly done (and they wait for it)."""
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)  # stable: otherwise as collected
+
+
 @pytest.fixture(scope="session")
 def jello():
     """One shared Mr. Jello jump env (building PyBullet worlds costs time)."""

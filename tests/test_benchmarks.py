@@ -17,7 +17,7 @@ HELPERS = {"study_hyperparameters"}  # modules the scripts import, not scripts
 # script -> its arguments at the smallest size that still runs every part of it
 SMOKE = {
     "backend_agreement": ["--random", "2", "--searched", "2", "--budget", "20", "--tasks", "jump"],
-    "bench_agent_cost": ["--agent-steps", "8"],
+    "bench_agent_cost": ["--agent-steps", "8", "--warm-up", "16"],
     "bench_articulated": ["--evaluations", "1"],
     "bench_backends": ["--seconds", "0.2", "--rounds", "1", "--envs", "BSR/MrJelloJump-v0"],
     "bench_biped": ["--evaluations", "1"],
@@ -39,6 +39,11 @@ SMOKE = {
     "probe_pybullet_contact": [],
 }
 RAY = {"bench_workers", "cluster_scaling"}  # local Ray clusters, one at a time with the other Ray tests
+LONG = {"bench_studio", "bench_vec_env", "bench_agent_cost", *RAY}
+
+
+def _marks(script: str) -> list:
+    return ([pytest.mark.xdist_group("ray")] if script in RAY else []) + ([pytest.mark.long] if script in LONG else [])
 
 
 def test_every_benchmark_script_has_a_smoke_size():
@@ -46,8 +51,7 @@ def test_every_benchmark_script_has_a_smoke_size():
     assert scripts == set(SMOKE), f"give each benchmark its smallest arguments here: {scripts ^ set(SMOKE)}"
 
 
-@pytest.mark.parametrize("script", [pytest.param(s, marks=pytest.mark.xdist_group("ray")) if s in RAY else s
-                                    for s in SMOKE])
+@pytest.mark.parametrize("script", [pytest.param(s, marks=_marks(s)) for s in SMOKE])
 def test_a_benchmark_runs_at_its_smallest_size(script, tmp_path):
     if script == "bench_studio" and not (shutil.which("chromium") or shutil.which("chromium-browser")):
         pytest.skip("no Chromium here (Debian: apt-get install chromium); .ci/run installs it where it can")

@@ -114,6 +114,7 @@ def _actor_raylets() -> set[int]:
     return raylets
 
 
+@pytest.mark.long
 def test_a_search_survives_a_simulated_node_dying_with_the_undisturbed_result():
     """Three one-CPU nodes (separate raylets on this machine), two actors; the node of one of them
     is killed mid-run. The actor restarts on the spare node and the run ends as an undisturbed one."""

@@ -23,7 +23,8 @@ def blocks():
         text = path.read_text()
         for match in BLOCK.finditer(text):
             line = text[:match.start(3) if match.group(1) else match.start()].count("\n") + 1
-            yield pytest.param(path, *match.groups(), id=f"{path.name}:{line}")
+            long = "bsr-gym robustness" in match.group(4)  # a held-out set played: tens of seconds
+            yield pytest.param(path, *match.groups(), id=f"{path.name}:{line}", marks=[pytest.mark.long] if long else [])
 
 
 @pytest.mark.parametrize("path, mark, note, language, code", list(blocks()))

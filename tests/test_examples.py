@@ -4,6 +4,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from bsr_gym.scenarios import Scenario
 
@@ -104,6 +105,7 @@ def test_the_walker_found_under_the_sensor_lag_walks_through_a_held_out_push():
     env.close()
 
 
+@pytest.mark.long
 def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_path):
     """bob_imitation.py, bob_feedback_walker.py --held-out, robust_gaits.py and robust_agents.py: a missing or broken
     walker.json, an --out that is a file, counts below their least: exit 2, one line naming it, no

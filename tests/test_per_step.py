@@ -174,6 +174,7 @@ KILLED_AGENTS = {  # small settings that still take every path: normalization, g
 }
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("agent, engine, vec_env", [(agent, "pybullet", "dummy") for agent in sorted(KILLED_AGENTS)]
                          + [("ppo", "mujoco", "subproc")])
 def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(tmp_path, agent, engine, vec_env):
@@ -224,6 +225,7 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
         assert not [path.name for kind in ("agent", "replay_buffer", "vecnormalize") for path in folder.glob(f"{kind}-*")]
 
 
+@pytest.mark.long
 def test_twins_in_subprocesses_give_the_same_run_and_count_their_cpu(tmp_path):
     """vec_env="subproc" (SB3's SubprocVecEnv): the same history and evaluations as the twins in
     this process, bit for bit, and the cpu column counts the twins' processes too."""

@@ -14,7 +14,7 @@ def test_the_paper_s_tasks_are_all_shipped():
     assert pretrained.for_env("BSR/BobBiped-v0").name == "bob-biped"  # the env's own kind, sensor BSR
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.long) if "robust" in n else n for n in NAMES])
 def test_a_shipped_controller_reaches_its_recorded_fitness_and_bars(name):
     shipped = pretrained.load(name)
     report = motion_report(shipped.env_id, shipped.x, shipped.env_kwargs, shipped.bars)

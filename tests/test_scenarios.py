@@ -209,6 +209,7 @@ def test_a_sequence_plays_as_one_motion_under_the_held_out_pushes():
     assert not shoved.survived and shoved.fell_in == 1 and 5.0 < shoved.seconds < 3 * 1000 / 240  # in the turn
 
 
+@pytest.mark.long
 def test_the_robustness_command_prints_every_scenario_and_draws_the_plot(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     from bsr_gym import cli

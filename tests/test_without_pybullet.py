@@ -65,6 +65,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.long
 @pytest.mark.skipif(PYTHON_3_12 is None, reason="no Python 3.12 on this machine (pyenv or python3.12 on the PATH)")
 def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     venv = tmp_path / "venv"

@@ -276,11 +276,12 @@ class ArticulatedMotion(Records):
         self.steps = 0  # physics steps done
         self.fell = self.diverged = self.ended = False
         self.target = start.command
-        self._read = None  # the joint state angles() read, if nothing has stepped since
+        self._read = None  # the joint state read since the last step (by angles() or a recorded pose), if any
 
     def angles(self) -> np.ndarray:
         """Joint angles now; the next :meth:`advance` uses this reading (one PyBullet call less)."""
-        self._read = self.read()
+        if self._read is None:
+            self._read = self.read()
         return self._read[0]
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
@@ -303,8 +304,8 @@ class ArticulatedMotion(Records):
         self._step()
         self.steps = i = self.steps + 1
         if self.record_every and i % self.record_every == 0:
-            self.poses.append((*p.getBasePositionAndOrientation(body.id, physicsClientId=c),
-                               np.array([s[0] for s in p.getJointStates(body.id, body.joints, physicsClientId=c)])))
+            self._read = angles, _ = self.read()  # the next step's reading too: nothing moves in between
+            self.poses.append((*p.getBasePositionAndOrientation(body.id, physicsClientId=c), angles))
         if i % CHECK_EVERY == 0 or i == self.n_steps:
             position, orientation = p.getBasePositionAndOrientation(body.id, physicsClientId=c)
             if self.sample(i, position, orientation, qd):
