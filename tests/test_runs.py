@@ -263,8 +263,8 @@ def test_a_study_run_leaves_a_record_that_is_its_curve_and_marks_it_done(tmp_pat
 
 def test_a_study_run_whose_record_fails_says_so_at_once_and_is_recorded_at_the_next_start(tmp_path, capsys,
                                                                                         monkeypatch):
-    """A finished run whose record cannot be written (session 19: an import failed in the record's
-    code) is reported in its own line when it happens, not when the pool reaches it, and is not
+    """A finished run whose record cannot be written (an import failing in the record's
+    code, as one did) is reported in its own line when it happens, not when the pool reaches it, and is not
     run again: the next start records its finished folder."""
     study = _rl_study()
     out, records = tmp_path / "runs", tmp_path / "records"
