@@ -2,6 +2,8 @@
 
 Importing the package registers every env (``gym.make("BSR/MrJelloJump-v0")``).
 """
+import warnings
+
 import bsr_gym.engines  # noqa: F401  (imports PyBullet quietly, when it is installed)
 from bsr_gym.envs import CONTROL_SPECS, ENV_SPECS, control_twin, register_all  # noqa: E402
 
@@ -9,3 +11,7 @@ __version__ = "0.1.0"
 __all__ = ["CONTROL_SPECS", "ENV_SPECS", "control_twin", "register_all", "__version__"]
 
 register_all()
+# A twin's v0 stays supported beside its v1 (another interface; the RL study's records are on v0):
+# gymnasium's "out of date" warning, given at every make of v0 once v1 exists, would say otherwise.
+warnings.filterwarnings("ignore", message=r".*The environment BSR/\w+Control-v0 is out of date",
+                        category=DeprecationWarning)

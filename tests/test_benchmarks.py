@@ -37,6 +37,7 @@ SMOKE = {
     "mujoco_agreement": ["--random", "2", "--searched", "2", "--search", "20", "--only", "rex-walk"],
     "mujoco_lattice": [],
     "probe_pybullet_contact": [],
+    "twin_versions": ["--steps", "64", "--rollout", "32"],
 }
 RAY = {"bench_workers", "cluster_scaling"}  # local Ray clusters, one at a time with the other Ray tests
 LONG = {"bench_studio", "bench_vec_env", "bench_agent_cost", *RAY}

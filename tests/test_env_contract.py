@@ -220,3 +220,55 @@ def test_an_env_dropped_without_close_frees_its_physics_server(env_id):
     gc.collect()
     assert p.isConnected(other.unwrapped.world.client), "collecting a closed world leaves other clients alone"
     other.close()
+
+
+def test_a_new_version_of_an_env_gets_its_own_twin_and_policy_env_ids():
+    """The twin's and policy env's ids come from the one-step env's spec (its name and version),
+    not from editing "-v0": a throwaway -v7 registers BSR/RexWalkControl-v7 and BSR/RexWalkPolicy-v7."""
+    from bsr_gym.envs import ENV_SPECS, control_twin, policy_env, register_all
+
+    ids = ["BSR/RexWalk-v7", "BSR/RexWalkControl-v7", "BSR/RexWalkPolicy-v7"]
+    registered = set(gym.registry)
+    register_all({ids[0]: ENV_SPECS["BSR/RexWalk-v0"]})
+    try:
+        assert control_twin(ids[0]) == ids[1]
+        assert policy_env(ids[0]) == policy_env(ids[1]) == ids[2]
+        assert gym.spec(ids[2]).kwargs == {"twin": ids[1]}
+        twin = gym.make(ids[1])
+        assert twin.unwrapped.spec.id == ids[1] and twin.observation_space == gym.make("BSR/RexWalkControl-v0").observation_space
+        twin.close()
+        policy = gym.make(ids[2])
+        assert policy.unwrapped.twin.spec.id == ids[1]
+        policy.close()
+        assert control_twin("BSR/RexWalk-v0") == "BSR/RexWalkControl-v0", "v0 is left as it was"
+        assert set(gym.registry) - registered == set(ids), "a later one-step env gets no later twins of its own"
+    finally:
+        for env_id in ids:
+            del gym.registry[env_id]
+    with pytest.raises(ValueError, match="has no per-step twin"):
+        control_twin(ids[0])
+    with pytest.raises(ValueError, match="not an env id"):
+        control_twin("BSR/Rex Walk")
+
+
+def test_every_twin_has_a_v1_whose_commands_follow_the_actions_through_the_controllers_lag():
+    """BSR/<Env>Control-v1 is v0 with command_tau=0.05 by default (its version history says why);
+    v0 is left as it was, and a v1 episode is the v0 episode with that keyword, bit for bit."""
+    from bsr_gym.envs import LATER_TWIN_SPECS, is_twin
+
+    assert set(LATER_TWIN_SPECS) == {twin.replace("-v0", "-v1") for twin in bsr_gym.CONTROL_SPECS}
+    for twin, (entry_point, kwargs) in LATER_TWIN_SPECS.items():
+        v0 = bsr_gym.CONTROL_SPECS[twin.replace("-v1", "-v0")]
+        assert is_twin(twin) and entry_point == v0[0] and kwargs == {**v0[1], "command_tau": 0.05}
+        assert "command_tau" not in v0[1]
+    lagged, by_keyword = gym.make("BSR/RexWalkControl-v1"), gym.make("BSR/RexWalkControl-v0", command_tau=0.05)
+    check_env(lagged.unwrapped, skip_render_check=True)
+    assert lagged.unwrapped.command_tau == 0.05 and gym.make("BSR/RexWalkControl-v0").unwrapped.command_tau is None
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (30, lagged.action_space.shape[0])).astype(np.float32)
+    returns = []
+    for env in (lagged, by_keyword):
+        env.reset(seed=0)
+        returns.append(sum(env.step(a)[1] for a in actions))
+        env.close()
+    assert returns[0] == returns[1]

@@ -24,14 +24,15 @@ def build_parser() -> argparse.ArgumentParser:
     from bsr_gym.optimizers.evaluation import EXECUTORS
 
     envs = list(bsr_gym.ENV_SPECS)
-    trainable = envs + list(bsr_gym.CONTROL_SPECS) + list(bsr_gym.envs.POLICY_SPECS)
+    trainable = envs + list(bsr_gym.CONTROL_SPECS) + list(bsr_gym.envs.LATER_TWIN_SPECS) + list(bsr_gym.envs.POLICY_SPECS)
     parser = argparse.ArgumentParser(prog="bsr-gym", description="Motion synthesis with BSR controllers.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands.add_parser("list", help="every env with its character, task and parameter counts").set_defaults(run=_list)
 
     train = commands.add_parser("train", help="search a controller for an env")
     train.add_argument("env", nargs="?", choices=trainable, metavar="ENV",
-                       help=f"one of: {', '.join(envs)}; or a per-step twin (ppo, sac, td3): {', '.join(bsr_gym.CONTROL_SPECS)}")
+                       help=f"one of: {', '.join(envs)}; or a per-step twin (ppo, sac, td3): {', '.join(bsr_gym.CONTROL_SPECS)}, "
+                            "each also at -v1 (its commands through a 50 ms lag)")
     train.add_argument("--optimizer", default=None, metavar="NAME",
                        help=f"one of: {', '.join(optimizers.available())} (default: {DEFAULT_OPTIMIZER})"
                        + ("" if "ppo" in optimizers.available() else "; ppo, sac, td3 with the rl extra"))

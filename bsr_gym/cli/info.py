@@ -46,6 +46,7 @@ def _list(args: argparse.Namespace) -> int:
             continue
         print(f"{env_id:33s} {env.observation_space.shape[0]:11d} {env.action_space.shape[0]:6d} {env.control_rate:9.0f} Hz")
         env.close()
+    print("each twin also at -v1: its commands follow the actions through a 50 ms lag (command_tau=0.05) by default")
     _characters()
     _shipped()
     return 0

@@ -68,7 +68,7 @@ def _train(args: argparse.Namespace) -> int:
                 hp["x0"] = start_vector(args.x0, args.env, env_kwargs).tolist()
             except ValueError as error:
                 return usage_error(f"--x0: {error}")
-    in_steps = args.steps is not None or args.env in bsr_gym.CONTROL_SPECS
+    in_steps = args.steps is not None or bsr_gym.envs.is_twin(args.env)
     progress = Progress(args.steps if in_steps else args.budget, done, "step" if in_steps else "eval",
                         f"{args.env} {args.optimizer}", args.quiet)
 

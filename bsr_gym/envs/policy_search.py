@@ -119,9 +119,9 @@ class PolicySearchEnv(BSREnv, EzPickle):
                  twin_kwargs: dict[str, Any] | None = None, render_mode: str | None = None,
                  scenarios: Sequence | None = None, aggregate: str | float = "mean") -> None:
         EzPickle.__init__(self, twin, policy, hidden, twin_kwargs, render_mode, scenarios, aggregate)
-        from bsr_gym.envs import CONTROL_SPECS
+        from bsr_gym.envs import CONTROL_SPECS, is_twin
 
-        if twin not in CONTROL_SPECS:
+        if not is_twin(twin):
             raise ValueError(f"unknown twin {twin!r}; valid: {', '.join(CONTROL_SPECS)}")
         if policy not in POLICIES:
             raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
