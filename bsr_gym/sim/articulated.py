@@ -32,7 +32,7 @@ class Figure(Simulates):
     """What every simulated figure shares (rods or a URDF robot): state, centre of mass, poses and
     the motion loop. A subclass sets ``world``, ``spec``, ``id``, ``joints`` (the driven joints in
     the controller's order), ``rod_links``, ``masses`` (root first), ``start_position``, ``rest``,
-    and defines ``actuate`` and ``foot_positions``."""
+    and defines ``actuate``, ``foot_positions`` and ``sole_positions`` (the soles in a given pose)."""
 
     drawable = True  # has the shapes a frame shows
 
@@ -96,12 +96,6 @@ class Figure(Simulates):
             return p.getBasePositionAndOrientation(self.id, physicsClientId=c)
         state = p.getLinkState(self.id, link, computeForwardKinematics=True, physicsClientId=c)
         return state[4], state[5]
-
-    def sole_positions(self, base_position, base_orientation, angles) -> np.ndarray:
-        """World positions (feet, 3) of the soles, the lowest points of the feet, in a pose (analysis;
-        poses the figure)."""
-        return self.contact_positions(base_position, base_orientation, angles)[self.spec.foot_indices] - (
-            0.0, 0.0, self.spec.contact_radius)
 
     def show_pose(self, base_position, base_orientation, angles) -> None:
         """Put the figure in a pose, at rest (for rendering and analysis; the next motion resets it).
