@@ -11,7 +11,7 @@ __version__ = "0.1.0"
 __all__ = ["CONTROL_SPECS", "ENV_SPECS", "control_twin", "register_all", "__version__"]
 
 register_all()
-# A twin's v0 stays supported beside its v1 (another interface; the RL study's records are on v0):
-# gymnasium's "out of date" warning, given at every make of v0 once v1 exists, would say otherwise.
-warnings.filterwarnings("ignore", message=r".*The environment BSR/\w+Control-v0 is out of date",
+# A twin's v0 (and its policy-search env's) stays supported beside v1 (another interface; the RL
+# study's records are on v0): gymnasium's "out of date" warning at every make of v0 would say otherwise.
+warnings.filterwarnings("ignore", message=r".*The environment BSR/\w+(Control|Policy)-v0 is out of date",
                         category=DeprecationWarning)

@@ -256,8 +256,13 @@ def test_every_twin_has_a_v1_whose_commands_follow_the_actions_through_the_contr
     v0 is left as it was, and a v1 episode is the v0 episode with that keyword, bit for bit."""
     from bsr_gym.envs import LATER_TWIN_SPECS, is_twin
 
-    assert set(LATER_TWIN_SPECS) == {twin.replace("-v0", "-v1") for twin in bsr_gym.CONTROL_SPECS}
-    for twin, (entry_point, kwargs) in LATER_TWIN_SPECS.items():
+    from bsr_gym.envs import POLICY_SPECS, policy_env
+
+    twins = {twin.replace("-v0", "-v1") for twin in bsr_gym.CONTROL_SPECS}
+    assert set(LATER_TWIN_SPECS) == twins | {policy.replace("-v0", "-v1") for policy in POLICY_SPECS}
+    for twin in twins:  # and its policy-search env searches policies for it
+        assert LATER_TWIN_SPECS[policy_env(twin)][1] == {"twin": twin}
+    for twin, (entry_point, kwargs) in ((t, LATER_TWIN_SPECS[t]) for t in twins):
         v0 = bsr_gym.CONTROL_SPECS[twin.replace("-v1", "-v0")]
         assert is_twin(twin) and entry_point == v0[0] and kwargs == {**v0[1], "command_tau": 0.05}
         assert "command_tau" not in v0[1]

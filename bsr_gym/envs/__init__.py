@@ -72,18 +72,21 @@ TWIN_VERSIONS: dict[int, dict] = {
 
 
 def later_twin_specs(twins: dict[str, tuple[str, dict]]) -> dict[str, tuple[str, dict]]:
-    """The specs of the later versions (:data:`TWIN_VERSIONS`) of the v0 twins among ``twins``."""
+    """The specs of the later versions (:data:`TWIN_VERSIONS`) of the v0 twins among ``twins``, and
+    of a policy-search env of each (``BSR/RexWalkPolicy-v1`` searches policies for ``BSR/RexWalkControl-v1``)."""
     later = {}
     for env_id, (entry_point, kwargs) in twins.items():
         namespace, name, version = _parsed(env_id)
         if version != 0:  # the twin of a later one-step env is that env's own, at its version
             continue
         for version, changes in TWIN_VERSIONS.items():
-            later[get_env_id(namespace, name, version)] = (entry_point, {**kwargs, **changes})
+            twin = get_env_id(namespace, name, version)
+            later[twin] = (entry_point, {**kwargs, **changes})
+            later[_named(_one_step_of(twin), _POLICY)] = ("bsr_gym.envs.policy_search:PolicySearchEnv", {"twin": twin})
     return later
 
 
-LATER_TWIN_SPECS = later_twin_specs(CONTROL_SPECS)
+LATER_TWIN_SPECS = later_twin_specs(CONTROL_SPECS)  # the twins' later versions and their policy-search envs
 
 
 def is_articulated(env_id: str) -> bool:
