@@ -31,6 +31,7 @@ _TWIN_ENTRY_POINTS = {
     "bsr_gym.envs.mr_jello:MassSpringEnv": "bsr_gym.envs.per_step:MrJelloControlEnv",
     "bsr_gym.envs.articulated:ArticulatedEnv": "bsr_gym.envs.per_step:ArticulatedControlEnv",
 }
+_POLICY_ENTRY_POINT = "bsr_gym.envs.policy_search:PolicySearchEnv"
 _TWIN, _POLICY = "Control", "Policy"  # what a twin's and a policy env's names add to the one-step env's
 
 
@@ -57,8 +58,7 @@ def derived_specs(one_step: dict[str, tuple[str, dict]]) -> tuple[dict, dict]:
     """The twins' and the policy-search envs' specs of the one-step envs ``one_step`` (id -> spec)."""
     twins = {_named(env_id, _TWIN): (_TWIN_ENTRY_POINTS[entry_point], kwargs)
              for env_id, (entry_point, kwargs) in one_step.items()}
-    policies = {_named(env_id, _POLICY): ("bsr_gym.envs.policy_search:PolicySearchEnv", {"twin": _named(env_id, _TWIN)})
-                for env_id in one_step}
+    policies = {_named(env_id, _POLICY): (_POLICY_ENTRY_POINT, {"twin": _named(env_id, _TWIN)}) for env_id in one_step}
     return twins, policies
 
 
@@ -82,7 +82,7 @@ def later_twin_specs(twins: dict[str, tuple[str, dict]]) -> dict[str, tuple[str,
         for version, changes in TWIN_VERSIONS.items():
             twin = get_env_id(namespace, name, version)
             later[twin] = (entry_point, {**kwargs, **changes})
-            later[_named(_one_step_of(twin), _POLICY)] = ("bsr_gym.envs.policy_search:PolicySearchEnv", {"twin": twin})
+            later[_named(_one_step_of(twin), _POLICY)] = (_POLICY_ENTRY_POINT, {"twin": twin})
     return later
 
 
@@ -102,7 +102,7 @@ def policy_env(env_id: str) -> str:
     """The id of the policy-search env of a one-step env or of its twin (BSR/RexWalkPolicy-v0)."""
     one_step = _one_step_of(env_id)
     policy = _named(one_step, _POLICY)
-    if not _registered(policy, "bsr_gym.envs.policy_search:PolicySearchEnv"):
+    if not _registered(policy, _POLICY_ENTRY_POINT):
         raise ValueError(f"{env_id!r} has no policy-search env; twins: {', '.join(CONTROL_SPECS)}")
     return policy
 
