@@ -31,7 +31,7 @@ PLUGIN = '''
 import json, os, resource, time
 import pytest
 
-_rows, _started = [], {}
+_rows = []
 
 def _peak_mb(who):
     return resource.getrusage(who).ru_maxrss / 1024  # kB on Linux
@@ -99,7 +99,7 @@ def main() -> int:
     for name, seconds in sorted(per_file.items(), key=lambda kv: -kv[1]):
         print(f"  {seconds:7.1f} s  {100 * seconds / busy:5.1f} %  {name}")
     print(f"\nthe {args.slowest} slowest tests:")
-    for nodeid, seconds, grew, _ in sorted(tests, key=lambda row: -row[1])[:args.slowest]:
+    for nodeid, seconds, *_ in sorted(tests, key=lambda row: -row[1])[:args.slowest]:
         print(f"  {seconds:7.1f} s  {nodeid}")
     print("\nthe tests that raised a worker's peak memory most:")
     for nodeid, _, grew, _ in sorted(tests, key=lambda row: -row[2])[:5]:

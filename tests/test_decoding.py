@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
-from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorBSRGenome, SensorRule
+from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorBSRGenome, SensorPolicy, SensorRule
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
 from bsr_gym.envs.policy_search import PolicyGenome, act
 
@@ -59,25 +59,18 @@ def test_a_sensor_rules_box_is_sorted_per_sense_whatever_order_the_vector_gives(
     assert rule.angles == (1.0, 0.0)
 
 
+class NoSenses:
+    """A figure's senses as the sensor policy uses them, without a figure: arbitration reads none."""
+
+    def reset(self) -> None: ...
+
+    def set_period(self, period: float) -> None: ...
+
+
 def choose(rules: list[tuple[list, list]], point: list) -> int:
+    """The rule a sensor policy of these (low, high) boxes picks at ``point`` (-1: none)."""
     controller = SensorBSR(tuple(SensorRule(tuple(lo), tuple(hi), (0.0, 0.0)) for lo, hi in rules))
-    return SensorPolicyProbe(controller).choose(np.array(point, float))
-
-
-class SensorPolicyProbe:
-    """The arbitration of a sensor controller's policy, without a figure to sense."""
-
-    def __init__(self, controller: SensorBSR) -> None:
-        from bsr_gym.controllers.sensor_bsr import SensorPolicy
-
-        class NoSenses:
-            def reset(self): ...
-            def set_period(self, period): ...
-
-        self.policy = SensorPolicy(controller, NoSenses(), np.zeros(2), 1 / 240, record=False)
-
-    def choose(self, point: np.ndarray) -> int:
-        return self.policy.choose(point)
+    return SensorPolicy(controller, NoSenses(), np.zeros(2), 1 / 240, record=False).choose(np.array(point, float))
 
 
 def test_arbitration_picks_the_smallest_box_holding_the_point_and_none_outside_every_box():

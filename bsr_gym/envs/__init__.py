@@ -54,12 +54,16 @@ def _parsed(env_id: str) -> tuple[str | None, str, int | None]:
         raise ValueError(f"{env_id!r} is not an env id; expected NAMESPACE/Name-vN, e.g. BSR/RexWalk-v0") from None
 
 
+def _policy_of(twin: str) -> tuple[str, tuple[str, dict]]:
+    """(id, spec) of the policy-search env that searches policies for ``twin`` (its version's)."""
+    return _named(_one_step_of(twin), _POLICY), (_POLICY_ENTRY_POINT, {"twin": twin})
+
+
 def derived_specs(one_step: dict[str, tuple[str, dict]]) -> tuple[dict, dict]:
     """The twins' and the policy-search envs' specs of the one-step envs ``one_step`` (id -> spec)."""
     twins = {_named(env_id, _TWIN): (_TWIN_ENTRY_POINTS[entry_point], kwargs)
              for env_id, (entry_point, kwargs) in one_step.items()}
-    policies = {_named(env_id, _POLICY): (_POLICY_ENTRY_POINT, {"twin": _named(env_id, _TWIN)}) for env_id in one_step}
-    return twins, policies
+    return twins, dict(map(_policy_of, twins))
 
 
 CONTROL_SPECS, POLICY_SPECS = derived_specs(ENV_SPECS)
@@ -82,7 +86,7 @@ def later_twin_specs(twins: dict[str, tuple[str, dict]]) -> dict[str, tuple[str,
         for version, changes in TWIN_VERSIONS.items():
             twin = get_env_id(namespace, name, version)
             later[twin] = (entry_point, {**kwargs, **changes})
-            later[_named(_one_step_of(twin), _POLICY)] = (_POLICY_ENTRY_POINT, {"twin": twin})
+            later.update([_policy_of(twin)])
     return later
 
 
@@ -129,8 +133,7 @@ def register_all(one_step: dict[str, tuple[str, dict]] | None = None) -> None:
     """Register the one-step envs ``one_step`` (default: :data:`ENV_SPECS`), their twins and their
     policy-search envs; ids already registered are left as they are."""
     one_step = ENV_SPECS if one_step is None else one_step
-    twins, policies = (CONTROL_SPECS, POLICY_SPECS) if one_step is ENV_SPECS else derived_specs(one_step)
-    later = LATER_TWIN_SPECS if one_step is ENV_SPECS else later_twin_specs(twins)
-    for env_id, (entry_point, kwargs) in {**one_step, **twins, **later, **policies}.items():
+    twins, policies = derived_specs(one_step)
+    for env_id, (entry_point, kwargs) in {**one_step, **twins, **later_twin_specs(twins), **policies}.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point, kwargs=kwargs, disable_env_checker=False)
