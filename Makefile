@@ -17,7 +17,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH)"
-	$(BIN)/python -m pip install --quiet -e ".[rl,viz,ray,studio,mujoco,test]"
+	$(BIN)/python -m pip install --quiet -e ".[rl,viz,ray,studio,mujoco,docs,test]"
 	touch $@
 
 # The search on the compiled mass-spring engine (the same motions as PyBullet's to 3e-8 m, 55-100x

@@ -21,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 from scipy.stats import spearmanr
 
-import bsr_gym
+import bsr_gym  # noqa: F401  (registers the BSR/* ids)
 from bsr_gym import optimizers
 from bsr_gym.metrics import motion_report
 from bsr_gym.pretrained import load

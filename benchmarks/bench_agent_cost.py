@@ -2,7 +2,7 @@
 
     python benchmarks/bench_agent_cost.py [--env BSR/RexWalk-v0] [--agent-steps 400] [--warm-up 1000]
 
-SAC with the study's hyperparameters (examples/rl_study.py, rl-baselines3-zoo's for
+SAC with the study's hyperparameters (studies/rl_vs_evolution/rl_study.py, rl-baselines3-zoo's for
 AntBulletEnv-v0) on a figure's twin: it learns from ``--warm-up`` agent steps on (1,000;
 ``learning_starts`` lowered from the zoo's 10,000, so the timed steps train), then ``--agent-steps`` more are
 timed, once with torch on one thread (the study's runs: one core each) and once on two. Beside
@@ -20,7 +20,7 @@ import time
 import gymnasium as gym
 
 import bsr_gym
-from study_hyperparameters import study_hyperparameters
+from bsr_gym.optimizers.agent_presets import zoo_hyperparameters
 
 STUDY_STEPS = 2_000_000
 
@@ -45,9 +45,12 @@ def learning(twin_id: str, agent_steps: int, threads: int, warm_up: int) -> tupl
     from stable_baselines3 import SAC
 
     torch.set_num_threads(threads)
-    settings = dict(study_hyperparameters("sac"), learning_starts=warm_up)
+    settings = dict(zoo_hyperparameters("sac"), learning_starts=warm_up)
+    from bsr_gym.optimizers.sb3 import silent_logger
+
     model = SAC("MlpPolicy", gym.make(twin_id), seed=0, device="cpu", verbose=0, **settings)
-    model.learn(warm_up + 8 * 10)  # the buffer's start, and a few training calls
+    model.set_logger(silent_logger())  # SB3's default logger makes a folder in the temp dir
+    model.learn(warm_up + 8 * 2)  # the buffer's start, and two training calls (the first ones' set-up)
     cpu, wall = time.process_time(), time.perf_counter()
     model.learn(agent_steps, reset_num_timesteps=False)
     return (time.process_time() - cpu) / agent_steps * 1e3, (time.perf_counter() - wall) / agent_steps * 1e3

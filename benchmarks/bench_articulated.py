@@ -26,15 +26,15 @@ from bsr_gym.benchmark import measure
 ENVS = ["BSR/CujoBound-v0", "BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/BobBiped-v0"]
 
 
-def upright_controllers(env, n: int, rng: np.random.Generator, tries: int = 200) -> np.ndarray:
+def upright_controllers(env, n: int, rng: np.random.Generator) -> np.ndarray:
     """Rest-pose controllers with small random offsets that run all steps without a fall.
 
-    Bob cannot stand on point feet, so for him (after ``tries``) falling ones are kept too and
-    the table says how many steps his evaluations lasted.
+    Bob cannot stand on point feet, so for him (after 20 tries per controller asked for) falling
+    ones are kept too and the table says how many steps his evaluations lasted.
     """
     rest = env.genome.holding()
     found, fallen = [], []
-    for _ in range(tries):
+    for _ in range(20 * n):
         candidate = np.clip(rest + rng.uniform(-0.15, 0.15, rest.size), -1, 1)
         (found if env.evaluate(candidate)[1]["steps"] == env.n_steps else fallen).append(candidate)
         if len(found) == n:

@@ -17,7 +17,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import bsr_gym
+import bsr_gym  # noqa: F401  (registers the BSR/* ids)
 from bsr_gym.sim import mass_spring_numba
 
 ENVS = ["BSR/MrJelloJump-v0", "BSR/MrJelloTumble-v0", "BSR/MrJelloShuffle-v0", "BSR/WormCrawl-v0"]

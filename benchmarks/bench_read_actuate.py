@@ -1,7 +1,7 @@
 """The per-step Python of PyBullet's rod figures: reading the joints and setting the PD torques,
 the old forms against the ones in bsr_gym/sim/articulated.py, interleaved in one run.
 
-    python benchmarks/bench_read_actuate.py
+    python benchmarks/bench_read_actuate.py [--calls 20000] [--rounds 5]
 
 Every physics step of a rod figure on PyBullet reads its joints (getJointStates, then the angles
 and rates as arrays) and sets the torques (the PD law, clipped). Both forms give the same numbers
@@ -9,6 +9,7 @@ bit for bit (tests/test_pretrained.py replays every shipped controller to its re
 """
 from __future__ import annotations
 
+import argparse
 import timeit
 
 import gymnasium as gym
@@ -19,6 +20,12 @@ from bsr_gym.engines import pybullet as p
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=20000, help="calls per timing")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (the best of each is printed)")
+    args = parser.parse_args()
+    if args.calls < 1 or args.rounds < 1:
+        parser.error("--calls and --rounds must be at least 1")
     env = gym.make("BSR/RexWalk-v0").unwrapped
     body, client = env.body, env.body.world.client
     joints, n = body.joints, len(body.joints)
@@ -44,9 +51,9 @@ def main() -> None:
     rounds = {name: [] for name in ("read_old", "read_new", "pd_old", "pd_new", "getJointStates")}
     calls = {"read_old": read_old, "read_new": read_new, "pd_old": pd_old, "pd_new": pd_new,
              "getJointStates": lambda: p.getJointStates(body.id, joints, physicsClientId=client)}
-    for _ in range(5):  # interleaved rounds; the best of each
+    for _ in range(args.rounds):  # interleaved rounds; the best of each
         for name, call in calls.items():
-            rounds[name].append(timeit.timeit(call, number=20000) / 20000 * 1e6)
+            rounds[name].append(timeit.timeit(call, number=args.calls) / args.calls * 1e6)
     best = {name: min(times) for name, times in rounds.items()}
     print(f"getJointStates itself: {best['getJointStates']:.2f} us")
     print(f"read:  {best['read_old']:.2f} -> {best['read_new']:.2f} us ({best['read_old'] / best['read_new']:.2f}x)")

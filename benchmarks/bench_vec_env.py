@@ -21,10 +21,9 @@ import numpy as np
 
 import bsr_gym  # noqa: F401
 from bsr_gym import optimizers
+from bsr_gym.optimizers.agent_presets import zoo_hyperparameters
 
-from study_hyperparameters import study_hyperparameters
-
-ZOO_PPO = {key: value for key, value in study_hyperparameters("ppo").items() if key != "n_envs"}  # n_envs: --n-envs
+ZOO_PPO = {key: value for key, value in zoo_hyperparameters("ppo").items() if key != "n_envs"}  # n_envs: --n-envs
 
 
 def main() -> int:

@@ -1,6 +1,6 @@
 """How far a replay of each shipped controller is from its recorded fitness, per OpenBLAS kernel set.
 
-    python benchmarks/blas_agreement.py [--kernels machine default SkylakeX Haswell]
+    python benchmarks/blas_agreement.py [--kernels machine default SkylakeX Haswell] [--only NAME ...]
 
 numpy's dot products go to OpenBLAS, which picks its kernels by CPU unless ``OPENBLAS_CORETYPE``
 names them (some machines here set it, with ``OPENBLAS_L2_SIZE``, where older OpenBLAS builds
@@ -21,15 +21,15 @@ import subprocess
 import sys
 
 REPLAY = """
-import json, threadpoolctl
+import json, sys, threadpoolctl
 from bsr_gym import pretrained
 kernels = sorted({lib.get("architecture") or "?" for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"})
-rows = {shipped.name: (shipped.replay()[0], shipped.fitness) for shipped in map(pretrained.load, pretrained.names())}
+rows = {shipped.name: (shipped.replay()[0], shipped.fitness) for shipped in map(pretrained.load, sys.argv[1:])}
 print(json.dumps({"kernels": kernels, "rows": rows}))
 """
 
 
-def replays(kernels: str) -> dict:
+def replays(kernels: str, names: list[str]) -> dict:
     """{"kernels": what OpenBLAS ran, "rows": {name: (replayed, recorded)}} under ``kernels``."""
     env = dict(os.environ)
     if kernels != "machine":  # this command alone: the tests and CI keep the machine's setting
@@ -37,7 +37,7 @@ def replays(kernels: str) -> dict:
         env.pop("OPENBLAS_L2_SIZE", None)
     if kernels not in ("machine", "default"):
         env["OPENBLAS_CORETYPE"] = kernels
-    said = subprocess.run([sys.executable, "-c", REPLAY], capture_output=True, text=True, env=env, check=True)
+    said = subprocess.run([sys.executable, "-c", REPLAY, *names], capture_output=True, text=True, env=env, check=True)
     return json.loads(said.stdout.strip().splitlines()[-1])
 
 
@@ -45,7 +45,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kernels", nargs="+", default=["machine", "default", "SkylakeX", "Haswell"],
                         help="OPENBLAS_CORETYPE values ('machine': as set here; 'default': OpenBLAS's own choice)")
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="these shipped controllers (default: every one)")
     args = parser.parse_args()
+    from bsr_gym import pretrained
+
+    names = args.only or pretrained.names()
+    unknown = sorted(set(names) - set(pretrained.names()))
+    if unknown:
+        parser.error(f"no shipped controller named {', '.join(unknown)}; bsr-gym list prints them")
     flags = open("/proc/cpuinfo").read() if os.path.exists("/proc/cpuinfo") else ""
     cpu = next((line.split(":", 1)[1].strip() for line in flags.splitlines() if line.startswith("model name")), "?")
     print(f"CPU: {cpu}; AVX-512: {'yes' if ' avx512f' in flags else 'no'}; "
@@ -55,7 +62,7 @@ def main() -> None:
         if kernels in ("SkylakeX", "Cooperlake", "SapphireRapids") and " avx512f" not in flags:
             print(f"{kernels:>10}  skipped: this CPU has no AVX-512")
             continue
-        found = replays(kernels)
+        found = replays(kernels, names)
         rows = found["rows"]
         same = sum(replayed == recorded for replayed, recorded in rows.values())
         worst = max(rows, key=lambda name: abs(rows[name][0] - rows[name][1]) / max(abs(rows[name][1]), 1.0))

@@ -55,13 +55,16 @@ def main() -> int:
     import torch
     from stable_baselines3 import PPO
 
+    from bsr_gym.optimizers.sb3 import silent_logger
+
     torch.set_num_threads(1)
     print(f"PPO, SB3's defaults (n_steps {args.rollout}), {args.steps:,} agent steps, seed {args.seed}")
     print(f"{'twin':26s} {'episodes':>9s} {'diverged':>9s} {'mean length':>12s} {'last tenth: mean return':>24s}")
     for env_id in ids:
         env = Episodes(gym.make(env_id))
-        PPO("MlpPolicy", env, seed=args.seed, n_steps=args.rollout, batch_size=min(64, args.rollout),
-            device="cpu").learn(total_timesteps=args.steps)
+        model = PPO("MlpPolicy", env, seed=args.seed, n_steps=args.rollout, batch_size=min(64, args.rollout), device="cpu")
+        model.set_logger(silent_logger())  # SB3's default logger makes a folder in the temp dir
+        model.learn(total_timesteps=args.steps)
         lengths, diverged, returns = (np.array(column) for column in zip(*env.done)) if env.done else ([0], [0], [0])
         tail = returns[-max(1, len(returns) // 10):]
         print(f"{env_id:26s} {len(env.done):9d} {int(np.sum(diverged)):9d} {np.mean(lengths):12.1f} {np.mean(tail):24.3f}")

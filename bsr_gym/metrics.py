@@ -1,7 +1,7 @@
 """What a motion achieved, measured from the simulated state, and the bars it must pass.
 
 :func:`motion_report` replays a controller on its env and returns the fitness, the motion
-metrics and one check per bar of its task (:mod:`bsr_gym.tasks`: the seed paper's results, as docs/reproduction.md
+metrics and one check per bar of its task (:mod:`bsr_gym.tasks`: the seed paper's results, as docs/results.md
 states them). The metrics come from the env's ``info`` (distances, turn, uprightness, falls,
 clearance, tilt) and, for footfalls, from the figure's poses recorded every 2 physics steps.
 """

@@ -38,7 +38,7 @@ def agent_run(source: str) -> Path | None:
 def controller_source(source: str, env_id: str | None) -> tuple[str, np.ndarray, dict]:
     """(env id, vector, env kwargs) from a shipped controller's name, a run folder, a .json/.npy
     vector and --env, or a .json file that names its env: ``{"env_id", "env_kwargs", "x"}``, alone or
-    as its ``"controller"`` (a record of examples/rl_study.py)."""
+    as its ``"controller"`` (a record of studies/rl_vs_evolution/rl_study.py)."""
     from bsr_gym import optimizers
     from bsr_gym import pretrained
 

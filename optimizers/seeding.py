@@ -19,7 +19,7 @@ first into the second, as a starting point (``x0``) for a search on the sensor e
    falling), drops a bound, or shifts one by one of ``SHIFTS``; a move is kept when it raises the
    fitness. Rounds over every rule repeat until one improves nothing or ``max_evaluations`` are spent.
 
-Used for Bob the Biped (docs/reproduction.md): his walking time-based controller, turned into
+Used for Bob the Biped (studies/paper_reproduction/README.md): his walking time-based controller, turned into
 a sensor seed, is what let the sensor search find a walk.
 """
 from __future__ import annotations

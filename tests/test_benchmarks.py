@@ -1,7 +1,7 @@
 """Every benchmark script still runs: each at its smallest size, as a user runs it (its own
 process, from its folder's path), ending with exit status 0. The figures are not checked here
 (a shared machine's timings are noise at these sizes); a script that no longer starts is caught.
-Two broke unseen when examples/rl_study.py was split in three files."""
+Two broke unseen when studies/rl_vs_evolution/rl_study.py was split in three files."""
 from __future__ import annotations
 
 import shutil
@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-HELPERS = {"study_hyperparameters"}  # modules the scripts import, not scripts
 
 # script -> its arguments at the smallest size that still runs every part of it
 SMOKE = {
@@ -24,7 +23,7 @@ SMOKE = {
     "bench_mr_jello": ["--evaluations", "1"],
     "bench_mujoco": ["--repeat", "1", "--only", "rex-walk"],
     "bench_per_step": ["--episodes", "1"],
-    "bench_read_actuate": [],
+    "bench_read_actuate": ["--calls", "100", "--rounds", "1"],
     "bench_scenarios": ["--k", "2", "--repeats", "1", "--horizon", "1"],
     "bench_sensor": ["--evaluations", "1"],
     "bench_startup": ["--rounds", "1", "--budget", "4"],
@@ -32,7 +31,7 @@ SMOKE = {
     "bench_suite": ["--workers", "1", "tests/test_metrics.py"],
     "bench_vec_env": ["--steps", "200", "--n-envs", "2"],
     "bench_workers": ["--evaluations", "4", "--batch", "2", "--rounds", "1"],
-    "blas_agreement": ["--kernels", "machine"],
+    "blas_agreement": ["--kernels", "machine", "--only", "jello-jump", "rex-walk", "bob-biped"],
     "cluster_scaling": ["--batches", "1", "--nodes", "1", "--batch", "2"],
     "mujoco_agreement": ["--random", "2", "--searched", "2", "--search", "20", "--only", "rex-walk"],
     "mujoco_lattice": [],
@@ -48,7 +47,7 @@ def _marks(script: str) -> list:
 
 
 def test_every_benchmark_script_has_a_smoke_size():
-    scripts = {p.stem for p in BENCHMARKS.glob("*.py")} - HELPERS
+    scripts = {p.stem for p in BENCHMARKS.glob("*.py")}
     assert scripts == set(SMOKE), f"give each benchmark its smallest arguments here: {scripts ^ set(SMOKE)}"
 
 

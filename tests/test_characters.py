@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import bsr_gym
+import bsr_gym  # noqa: F401  (registers the BSR/* ids)
 from bsr_gym.characters import (ArticulatedSpec, CharacterFileError, MassSpringSpec, UrdfSpec, character_names,
                                 load_character, spec_to_dict, write_character)
 from bsr_gym.characters.mass_spring import box_lattice

@@ -1,4 +1,5 @@
-"""Docs that run: every fenced code block of README.md and docs/*.md, pasted into a fresh shell.
+"""Docs that run: every fenced code block of README.md, docs/*.md and the READMEs of examples/ and
+studies/, pasted into a fresh shell.
 
 Each block runs on its own in a new interpreter (Python) or shell (bash), in an empty folder, as
 a reader would paste it. A block marked ``<!-- not run: why -->`` on the line before it is not
@@ -14,17 +15,20 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-BLOCK = re.compile(r"(?:<!--\s*(not run|test):([^\n]*?)-->\n)?```(\w*)\n(.*?)```", re.S)  # a marker is one line
+FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "examples" / "README.md",
+         *sorted((ROOT / "studies").glob("**/README.md"))]
+BLOCK = re.compile(r"(?:<!--\s*(not run|test):([^\n]*?)-->\n)?```([\w{}-]*)\n(.*?)```", re.S)  # a marker is one line
 
 
 def blocks():
     for path in FILES:
         text = path.read_text()
         for match in BLOCK.finditer(text):
+            if match.group(3).startswith("{"):  # a MyST directive of the site ({toctree}), not code
+                continue
             line = text[:match.start(3) if match.group(1) else match.start()].count("\n") + 1
             long = "bsr-gym robustness" in match.group(4)  # a held-out set played: tens of seconds
-            yield pytest.param(path, *match.groups(), id=f"{path.name}:{line}", marks=[pytest.mark.long] if long else [])
+            yield pytest.param(path, *match.groups(), id=f"{path.relative_to(ROOT)}:{line}", marks=[pytest.mark.long] if long else [])
 
 
 @pytest.mark.parametrize("path, mark, note, language, code", list(blocks()))

@@ -22,7 +22,7 @@ def test_a_footfall_needs_a_lift_and_a_landing():
     events = footfalls(heights, positions, times)
     # the 1 cm wobble of foot 0 is chatter; its 3 cm lift then landing counts, as does foot 1's
     assert [(e.foot, e.time) for e in events] == [(0, pytest.approx(0.5)), (1, pytest.approx(0.7))]
-    # docs/reproduction.md: a foot lands when it comes below 5 mm after rising above 2 cm
+    # studies/paper_reproduction/README.md: a foot lands when it comes below 5 mm after rising above 2 cm
     for lift, counted in ((0.019, False), (0.021, True)):
         for landing, lands in ((0.006, False), (0.004, True)):
             heights = np.array([[0.0], [lift], [landing]])

@@ -77,3 +77,15 @@ def _pyproject_packages() -> tuple[list[str], dict]:
         pytest.skip("tomllib is Python 3.11+")
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     return setuptools["packages"], setuptools["package-data"]
+
+
+def test_the_code_passes_the_repository_s_ruff_configuration():
+    """pyproject.toml's [tool.ruff]: pyflakes, syntax, statements, line length, over every file."""
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("ruff", path=str(Path(sys.executable).parent)) is None:
+        pytest.skip("ruff is not installed (the test extra installs it)")
+    done = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", str(ROOT)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:]

@@ -1,4 +1,7 @@
 """The controllers shipped in bsr_gym/pretrained still do what they did when they were found."""
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -24,6 +27,23 @@ def test_a_shipped_controller_reaches_its_recorded_fitness_and_bars(name):
         assert value == pytest.approx(recorded[2], abs=1e-9), says
     assert all(ok for _, ok, _, _ in report.checks), report.lines()  # every shipped controller passes its bars
     assert {"optimizer", "seed", "budget", "evaluations", "seconds"} <= set(shipped.provenance)
+
+
+def test_every_shipped_controller_names_the_repository_command_that_made_it():
+    """Its provenance's search (and a polish, where it was polished) is a command of a script in
+    the repository, with options the script has; nothing cites a file outside it."""
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    for name in NAMES:
+        provenance = pretrained.load(name).provenance
+        commands = [provenance["search"]] + re.findall(r"\((python [^)]*)\)", provenance.get("remeasured", {}).get("polished", ""))
+        assert "/tmp/" not in json.dumps(provenance), name
+        for command in commands:
+            words = command.split()
+            assert words[0] == "python" and (root / words[1]).is_file(), (name, command)
+            script = (root / words[1]).read_text()
+            assert all(f'"{word}"' in script for word in words[2:] if word.startswith("--")), (name, command)
 
 
 @pytest.mark.parametrize("sequence", sorted(pretrained.SEQUENCES))

@@ -1,4 +1,4 @@
-"""Controllers found by examples/reproduce.py, shipped with the package, with their provenance.
+"""Controllers found by studies/paper_reproduction/reproduce.py, shipped with the package, with their provenance.
 
     from bsr_gym import pretrained
     pretrained.names()                         # ['bob-biped', 'cujo-bound', ...]
@@ -21,7 +21,7 @@ fail; with it, 8 of the 30 shipped controllers differ, by up to 1.4e-12 relative
 moves a motion (tested). Nothing else in a motion depends on the CPU: numpy's CPU-dispatched
 ``exp``/``log``/``**`` (AVX-512 rounds them otherwise) are not used where a figure moves
 (tests/test_portable_numerics.py); 10 controllers recorded before that was so were re-measured
-(their ``provenance["remeasured"]``, docs/reproduction.md).
+(their ``provenance["remeasured"]``, studies/paper_reproduction/README.md).
 """
 from __future__ import annotations
 
@@ -36,9 +36,9 @@ import numpy as np
 FOLDER = Path(__file__).parent
 REPLAY_RTOL = 1e-8  # share of a recorded fitness a replay with other BLAS kernels may differ by (see above)
 SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
-             # the same three motions searched on MuJoCo (examples/reproduce.py --backend mujoco)
+             # the same three motions searched on MuJoCo (studies/paper_reproduction/reproduce.py --backend mujoco)
              "rex-walk-turn-walk-mujoco": ("rex-walk-mujoco", "rex-turn-mujoco", "rex-walk-again-mujoco"),
-             # the same three as sensor BSR controllers (examples/sensor_sequence.py)
+             # the same three as sensor BSR controllers (studies/sensor_sequence/sensor_sequence.py)
              "rex-walk-turn-walk-sensor": ("rex-walk-sensor", "rex-turn-sensor", "rex-walk-again-sensor")}
 
 
@@ -143,7 +143,7 @@ def for_env(env_id: str) -> Pretrained:
 
 def save(name: str, env_id: str, env_kwargs: dict, x: np.ndarray, fitness: float, provenance: dict, report,
          default: bool = True, bars: str = "paper") -> Path:
-    """Write a controller file (examples/reproduce.py --ship). ``report``: its :class:`MotionReport`."""
+    """Write a controller file (studies/paper_reproduction/reproduce.py --ship). ``report``: its :class:`MotionReport`."""
     kwargs = dict(env_kwargs)
     if "prelude" in kwargs:
         kwargs["prelude"] = [np.asarray(v, float).tolist() for v in kwargs["prelude"]]

@@ -109,11 +109,11 @@ def _turns(rotations, out):
         else:
             i = choice
             j = (i + 1) % 3
-            l = (j + 1) % 3
+            third = (j + 1) % 3
             q[i] = 1.0 - trace + 2.0 * m[i, i]
             q[j] = m[j, i] + m[i, j]
-            q[l] = m[l, i] + m[i, l]
-            q[3] = m[l, j] - m[j, l]
+            q[third] = m[third, i] + m[i, third]
+            q[3] = m[third, j] - m[j, third]
         norm = np.sqrt((q * q).sum())
         if q[3] < 0.0:
             norm = -norm

@@ -26,7 +26,7 @@ class TaskEntry:
 
     figure: str
     make: Callable[..., Task]
-    bars: tuple[Bar, ...]  # the seed paper's result for this task (docs/reproduction.md)
+    bars: tuple[Bar, ...]  # the seed paper's result for this task (docs/results.md)
     robust_bars: tuple[Bar, ...] = ()  # a 20 s gait that survives held-out pushes (bsr_gym.robustness)
 
 

@@ -1,4 +1,4 @@
-"""Success bars: what a motion must reach on a task to count as done (docs/reproduction.md).
+"""Success bars: what a motion must reach on a task to count as done (docs/results.md).
 
 A bar is ``metric op value``; the value may scale with the figure (body lengths, a cube's side),
 so a task's bars apply to any figure it takes. Every task class lists its own (``bars``, and
