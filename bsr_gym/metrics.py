@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from bsr_gym.envs.articulated import ArticulatedEnv
+from bsr_gym.registry import Registry
 from bsr_gym.tasks import task_entry
 from bsr_gym.tasks.bars import Bar, body_length  # noqa: F401 (re-exported)
 
@@ -57,12 +58,10 @@ def foot_metrics(figure: ArticulatedEnv, trajectory) -> dict[str, float]:
 def bars_of(env_id: str, bars: str = "paper") -> list[Bar]:
     """The bars an env's motion must pass: its task's (``bars="paper"``, the seed paper's results)
     or its task's ``robust_bars`` (``"robust"``: gaits that keep going, 20 s and held-out pushes)."""
-    if bars not in BAR_SETS:
-        raise ValueError(f"unknown bar set {bars!r}; valid: {', '.join(BAR_SETS)}")
-    return list(getattr(task_entry(gym.spec(env_id).kwargs["task"]), BAR_SETS[bars]))
+    return list(getattr(task_entry(gym.spec(env_id).kwargs["task"]), BAR_SETS.lookup(bars)))
 
 
-BAR_SETS = {"paper": "bars", "robust": "robust_bars"}  # bar set -> the task attribute holding it
+BAR_SETS = Registry("bar set", {"paper": "bars", "robust": "robust_bars"})  # bar set -> the task attribute holding it
 
 
 @dataclass
@@ -124,15 +123,14 @@ def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, ba
     _, fitness, _, _, info = env.step(np.asarray(x, float))
     metrics = measured(info, figure, env.unwrapped.last_trajectory if figure else None)
     report = MotionReport(env_id, float(fitness), metrics)
-    if bars not in BAR_SETS:
-        raise ValueError(f"unknown bar set {bars!r}; valid: {', '.join(BAR_SETS)}")
+    BAR_SETS.lookup(bars)
     # the task played, as overridden; a neural policy's motion (a policy-search env) has no bars here
     chosen = [] if getattr(env.unwrapped, "policy_kind", None) else list(
         getattr(task_entry(env.unwrapped.task.name), BAR_SETS[bars]))
     if any(bar.metric == "held_out_survival" for bar in chosen):
         from bsr_gym.robustness import robustness_report
 
-        metrics["held_out_survival"] = robustness_report(env_id, x, env_kwargs, "flat").survival_rate
+        metrics["held_out_survival"] = robustness_report(env_id, x, env_kwargs, "flat", footfalls=False).survival_rate
     for bar in chosen:
         ok, value = bar.check(metrics, env.unwrapped)
         report.checks.append((bar.says, ok, metrics[bar.metric], value))

@@ -118,16 +118,17 @@ class RobustnessReport:
 
 
 def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, set_name: str = "flat",
-                      scenarios: Sequence[Scenario] | None = None) -> RobustnessReport:
+                      scenarios: Sequence[Scenario] | None = None, footfalls: bool = True) -> RobustnessReport:
     """Play controller ``x`` on every scenario of a held-out set (or ``scenarios``) and measure it:
     a BSR controller on its one-step env, or a neural policy's weights on its policy-search env
-    (``BSR/RexWalkPolicy-v0``: the scenario played through the twin it acts on)."""
-    from bsr_gym.metrics import foot_events, recording_poses
+    (``BSR/RexWalkPolicy-v0``: the scenario played through the twin it acts on). ``footfalls=False``
+    leaves the footfalls uncounted (0), a quarter of the time, when only survival matters."""
+    from bsr_gym.metrics import figure_of, foot_events, recording_poses
 
     scenarios = held_out(set_name) if scenarios is None else scenarios
     kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in ("scenarios", "aggregate", "n_steps", "horizon")}
     env = gym.make(env_id, scenarios=[scenarios[0]], **kwargs).unwrapped
-    figure = recording_poses(env)  # the figure whose poses are measured: the env's own, or its twin's
+    figure = recording_poses(env) if footfalls else figure_of(env)  # the env's own figure, or its twin's
     dt = figure.world.config.time_step
     results = []
     try:
@@ -136,7 +137,7 @@ def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None
             fitness, info = env.evaluate(env.validate(x))
             body, trajectory = _played(env)
             terms = {k: float(v[0]) for k, v in info["scenarios"].items() if np.ndim(v) == 1}
-            _, steps = foot_events(body, trajectory, figure.record_poses * dt)
+            steps = foot_events(body, trajectory, figure.record_poses * dt)[1] if footfalls else 0
             results.append(_result(scenario, float(fitness), {**terms, "alternating_forward_footfalls": steps},
                                    trajectory, scenario.n_steps(env.n_steps, dt)))
     finally:

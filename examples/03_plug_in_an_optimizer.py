@@ -46,9 +46,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.budget < 1:
         parser.error(f"--budget must be at least 1, got {args.budget}")
-    env_kwargs = {"backend": "numba"}  # Mr. Jello on the compiled engine: seconds, not minutes
-    for name in ("example-one-plus-one", "random", "shc", "cmaes"):
-        result = optimizers.optimize("BSR/MrJelloJump-v0", name, budget=args.budget, seed=0, env_kwargs=env_kwargs)
+    env_kwargs = {"backend": "numba"}  # Mr. Jello on the compiled engine: milliseconds an evaluation,
+    for name in ("example-one-plus-one", "random", "shc", "cmaes"):  # so one process beats starting workers
+        result = optimizers.optimize("BSR/MrJelloJump-v0", name, budget=args.budget, seed=0, env_kwargs=env_kwargs,
+                                     workers=1)
         print(f"{name:>22}: best fitness {result.best_fitness:.4f}")
 
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 
+from bsr_gym.registry import Registry
+
 ZOO_PPO = {"normalize": True, "n_envs": 16, "batch_size": 128, "n_steps": 512, "gamma": 0.99, "gae_lambda": 0.9,
            "n_epochs": 20, "ent_coef": 0.0, "sde_sample_freq": 4, "max_grad_norm": 0.5, "vf_coef": 0.5,
            "learning_rate": 3e-5, "use_sde": True, "clip_range": 0.4,
@@ -16,7 +18,7 @@ ZOO_PPO = {"normalize": True, "n_envs": 16, "batch_size": 128, "n_steps": 512, "
 ZOO_SAC = {"learning_rate": 7.3e-4, "buffer_size": 300_000, "batch_size": 256, "ent_coef": "auto", "gamma": 0.98,
            "tau": 0.02, "train_freq": 8, "gradient_steps": 8, "learning_starts": 10_000, "use_sde": True,
            "policy_kwargs": {"log_std_init": -3, "net_arch": [400, 300]}}
-PRESETS = {"ppo": ZOO_PPO, "sac": ZOO_SAC}
+PRESETS = Registry("agent preset", {"ppo": ZOO_PPO, "sac": ZOO_SAC})
 
 
 def sb3_keywords(hyperparameters: dict) -> dict:
@@ -33,6 +35,4 @@ def sb3_keywords(hyperparameters: dict) -> dict:
 
 def zoo_hyperparameters(agent: str) -> dict:
     """The zoo's settings for ``agent`` (``"ppo"`` or ``"sac"``), as ``optimize()`` takes them."""
-    if agent not in PRESETS:
-        raise ValueError(f"no tuned hyperparameters for agent {agent!r}; there are: {', '.join(PRESETS)}")
-    return sb3_keywords(PRESETS[agent])
+    return sb3_keywords(PRESETS.lookup(agent))

@@ -21,6 +21,7 @@ import numpy as np
 from bsr_gym.controllers.genome import Genome
 from bsr_gym.envs.base import validate_vector
 from bsr_gym.optimizers import saved_state
+from bsr_gym.registry import Registry
 
 ENTRY_POINT_GROUP = "bsr_gym.optimizers"
 
@@ -125,7 +126,7 @@ def _made_by_the_constructor(value: Any) -> bool:
     return isinstance(value, (Genome, gym.Space)) or callable(value)
 
 
-_REGISTRY: dict[str, type[Optimizer]] = {}
+_REGISTRY = Registry("optimizer")
 
 
 def register(cls: type[Optimizer]) -> type[Optimizer]:

@@ -21,6 +21,7 @@ import numpy as np
 from bsr_gym.controllers.genome import Genome, ParamKind
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
 from bsr_gym.controllers.sensor_bsr import MIN_WIDTH, SensorBSRGenome
+from bsr_gym.registry import Registry
 
 # (probability, action, kind, scope): scope "one" is one entry of one rule, "rule" every entry
 # of that kind in one rule. Paper, Table 1.
@@ -157,8 +158,8 @@ def sensor_mutation(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Gener
 
 
 # Genome type -> its mutation; looked up along the class hierarchy, rule mutation by default.
-MUTATIONS: dict[type, Mutation] = {MassSpringGenome: mass_spring_mutation, SensorBSRGenome: sensor_mutation,
-                                   Genome: rule_mutation}
+MUTATIONS = Registry("mutation", {MassSpringGenome: mass_spring_mutation, SensorBSRGenome: sensor_mutation,
+                                   Genome: rule_mutation})  # genome class -> the paper's mutation of it
 # genomes whose mutation reads the parent's motion: the driver asks the env to record senses
 NEEDS_INFOS = (SensorBSRGenome,)
 

@@ -177,7 +177,7 @@ def test_unknown_names_are_refused():
         ArticulatedEnv("rover", "walk")
     with pytest.raises(ValueError, match=r"'Mr. Jello' is of kind 'mass_spring'; this env takes kind 'articulated' or 'urdf'"):
         ArticulatedEnv("mr_jello", "walk")
-    with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: \['sensor', 'time', 'time-symmetric'\]"):
+    with pytest.raises(ValueError, match=r"unknown controller 'neural'; valid: time, time-symmetric, sensor"):
         ArticulatedEnv("rex", "walk", controller="neural")
 
 

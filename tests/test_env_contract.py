@@ -156,7 +156,7 @@ def test_divergence_gives_finite_penalty():
 
 
 def test_unknown_task_and_parameter_are_refused():
-    with pytest.raises(ValueError, match="unknown task 'fly'; valid: \\['crawl', 'jump', 'shuffle', 'tumble'\\]"):
+    with pytest.raises(ValueError, match="unknown task 'fly'; valid: jump, tumble, shuffle, crawl$"):
         gym.make("BSR/MrJelloJump-v0", task="fly")
     with pytest.raises(ValueError, match="edge_stiffness"):
         gym.make("BSR/MrJelloJump-v0", edge_stifness=3.0)

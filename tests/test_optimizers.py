@@ -250,7 +250,7 @@ def test_asking_any_number_of_candidates_works_at_every_dimension(name):
     """The driver asks fewer than a generation when a steps budget nears its end and evaluations
     end early (falls); callers ask what suits their workers. Every optimizer serves 1..n candidates
     in the box, told or not, at the dimension of Bob's sensor controller (pycma's TPA from D=300
-    once failed on the second ask of a generation: the study of issue 19 died on it)."""
+    once failed on the second ask of a generation, ending a search)."""
     space = gym.spaces.Box(-1.0, 1.0, (320,))
     opt = optimizers.make(name, space, seed=0, budget=400, **{**SMALL, "ppo": {"n_envs": 4}}.get(name, {}))
     rng = np.random.default_rng(0)

@@ -86,21 +86,25 @@ def test_playing_a_bsr_controller_through_the_twin_returns_its_fitness(monkeypat
 
 
 @pytest.mark.parametrize("twin_id, kwargs", [("BSR/RexWalkControl-v0", {}), ("BSR/MrJelloTumbleControl-v0", {}),
-                                             ("BSR/RexWalkControl-v0", {"backend": "mujoco"})])
+                                             ("BSR/RexWalkControl-v0", {"backend": "mujoco"}), ("BSR/RexWalkControl-v1", {}),
+                                             ("BSR/MrJelloJumpControl-v1", {})])
 def test_a_policy_episode_at_48_hz_is_a_one_step_motion_with_the_same_fitness(twin_id, kwargs):
-    """The other direction: random normalized actions at the default rate, replayed by the one-step simulator."""
+    """The other direction: random normalized actions at the default rate, replayed by the one-step simulator
+    (``one_step_fitness``), with and without the command lag."""
     twin = gym.make(twin_id, **kwargs)
     env = twin.unwrapped
     twin.reset(seed=0)
     twin.action_space.seed(3)
     actions, episode_return, info, _ = twin_episode(twin, lambda: twin.action_space.sample() * 0.5)
-    one_step = env.motion_env
-    targets = np.repeat([env._command(np.asarray(a, float)) for a in actions], env.frame_skip, axis=0)[: info["steps"]]
-    if hasattr(one_step, "start_state"):
-        trajectory = one_step.body.simulate(targets, one_step.start_state)
-    else:
-        trajectory = one_step.body.simulate(targets)
-    fitness, _ = one_step.score(trajectory)
+    commands = env.physics_commands(actions)
+    assert len(commands) == len(actions) * env.frame_skip
+    if env._lag is None:  # each action's target, held for frame_skip steps
+        np.testing.assert_array_equal(commands[:: env.frame_skip], [env._command(np.asarray(a, float)) for a in actions])
+    else:  # every physics step moves the command 1 - exp(-dt / tau) of the way to the target
+        first = env._command(np.asarray(actions[0], float))
+        start = np.asarray(env._start_command(), float)
+        np.testing.assert_allclose(commands[0], start + env._lag * (first - start), rtol=0, atol=1e-15)
+    fitness, _ = env.one_step_fitness(actions)
     assert episode_return == pytest.approx(fitness, rel=1e-9, abs=1e-12)
     twin.close()
 

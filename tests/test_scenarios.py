@@ -1,4 +1,5 @@
 """Scenarios: pushes, horizons and bumpy ground in the env; the held-out robustness sets and report."""
+import dataclasses
 import json
 
 import gymnasium as gym
@@ -357,3 +358,21 @@ def test_an_agent_trained_on_scenarios_is_judged_on_each_of_them(tmp_path):
     last = optimizers.RunFolder(tmp_path).evaluations()["return"][-1]
     assert last == float(np.mean([e.episode_return for e in each])) == policy_return(tmp_path)
     assert each[0].horizon == 24 and each[1].horizon == 48 and policy_episode(tmp_path).horizon == 1000
+
+
+def test_a_report_without_footfalls_plays_the_same_motions_and_counts_none():
+    """``footfalls=False`` (survival only, as the robust bars ask) records no poses and counts no
+    footfalls; every other measure of every scenario is the same."""
+    from bsr_gym import pretrained
+    from bsr_gym.robustness import held_out, robustness_report
+
+    shipped = pretrained.load("rex-walk")
+    scenarios = [dataclasses.replace(s, horizon=3.0) for s in held_out("flat")[:2]]
+    counted = robustness_report(shipped.env_id, shipped.x, shipped.env_kwargs, scenarios=scenarios)
+    survival = robustness_report(shipped.env_id, shipped.x, shipped.env_kwargs, scenarios=scenarios, footfalls=False)
+    assert any(r.alternating_forward_footfalls > 0 for r in counted.results)
+    for a, b in zip(counted.results, survival.results):
+        assert b.alternating_forward_footfalls == 0
+        assert (a.survived, a.seconds, a.forward, a.sideways, a.fitness) == (b.survived, b.seconds, b.forward, b.sideways,
+                                                                           b.fitness)
+        np.testing.assert_array_equal(a.com_xy, b.com_xy)

@@ -22,11 +22,12 @@ import numpy as np
 from bsr_gym.characters.articulated import ArticulatedSpec, Rod
 from bsr_gym.characters.mass_spring import MassSpringSpec
 from bsr_gym.characters.urdf import UrdfJoint, UrdfSpec
+from bsr_gym.registry import Registry
 
 FORMAT = "bsr-gym-character"
 VERSION = 1
 # kind -> the spec class a file of that kind becomes; its nested records by field name
-KINDS: dict[str, type] = {"articulated": ArticulatedSpec, "mass_spring": MassSpringSpec, "urdf": UrdfSpec}
+KINDS = Registry("character kind", {"articulated": ArticulatedSpec, "mass_spring": MassSpringSpec, "urdf": UrdfSpec})
 _RECORDS: dict[tuple[type, str], type] = {(ArticulatedSpec, "rods"): Rod, (UrdfSpec, "joints"): UrdfJoint}
 _HEADER = ("format", "version", "kind")
 MAX_BYTES = 10_000_000  # a character file larger than this is refused before it is parsed

@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
     train.add_argument("--out", default=None, help="run folder (history, best, checkpoints)")
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
-    train.add_argument("--checkpoint-every", type=int, default=500, help="evaluations between checkpoints")
+    train.add_argument("--checkpoint-every", type=int, default=500, help="evaluations between checkpoints (default: 500; a run also checkpoints when it ends)")
     train.add_argument("--x0", default=None, metavar="CONTROLLER", help="start from this controller (warm start): "
                        "a shipped controller's name, a run folder (its best) or a .json/.npy vector")
     train.add_argument("--policy", default=None, choices=("linear", "mlp"), help="search the weights of a neural "

@@ -26,9 +26,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from bsr_gym.compiled import njit
 from bsr_gym.controllers.genome import Genome, ParamKind, from_unit, to_unit
 
 COMMAND_TAU = 0.05  # s
@@ -37,7 +37,7 @@ MIN_WIDTH = 1e-6  # widths below this count as this, so volumes stay finite
 _RECORD_EVERY = 2  # control periods between recorded sense points
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _arbitrate(low: np.ndarray, high: np.ndarray, log_volume: np.ndarray, s: np.ndarray) -> int:
     """The most specific rule whose stimulus holds ``s`` (the lowest index on a tie), or -1.
     One compiled pass: numpy's version was a fifth of a sensor motion's time outside the engine."""

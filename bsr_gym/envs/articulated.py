@@ -13,6 +13,7 @@ from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
 from bsr_gym.engines import HAS_PYBULLET, MissingEngine, default_backend, require_pybullet, say_fallback
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
+from bsr_gym.registry import Registry
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
 from bsr_gym.sim.articulated import ArticulatedBody, FigureState
@@ -37,7 +38,9 @@ def _mujoco() -> tuple[type, dict[type, type]]:
 
 
 # backend -> (the spec classes it simulates, a loader of (its world, spec class -> body)); docs/backends.md
-ENGINES = {"pybullet": ((ArticulatedSpec, UrdfSpec), lambda: (World, BODIES)), "mujoco": ((ArticulatedSpec, UrdfSpec), _mujoco)}
+ENGINES = Registry("backend", {"pybullet": ((ArticulatedSpec, UrdfSpec), lambda: (World, BODIES)),
+                               "mujoco": ((ArticulatedSpec, UrdfSpec), _mujoco)},
+                   note=" (backend='numba' simulates the mass-spring lattices only)")
 PAPER_STEPS = 1000  # physics steps of the paper's episode (4.17 s at 1/240 s); the period is a fifth of it
 
 
@@ -59,7 +62,7 @@ def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | No
 
 
 # controller kind -> genome factory
-CONTROLLERS = {"time": _time_genome, "time-symmetric": _symmetric_time_genome, "sensor": _sensor_genome}
+CONTROLLERS = Registry("controller", {"time": _time_genome, "time-symmetric": _symmetric_time_genome, "sensor": _sensor_genome})
 _SUMMARY_EVERY = 2  # recorded samples (every 10 steps) between centre-of-mass path entries in info
 _CHECK_EVERY = 10  # physics steps between the motion's samples (bsr_gym.sim.articulated)
 
@@ -176,14 +179,11 @@ class ArticulatedEnv(BSREnv, EzPickle):
         EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
                           record_senses, record_poses, task_options, horizon, scenarios, aggregate, backend, threads)
         defaulted, backend = backend is None, default_backend("articulated") if backend is None else backend
-        if backend not in ENGINES:
-            raise ValueError(f"unknown backend {backend!r} for an articulated figure; valid: {', '.join(ENGINES)} "
-                             "(backend='numba' simulates the mass-spring lattices only)")
+        ENGINES.lookup(backend)
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise ValueError(f"threads must be a positive integer (MuJoCo's rollout threads), got {threads!r}")
         self.backend, self.threads, self._rollouts = backend, int(threads), None
-        if controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller {controller!r}; valid: {sorted(CONTROLLERS)}")
+        CONTROLLERS.lookup(controller)
         self.character = load_character(character, kinds=tuple(BODIES))
         kind = type(self.character)
         if kind not in ENGINES[backend][0]:

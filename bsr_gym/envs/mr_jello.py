@@ -11,6 +11,7 @@ from bsr_gym.characters import MassSpringSpec, load_character
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
 from bsr_gym.engines import default_backend, say_fallback
 from bsr_gym.envs.base import BSREnv, episode_steps, padded
+from bsr_gym.registry import Registry
 from bsr_gym.render import steps_per_frame
 from bsr_gym.sim.mass_spring import MassSpringBody, MassSpringPainter
 from bsr_gym.sim.world import PhysicsConfig, World
@@ -36,7 +37,7 @@ def _numba_engine(spec: MassSpringSpec, physics: PhysicsConfig, gui: bool):
 
 
 # backend name -> the engine that simulates the lattice (docs/backends.md)
-ENGINES = {"pybullet": _pybullet_engine, "numba": _numba_engine}
+ENGINES = Registry("backend", {"pybullet": _pybullet_engine, "numba": _numba_engine})
 
 
 class MrJelloEnv(BSREnv, EzPickle):
@@ -122,8 +123,7 @@ class MrJelloEnv(BSREnv, EzPickle):
         EzPickle.__init__(self, task, n_rules, t_per, n_steps, physics, render_mode, gui, horizon, character, backend,
                           **overrides)
         defaulted, backend = backend is None, default_backend("mass_spring") if backend is None else backend
-        if backend not in ENGINES:
-            raise ValueError(f"unknown backend {backend!r}; valid: {', '.join(ENGINES)}")
+        ENGINES.lookup(backend)
         entry = task_entry(task, "mass_spring")
         spec = load_character(character, kinds=(MassSpringSpec,))
         fields = {f.name for f in dataclasses.fields(MassSpringSpec)} - {"name", "nodes", "springs", "spring_kinds"}

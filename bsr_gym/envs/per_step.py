@@ -126,6 +126,29 @@ class PerStepEnv(gym.Env):
         info.update(fitness=self.fitness, steps=motion.steps, diverged=motion.diverged)
         return self._observe(), reward, terminated, truncated, info
 
+    def physics_commands(self, actions: Sequence[np.ndarray]) -> np.ndarray:
+        """The command of every physics step an episode of ``actions`` gives: each action held for
+        ``frame_skip`` steps, through the command lag if the twin has one. (steps, A), in radians (metres)."""
+        space, lag = self.action_space, self._lag
+        commanded, commands = np.array(self._start_command(), float), []
+        for action in actions:
+            target = self._command(validate_vector(action, space.shape[0], self._name(), space.low, space.high))
+            for _ in range(self.frame_skip):
+                if lag is not None:
+                    commanded = commanded + lag * (target - commanded)
+                commands.append(target if lag is None else commanded)
+        return np.array(commands, float).reshape(-1, space.shape[0])
+
+    def one_step_fitness(self, actions: Sequence[np.ndarray]) -> tuple[float, dict]:
+        """The one-step env's (fitness, terms) of the motion an episode of ``actions`` makes from the
+        nominal start, simulated by the one-step env's own body: the same motion, so the fitness is
+        the episode's return (tested). Scenarios are not replayed."""
+        one_step = self.motion_env
+        commands = self.physics_commands(actions)
+        start = getattr(one_step, "start_state", None)
+        trajectory = one_step.body.simulate(commands) if start is None else one_step.body.simulate(commands, start)
+        return one_step.score(trajectory)
+
     def _score(self) -> tuple[float, dict]:
         if self._running is not None:
             return self._running.score(self.motion)

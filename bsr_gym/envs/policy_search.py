@@ -30,9 +30,10 @@ from gymnasium.utils import EzPickle
 
 from bsr_gym.controllers.genome import Genome, ParamKind
 from bsr_gym.envs.base import BSREnv
+from bsr_gym.registry import Registry
 from bsr_gym.scenarios import Scenario
 
-POLICIES = {"linear": (), "mlp": (16,)}  # name -> hidden layer sizes (``hidden`` overrides the MLP's)
+POLICIES = Registry("policy", {"linear": (), "mlp": (16,)})  # name -> hidden layer sizes (``hidden`` overrides the MLP's)
 
 
 class PolicyGenome(Genome):
@@ -123,8 +124,7 @@ class PolicySearchEnv(BSREnv, EzPickle):
 
         if not is_twin(twin):
             raise ValueError(f"unknown twin {twin!r}; valid: {', '.join(CONTROL_SPECS)}")
-        if policy not in POLICIES:
-            raise ValueError(f"unknown policy {policy!r}; valid: {', '.join(POLICIES)}")
+        POLICIES.lookup(policy)
         if hidden is not None and policy == "linear":
             raise ValueError("a linear policy has no hidden layers; hidden= goes with policy='mlp'")
         if "scenarios" in (twin_kwargs or {}):  # the twin would draw one, the same one every evaluation (seed 0)

@@ -33,13 +33,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from bsr_gym.registry import Registry
+
 FOLDER = Path(__file__).parent
 REPLAY_RTOL = 1e-8  # share of a recorded fitness a replay with other BLAS kernels may differ by (see above)
-SEQUENCES = {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
+SEQUENCES = Registry("sequence", {"rex-walk-turn-walk": ("rex-walk", "rex-turn", "rex-walk-again"),
              # the same three motions searched on MuJoCo (studies/paper_reproduction/reproduce.py --backend mujoco)
              "rex-walk-turn-walk-mujoco": ("rex-walk-mujoco", "rex-turn-mujoco", "rex-walk-again-mujoco"),
              # the same three as sensor BSR controllers (studies/sensor_sequence/sensor_sequence.py)
-             "rex-walk-turn-walk-sensor": ("rex-walk-sensor", "rex-turn-sensor", "rex-walk-again-sensor")}
+             "rex-walk-turn-walk-sensor": ("rex-walk-sensor", "rex-turn-sensor", "rex-walk-again-sensor")})
 
 
 @dataclass(frozen=True)

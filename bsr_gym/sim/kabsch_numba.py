@@ -8,17 +8,18 @@ ten times faster (671 frames: 0.25 ms against 2.2 ms; rotation steps 0.06 ms aga
 """
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from bsr_gym.compiled import njit
 
-@numba.njit(cache=True, error_model="numpy")
+
+@njit(cache=True, error_model="numpy")
 def _det3(a):
     return (a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]) - a[0, 1] * (a[1, 0] * a[2, 2] - a[1, 2] * a[2, 0])
             + a[0, 2] * (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]))
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _inverse_transpose3(a, out):
     """``inv(a).T`` of a 3 x 3 matrix: its cofactors over its determinant."""
     det = _det3(a)
@@ -28,7 +29,7 @@ def _inverse_transpose3(a, out):
             out[i, j] = (a[i1, j1] * a[i2, j2] - a[i1, j2] * a[i2, j1]) / det
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _square_sum3(a):
     total = 0.0
     for i in range(3):
@@ -37,7 +38,7 @@ def _square_sum3(a):
     return total
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _fit_rotations(positions, rest, out):
     """Kabsch fit of ``rest`` (P, 3, centred) onto each frame of ``positions`` (n, P, 3), into
     ``out`` (n, 3, 3), as :func:`bsr_gym.sim.mass_spring.body_rotations`: the rotation is the
@@ -85,7 +86,7 @@ def _fit_rotations(positions, rest, out):
             out[f] = (u @ vt).T
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _turns(rotations, out):
     """Rotation vectors of ``rotations[k + 1] @ rotations[k].T`` into ``out`` (n - 1, 3), by the
     quaternion route scipy's ``Rotation.from_matrix(...).as_rotvec()`` takes."""
@@ -129,7 +130,7 @@ def _turns(rotations, out):
             out[k, i] = factor * q[i]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def read_mass_spring_senses(positions, previous, rest, weights, inv_dt, radius, side, scale, rotation, out):
     """:meth:`bsr_gym.sim.senses.MassSpringSenses.read` in one compiled pass (``rest``: the rest
     shape centred; ``rotation`` a (1, 3, 3) buffer): Mr. Jello's twin reads it every control step."""

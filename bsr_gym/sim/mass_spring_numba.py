@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from bsr_gym.characters.mass_spring import MassSpringSpec
+from bsr_gym.compiled import njit
 from bsr_gym.controllers.schedule import powers
 from bsr_gym.sim.kabsch_numba import CompiledKinematics
 from bsr_gym.sim.mass_spring import DIVERGENCE_CHECK_EVERY, DIVERGENCE_SPEED, MassSpringTrajectory
@@ -40,7 +40,7 @@ CONTACT_ERP = 0.08  # fraction of a penetration removed per step
 CONTACT_SLOP = 1e-5  # m: the contact aims this far below the surface
 CONTACT_THRESHOLD = 4e-4 * np.sqrt(3.0)  # m above the surface at which a contact begins
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _too_fast(v, limit):
     """True when a velocity component of ``v`` (P, 3) reaches ``limit`` or is NaN."""
     for m in range(v.shape[0]):
@@ -50,7 +50,7 @@ def _too_fast(v, limit):
     return False
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _physics_step(x, v, rest, springs, stiffness, damping, inv_mass, gravity, friction, dt, radius, force, out):
     """One step of one motion: ``x``, ``v`` (P, 3) in place, ``rest`` (S,) rest lengths, positions into ``out``."""
     for m in range(x.shape[0]):
@@ -103,7 +103,7 @@ def _physics_step(x, v, rest, springs, stiffness, damping, inv_mass, gravity, fr
         out[m, 2] = x[m, 2]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _advance(x, v, rest, first, ends, springs, stiffness, damping, inv_mass, gravity, friction, dt, radius,
              positions, steps, diverged):
     """Advance every candidate ``c`` by ``rest.shape[1]`` steps from global step ``first``.
@@ -127,7 +127,7 @@ def _advance(x, v, rest, first, ends, springs, stiffness, damping, inv_mass, gra
             steps[c] = i + 1
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _play(x, v, t_mid, targets, t_per, periodic, fades, natural, springs, stiffness, damping, inv_mass, gravity,
           friction, dt, radius, positions, steps, diverged):
     """Whole motions of time-based mass-spring BSR controllers (:mod:`bsr_gym.controllers.mass_spring_bsr`):

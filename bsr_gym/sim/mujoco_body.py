@@ -20,10 +20,10 @@ import logging
 import time
 
 import mujoco
-import numba
 import numpy as np
 
 from bsr_gym.characters.articulated import ArticulatedSpec
+from bsr_gym.compiled import njit
 from bsr_gym.scenarios import Ground
 from bsr_gym.sim.mjcf import figure_xml
 from bsr_gym.sim.rods import CHECK_EVERY, FigureState, Records, Simulates
@@ -43,7 +43,7 @@ _BAD = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQ
                dtype=int)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _contact_forces(geom, efc_address, efc_force, contact_of, out):
     """Each contact point's normal force into ``out`` (``contact_of``: geom -> contact point, -1 for
     none): per contact of one (a sphere, or a robot foot's shape, against the ground or a bump), the

@@ -20,9 +20,9 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 
-import numba
 import numpy as np
 
+from bsr_gym.compiled import njit
 from bsr_gym.engines import pybullet as p
 from bsr_gym.sim.kabsch_numba import read_mass_spring_senses
 from bsr_gym.sim.mass_spring import body_rotations
@@ -30,7 +30,7 @@ from bsr_gym.sim.mass_spring import body_rotations
 FILTER_TAU = 0.05  # s
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _filter(raw, n, q, last_force, dt, center, scale, filtered, keep, first):
     """Impulses from the force rise, the angles in, then normalize and low-pass ``raw`` into
     ``filtered`` (in place); returns the clipped senses. The operations of numpy's elementwise

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from functools import partial
 from typing import Any, Callable
 
+from bsr_gym.registry import Registry
 from bsr_gym.tasks.articulated import Locomotion, Turn
 from bsr_gym.tasks.bars import HELD_OUT, NO_DRIFT, UPRIGHT, Bar, lengths, sides
 from bsr_gym.tasks.base import Task
@@ -30,7 +31,7 @@ class TaskEntry:
     robust_bars: tuple[Bar, ...] = ()  # a 20 s gait that survives held-out pushes (bsr_gym.robustness)
 
 
-TASKS: dict[str, TaskEntry] = {
+TASKS: Registry = Registry("task", {
     "bound": TaskEntry(
         "articulated", partial(Locomotion, "bound", fall_penalty=0.0),
         (Bar("forward", ">=", lengths(3), "forward at least 3 body lengths"),
@@ -65,15 +66,12 @@ TASKS: dict[str, TaskEntry] = {
         "mass_spring", lambda spec: Crawl(spec.nodes),
         (Bar("forward", ">=", lengths(2), "crawls forward at least 2 body lengths"),
          Bar("max_tilt_deg", "<=", 30.0, "never tilting past 30 degrees"))),
-}
+})
 
 
 def task_entry(name: str, figure: str | None = None) -> TaskEntry:
     """The registered task ``name`` (for ``figure`` "articulated" or "mass_spring", if given)."""
-    valid = sorted(n for n, e in TASKS.items() if figure is None or e.figure == figure)
-    if name not in valid:
-        raise ValueError(f"unknown task {name!r}; valid: {valid}")
-    return TASKS[name]
+    return TASKS.lookup(name, among=None if figure is None else (lambda entry: entry.figure == figure))
 
 
 def make_task(name: str, options: dict[str, Any] | None = None) -> Task:
