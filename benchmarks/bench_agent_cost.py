@@ -20,7 +20,7 @@ import time
 import gymnasium as gym
 
 import bsr_gym
-from bsr_gym.optimizers.agent_presets import zoo_hyperparameters
+from bsr_gym.optimizers.agents.agent_presets import zoo_hyperparameters
 
 STUDY_STEPS = 2_000_000
 
@@ -46,7 +46,7 @@ def learning(twin_id: str, agent_steps: int, threads: int, warm_up: int) -> tupl
 
     torch.set_num_threads(threads)
     settings = dict(zoo_hyperparameters("sac"), learning_starts=warm_up)
-    from bsr_gym.optimizers.sb3 import silent_logger
+    from bsr_gym.optimizers.agents.sb3 import silent_logger
 
     model = SAC("MlpPolicy", gym.make(twin_id), seed=0, device="cpu", verbose=0, **settings)
     model.set_logger(silent_logger())  # SB3's default logger makes a folder in the temp dir

@@ -5,7 +5,7 @@
 The same K motions (the shipped Rex walk under K training scenarios of 10 s) are simulated
 twice: as one evaluation of an env with ``scenarios=`` (K plays, one fitness), and as K
 evaluations of K envs that each hold one of the scenarios. Both are timed in the same run,
-interleaved, warm; the ratio is the overhead of the scenario machinery (the issue's bar: 1.1).
+interleaved, warm; the ratio is the overhead of the scenario machinery (the bar: at most 1.1).
 """
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ JSON, building the figure). Cases, interleaved in each repeat with a fresh serve
 - first: Rex's walk, turn, walk composed for the first time (three segments simulated);
 - again: the same composition chosen again (all three from the cache);
 - extended: walk, turn seen before, then walk, turn, walk (one new segment simulated).
-The issue's bar: under a second after the first simulation of each segment (the last two cases).
+The bar: under a second after the first simulation of each segment (the last two cases).
 """
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ import numpy as np
 
 import bsr_gym  # noqa: F401
 from bsr_gym import optimizers
-from bsr_gym.optimizers.agent_presets import zoo_hyperparameters
+from bsr_gym.optimizers.agents.agent_presets import zoo_hyperparameters
 
 ZOO_PPO = {key: value for key, value in zoo_hyperparameters("ppo").items() if key != "n_envs"}  # n_envs: --n-envs
 

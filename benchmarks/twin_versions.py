@@ -55,7 +55,7 @@ def main() -> int:
     import torch
     from stable_baselines3 import PPO
 
-    from bsr_gym.optimizers.sb3 import silent_logger
+    from bsr_gym.optimizers.agents.sb3 import silent_logger
 
     torch.set_num_threads(1)
     print(f"PPO, SB3's defaults (n_steps {args.rollout}), {args.steps:,} agent steps, seed {args.seed}")

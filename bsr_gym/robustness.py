@@ -148,8 +148,8 @@ def robustness_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None
 def agent_robustness_report(folder, set_name: str = "flat", scenarios: Sequence[Scenario] | None = None) -> RobustnessReport:
     """A per-step agent's final policy (its run folder's ``policy.zip``) acting deterministically on
     every scenario of a held-out set (or ``scenarios``), through the run's twin, measured as a
-    controller's motion is (:func:`bsr_gym.optimizers.twin_episodes.policy_episode`)."""
-    from bsr_gym.optimizers.twin_episodes import policy_episode
+    controller's motion is (:func:`bsr_gym.optimizers.agents.twin_episodes.policy_episode`)."""
+    from bsr_gym.optimizers.agents.twin_episodes import policy_episode
 
     results = []
     for scenario in held_out(set_name) if scenarios is None else scenarios:

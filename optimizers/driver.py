@@ -51,7 +51,7 @@ def optimize(
     and the optimizer plans for ``steps / n_steps`` evaluations unless ``budget`` says otherwise.
     On a per-step twin (``BSR/RexWalkControl-v0``) ``optimizer`` is an SB3 agent (``ppo``, ``sac``,
     ``td3``) acting at every control step, learning in this process (``workers`` and ``executor`` do
-    not apply); see :mod:`bsr_gym.optimizers.per_step`. The history has a row per evaluation (per
+    not apply); see :mod:`bsr_gym.optimizers.agents.per_step`. The history has a row per evaluation (per
     episode on a twin) with the simulation steps used so far.
 
     ``out`` writes a run folder (``bsr_gym.optimizers.run_folder``) as the run goes, with a checkpoint
@@ -73,7 +73,7 @@ def optimize(
             raise ValueError(f"a per-step agent learns on {env_id} in this process: workers and executors do not "
                              f"apply (got workers={workers}, executor={executor!r}); more twins are n_envs, each "
                              "in a process of its own with vec_env='subproc' (--hp vec_env=subproc)")
-        from bsr_gym.optimizers.per_step import learn_per_step
+        from bsr_gym.optimizers.agents.per_step import learn_per_step
 
         return learn_per_step(env_id, optimizer, steps or (budget or 1000) * episode_steps, seed, callback,
                               env_kwargs, out, resume, checkpoint_every=checkpoint_every, **hyperparameters)
@@ -82,123 +82,169 @@ def optimize(
     check_executor(workers, executor, address)  # before anything is made, so a bad start leaves nothing behind
     if isinstance(optimizer, str) and not resume:  # a resumed run's optimizer comes from its checkpoint
         check_name(optimizer)
-    if budget is None:
-        budget = -(-int(steps) // episode_steps) if steps is not None else 1000
-    config = {"env_id": env_id, "optimizer": optimizer if isinstance(optimizer, str) else optimizer.name,
-              "seed": seed, "budget": budget, "steps": steps, "hyperparameters": hyperparameters,
-              "env_kwargs": env_kwargs or {}}
-
-    history = np.zeros(budget, dtype=HISTORY_DTYPE)  # grows when a steps budget allows more
-    done, used, best, best_info, elapsed_before, cpu_before = 0, 0, -np.inf, {}, 0.0, 0.0
-    asked = ""  # the SHA-256 chain of every controller asked for (optimizers resumed by replay): see replay()
-    folder = None
-
-    def new_optimizer() -> Optimizer:
-        return optimizer if isinstance(optimizer, Optimizer) else make(optimizer, genome, seed=seed, budget=budget,
-                                                                       **hyperparameters)
-
-    if resume:
-        if out is None:
-            raise ValueError("resume=True needs the run folder as out=")
-        folder = RunFolder(out)
-        saved = folder.config
-        if folder.status().get("resumable") is False:
-            raise ValueError(f"{out} cannot be resumed: its optimizer {saved.get('optimizer')!r} wrote no checkpoints "
-                             "(supports_checkpoint is False, or its state is not data; its history and best.json "
-                             "are complete as far as it ran)")
-        check_same_run(saved, config)
-        folder.lock()
-    try:  # a resume that fails here (a damaged checkpoint, workers that do not start) frees the folder
-        if folder is not None and folder.has_checkpoint:
-            state = folder.checkpoint()
-            done, best, best_info = state["done"], state["best"], state["best_info"]
-            history = _room(history, done)
-            history[:done], elapsed_before = current_history(state["history"]), state["elapsed"]
-            cpu_before = state.get("cpu", np.nan)  # a checkpoint from before the cpu column: unknown from here on
-            used = max(int(history["steps"][done - 1]), 0) if done else 0
-            opt = new_optimizer()  # as the run made it, then brought to the checkpoint from data alone
-            if state["optimizer"] is None:  # an optimizer that resumes by replay (its checkpoint holds only the history)
-                asked = replay(opt, history[:done], budget, steps, episode_steps, state["asked"], out)
-            else:
-                load_state(opt, state["optimizer"], out)
-            folder.rewrite_history(history[:done])  # drop rows evaluated after the checkpoint
-            if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
-                folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
-        else:  # a new run, or one killed before its first checkpoint: from the start
-            opt = new_optimizer()
-            if folder is not None:
-                folder.rewrite_history(history[:0])
-        if opt.needs_infos and "record_senses" not in (env_kwargs or {}):
-            env_kwargs = {**(env_kwargs or {}), "record_senses": True}  # for the relevance heuristic
-        # the workers before a new folder: a start that fails (workers, a cluster) leaves nothing behind
-        evaluator = make_evaluator(env_id, workers, env_kwargs, executor, address)
-        if folder is None and out is not None:
-            try:
-                folder = RunFolder.create(out, config)
-            except BaseException:
-                evaluator.close()
-                raise
-    except BaseException:
-        if folder is not None:
-            folder.unlock()
-        raise
-    start, cpu_start = time.perf_counter() - elapsed_before, time.process_time() - cpu_before
-    since_checkpoint = 0
-    resumable = opt.supports_checkpoint or opt.resumes_by_replay
-
-    def more() -> bool:
-        return used < steps if steps is not None else done < budget
-
+    search = Search(env_id, genome, episode_steps, optimizer, budget, seed, env_kwargs, out, checkpoint_every, steps,
+                    hyperparameters)
+    search.start(resume, workers, executor, address)
     try:
-        while more():
-            batch = opt.ask(min(opt.batch_size, room_left(budget, steps, done, used, episode_steps)))
-            if opt.resumes_by_replay:
-                asked = chained(asked, batch)
-            fitness, infos = evaluator(batch)
-            opt.tell(batch, fitness, infos)
-            elapsed = time.perf_counter() - start
-            cpu = time.process_time() - cpu_start + evaluator.worker_cpu
-            first, improved = done, False
-            history = _room(history, done + len(fitness))
-            for value, info in zip(fitness, infos):
-                if value > best:
-                    best, best_info, improved = value, info, True
-                used += int(info.get("steps", episode_steps))
-                history[done] = (done, value, best, elapsed, used, cpu)
-                done += 1
-            since_checkpoint += done - first
-            if folder is not None:
-                folder.append_history(history[first:done])
-                if improved:
-                    folder.write_best(float(opt.best_fitness), opt.best_x, best_info, genome.decode(opt.best_x))
-                if (since_checkpoint >= checkpoint_every or not more()) and resumable:
-                    try:
-                        saved = None if opt.resumes_by_replay else opt.state_dict()  # None: resumed by replay
-                        folder.write_checkpoint({"optimizer": saved, "done": done, "best": best,
-                                                 "best_info": best_info, "asked": asked,
-                                                 "history": history[:done].copy(), "elapsed": elapsed, "cpu": cpu})
-                    except NotData as error:
-                        resumable = False
-                        warnings.warn(f"{opt.name}'s state is not data ({error}); the run goes on and keeps its history "
-                                      "and best controller, but it cannot be resumed", RuntimeWarning, stacklevel=2)
-                    folder.write_status(done=done, steps=used, retried=evaluator.retried, finished=not more(),
-                                        resumable=resumable)
-                    since_checkpoint = 0
-            if callback is not None and callback(opt, history[:done]) is False:
+        while search.more():
+            search.step()
+            if callback is not None and callback(search.opt, search.history[:search.done]) is False:
                 break
     finally:
-        retried = evaluator.retried
-        evaluator.close()
-        opt.close()
-        if folder is not None:
-            folder.unlock()
-    if folder is not None:
-        folder.write_status(done=done, steps=used, retried=retried, finished=not more(), resumable=resumable)
-    return Result(
-        env_id=env_id, optimizer=opt.name, seed=seed, budget=budget, best_x=opt.best_x,
-        best_fitness=float(opt.best_fitness), best_info=best_info, controller=genome.decode(opt.best_x),
-        history=history[:done], seconds=time.perf_counter() - start, retried=retried, hyperparameters=hyperparameters,
-    )
+        search.close()
+    return search.result()
+
+
+class Search:
+    """One search, as ``optimize()`` runs it: made from its arguments, it starts (anew or from its
+    folder's checkpoint), evaluates a batch at a time, checkpoints between batches and ends with a
+    :class:`Result`. Its state is the run's: the optimizer, the history and the counters."""
+
+    def __init__(self, env_id: str, genome, episode_steps: int, optimizer: str | Optimizer, budget: int | None,
+                 seed: int, env_kwargs: dict | None, out: str | os.PathLike | None, checkpoint_every: int,
+                 steps: int | None, hyperparameters: dict[str, Any]) -> None:
+        if budget is None:
+            budget = -(-int(steps) // episode_steps) if steps is not None else 1000
+        self.env_id, self.genome, self.episode_steps, self.seed = env_id, genome, episode_steps, seed
+        self.budget, self.steps, self.env_kwargs, self.out = budget, steps, env_kwargs, out
+        self.checkpoint_every, self.hyperparameters, self._optimizer = checkpoint_every, hyperparameters, optimizer
+        self.config = {"env_id": env_id, "optimizer": optimizer if isinstance(optimizer, str) else optimizer.name,
+                       "seed": seed, "budget": budget, "steps": steps, "hyperparameters": hyperparameters,
+                       "env_kwargs": env_kwargs or {}}
+        self.history = np.zeros(budget, dtype=HISTORY_DTYPE)  # grows when a steps budget allows more
+        self.done, self.used, self.best, self.best_info = 0, 0, -np.inf, {}
+        self.asked = ""  # the SHA-256 chain of every controller asked for (optimizers resumed by replay): see replay()
+        self.folder, self.opt, self.evaluator = None, None, None
+        self._elapsed_before, self._cpu_before, self._since_checkpoint, self.resumable = 0.0, 0.0, 0, False
+
+    def _new_optimizer(self) -> Optimizer:
+        if isinstance(self._optimizer, Optimizer):
+            return self._optimizer
+        return make(self._optimizer, self.genome, seed=self.seed, budget=self.budget, **self.hyperparameters)
+
+    def start(self, resume: bool, workers: int | None, executor: str, address: str | None) -> None:
+        """The optimizer, made anew or brought to the folder's checkpoint; the evaluators; the folder."""
+        out = self.out
+        if resume:
+            if out is None:
+                raise ValueError("resume=True needs the run folder as out=")
+            self.folder = RunFolder(out)
+            saved = self.folder.config
+            if self.folder.status().get("resumable") is False:
+                raise ValueError(f"{out} cannot be resumed: its optimizer {saved.get('optimizer')!r} wrote no checkpoints "
+                                 "(supports_checkpoint is False, or its state is not data; its history and best.json "
+                                 "are complete as far as it ran)")
+            check_same_run(saved, self.config)
+            self.folder.lock()
+        try:  # a resume that fails here (a damaged checkpoint, workers that do not start) frees the folder
+            if self.folder is not None and self.folder.has_checkpoint:
+                self._restore(self.folder.checkpoint())
+            else:  # a new run, or one killed before its first checkpoint: from the start
+                self.opt = self._new_optimizer()
+                if self.folder is not None:
+                    self.folder.rewrite_history(self.history[:0])
+            if self.opt.needs_infos and "record_senses" not in (self.env_kwargs or {}):
+                self.env_kwargs = {**(self.env_kwargs or {}), "record_senses": True}  # for the relevance heuristic
+            # the workers before a new folder: a start that fails (workers, a cluster) leaves nothing behind
+            self.evaluator = make_evaluator(self.env_id, workers, self.env_kwargs, executor, address)
+            if self.folder is None and out is not None:
+                try:
+                    self.folder = RunFolder.create(out, self.config)
+                except BaseException:
+                    self.evaluator.close()
+                    raise
+        except BaseException:
+            if self.folder is not None:
+                self.folder.unlock()
+            raise
+        self._start = time.perf_counter() - self._elapsed_before
+        self._cpu_start = time.process_time() - self._cpu_before
+        self.resumable = self.opt.supports_checkpoint or self.opt.resumes_by_replay
+
+    def _restore(self, state: dict) -> None:
+        """The run as its checkpoint left it: counters, history, best, and the optimizer made anew and
+        brought there from data alone (or by replaying the history, for those that resume by replay)."""
+        self.done, self.best, self.best_info = state["done"], state["best"], state["best_info"]
+        self.history = _room(self.history, self.done)
+        self.history[:self.done], self._elapsed_before = current_history(state["history"]), state["elapsed"]
+        self._cpu_before = state.get("cpu", np.nan)  # a checkpoint from before the cpu column: unknown from here on
+        self.used = max(int(self.history["steps"][self.done - 1]), 0) if self.done else 0
+        self.opt = opt = self._new_optimizer()
+        if state["optimizer"] is None:  # an optimizer that resumes by replay (its checkpoint holds only the history)
+            self.asked = replay(opt, self.history[:self.done], self.budget, self.steps, self.episode_steps,
+                                state["asked"], self.out)
+        else:
+            load_state(opt, state["optimizer"], self.out)
+        self.folder.rewrite_history(self.history[:self.done])  # drop rows evaluated after the checkpoint
+        if opt.best_x is not None:  # and best.json as of the checkpoint, whatever became of the file since
+            self.folder.write_best(float(opt.best_fitness), opt.best_x, self.best_info, self.genome.decode(opt.best_x))
+
+    def more(self) -> bool:
+        """Whether the budget (of evaluations, or of simulation steps) has room left."""
+        return self.used < self.steps if self.steps is not None else self.done < self.budget
+
+    def step(self) -> None:
+        """One batch: asked, evaluated, told, recorded, and checkpointed when it is time."""
+        opt, room = self.opt, room_left(self.budget, self.steps, self.done, self.used, self.episode_steps)
+        batch = opt.ask(min(opt.batch_size, room))
+        if opt.resumes_by_replay:
+            self.asked = chained(self.asked, batch)
+        fitness, infos = self.evaluator(batch)
+        opt.tell(batch, fitness, infos)
+        elapsed = time.perf_counter() - self._start
+        cpu = time.process_time() - self._cpu_start + self.evaluator.worker_cpu
+        first, improved = self.done, False
+        self.history = _room(self.history, self.done + len(fitness))
+        for value, info in zip(fitness, infos):
+            if value > self.best:
+                self.best, self.best_info, improved = value, info, True
+            self.used += int(info.get("steps", self.episode_steps))
+            self.history[self.done] = (self.done, value, self.best, elapsed, self.used, cpu)
+            self.done += 1
+        self._since_checkpoint += self.done - first
+        if self.folder is not None:
+            self.folder.append_history(self.history[first:self.done])
+            if improved:
+                self.folder.write_best(float(opt.best_fitness), opt.best_x, self.best_info, self.genome.decode(opt.best_x))
+            if (self._since_checkpoint >= self.checkpoint_every or not self.more()) and self.resumable:
+                self.checkpoint(elapsed, cpu)
+
+    def checkpoint(self, elapsed: float, cpu: float) -> None:
+        """The run's state into its folder (between batches only), then its status."""
+        opt = self.opt
+        try:
+            saved = None if opt.resumes_by_replay else opt.state_dict()  # None: resumed by replay
+            self.folder.write_checkpoint({"optimizer": saved, "done": self.done, "best": self.best,
+                                          "best_info": self.best_info, "asked": self.asked,
+                                          "history": self.history[:self.done].copy(), "elapsed": elapsed, "cpu": cpu})
+        except NotData as error:
+            self.resumable = False
+            warnings.warn(f"{opt.name}'s state is not data ({error}); the run goes on and keeps its history "
+                          "and best controller, but it cannot be resumed", RuntimeWarning, stacklevel=4)
+        self.folder.write_status(done=self.done, steps=self.used, retried=self.evaluator.retried,
+                                 finished=not self.more(), resumable=self.resumable)
+        self._since_checkpoint = 0
+
+    def close(self) -> None:
+        """The evaluators and the optimizer released, the folder unlocked (also after an error)."""
+        self.retried = self.evaluator.retried
+        self.evaluator.close()
+        self.opt.close()
+        if self.folder is not None:
+            self.folder.unlock()
+
+    def result(self) -> Result:
+        """What the run found (after :meth:`close`); the folder's status says whether it finished."""
+        if self.folder is not None:
+            self.folder.write_status(done=self.done, steps=self.used, retried=self.retried, finished=not self.more(),
+                                     resumable=self.resumable)
+        opt = self.opt
+        return Result(
+            env_id=self.env_id, optimizer=opt.name, seed=self.seed, budget=self.budget, best_x=opt.best_x,
+            best_fitness=float(opt.best_fitness), best_info=self.best_info, controller=self.genome.decode(opt.best_x),
+            history=self.history[:self.done], seconds=time.perf_counter() - self._start, retried=self.retried,
+            hyperparameters=self.hyperparameters,
+        )
 
 
 def room_left(budget: int, steps: int | None, done: int, used: int, episode_steps: int) -> int:

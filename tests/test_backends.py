@@ -228,12 +228,12 @@ def test_bad_backend_input_is_refused_clearly(jump):
 
 def test_the_contact_constants_are_pybullets():
     """The three numbers the numba backend copies from PyBullet, measured again on the installed PyBullet."""
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        from probe_pybullet_contact import measure
-    finally:
-        sys.path.pop(0)
-    found = measure()
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("probe_pybullet_contact", ROOT / "benchmarks" / "probe_pybullet_contact.py")
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)  # the benchmark's own measurement, loaded from its file
+    found = probe.measure()
     assert found["erp"] == pytest.approx(CONTACT_ERP, rel=1e-6)
     assert found["slop"] == pytest.approx(CONTACT_SLOP, rel=1e-3)
     assert found["threshold"] == pytest.approx(CONTACT_THRESHOLD, rel=1e-6)

@@ -11,7 +11,7 @@ from scipy.stats import mannwhitneyu
 
 from bsr_gym import optimizers
 from bsr_gym.controllers.mass_spring_bsr import MassSpringBSR
-from bsr_gym.optimizers.mutation import Mutator, rule_mutation, table_operator
+from bsr_gym.optimizers.searches.mutation import Mutator, rule_mutation, table_operator
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = {"sphc": {"initial": 12, "population": 4}, "sphc-random": {"population": 4}}
@@ -190,7 +190,7 @@ def genome():
     return gym.make("BSR/MrJelloJump-v0").unwrapped.genome
 
 
-# The paper's Table 1, written out here (not read from bsr_gym.optimizers.mutation): probability, action,
+# The paper's Table 1, written out here (not read from bsr_gym.optimizers.searches.mutation): probability, action,
 # what it changes, and how much of it: one entry, or every rest length of one rule
 PAPER_TABLE_1 = [(0.1, "creep", "time", "one"), (0.2, "creep", "rest_length", "one"),
                  (0.2, "creep", "rest_length", "rule"), (0.1, "randomize", "time", "one"),

@@ -337,7 +337,7 @@ def test_a_twins_reward_is_the_increase_of_its_tasks_score_of_the_motion_so_far(
                                                      "train_freq": 16})])  # what is tested is not how much it learns
 def test_an_agents_policy_is_evaluated_deterministically_at_every_checkpoint_without_touching_its_learning(
         tmp_path, agent, options):
-    from bsr_gym.optimizers.twin_episodes import policy_return
+    from bsr_gym.optimizers.agents.twin_episodes import policy_return
 
     steps = 670 * 6
     runs = {every: optimizers.optimize("BSR/MrJelloJumpControl-v0", agent, steps=steps, seed=4, out=tmp_path / str(every),
@@ -355,7 +355,7 @@ def test_an_agents_final_policy_replays_to_its_last_evaluation_measured_and_draw
     """policy_episode: the final policy acting deterministically on a plain twin (observations through
     its frozen statistics) is its last evaluation's episode to the last bit, on Rex, whose motion a
     last bit changes; drawing it changes nothing, and its motion is measured as a controller's."""
-    from bsr_gym.optimizers.twin_episodes import policy_episode
+    from bsr_gym.optimizers.agents.twin_episodes import policy_episode
 
     optimizers.optimize("BSR/RexWalkControl-v0", "ppo", steps=3000, seed=1, out=tmp_path, n_steps=64, batch_size=32,
                         normalize=True, env_kwargs={"command_tau": 0.05})

@@ -35,10 +35,26 @@ def test_every_registry_of_the_suite_is_a_registry():
     from bsr_gym import metrics, pretrained
     from bsr_gym.characters import files
     from bsr_gym.envs import articulated, mr_jello, policy_search
-    from bsr_gym.optimizers import agent_presets, base, mutation
+    from bsr_gym.optimizers import base
+    from bsr_gym.optimizers.agents import agent_presets
+    from bsr_gym.optimizers.searches import mutation
     from bsr_gym.tasks import TASKS
 
     for registry in (TASKS, articulated.CONTROLLERS, articulated.ENGINES, mr_jello.ENGINES, policy_search.POLICIES,
                      pretrained.SEQUENCES, metrics.BAR_SETS, files.KINDS, mutation.MUTATIONS, base._REGISTRY,
                      agent_presets.PRESETS):
         assert isinstance(registry, Registry) and registry, registry
+
+
+def test_bsr_gym_list_reads_every_registry(capsys):
+    from bsr_gym import cli, optimizers
+    from bsr_gym.envs import articulated, policy_search
+    from bsr_gym.tasks import TASKS
+
+    assert cli.main(["list"]) == 0
+    out = capsys.readouterr().out
+    lines = {line.split(":", 1)[0]: line for line in out.splitlines() if ":" in line}
+    assert all(f"{name} (" in lines["tasks"] for name in TASKS)
+    assert all(name in lines["controllers (rods, robots)"] for name in articulated.CONTROLLERS)
+    assert all(name in lines["optimizers"] for name in optimizers.available())
+    assert "linear, mlp" in lines["policies (BSR/<Env>Policy-v0, -v1"] and set(policy_search.POLICIES) == {"linear", "mlp"}

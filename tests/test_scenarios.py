@@ -293,7 +293,7 @@ def test_a_twin_made_with_scenarios_draws_one_each_episode_and_plays_it_as_if_na
     """scenarios=[...] on a twin: each reset that names none draws one with the env's generator (a
     seed gives the same draws), its episode is that scenario's, and an episode in flight replays on
     a new twin (the driver's exact resume) under the same draw."""
-    from bsr_gym.optimizers.twin_episodes import EpisodeLog
+    from bsr_gym.optimizers.agents.twin_episodes import EpisodeLog
 
     scenarios = training_scenarios(4, 1, horizon=1.0)
     draws = []
@@ -345,7 +345,7 @@ def test_an_agent_trained_on_scenarios_is_judged_on_each_of_them(tmp_path):
     deterministic policy's returns over them, each once, and its run folder replays that figure;
     ``policy_episode`` alone plays the task's own episode."""
     pytest.importorskip("stable_baselines3")
-    from bsr_gym.optimizers.twin_episodes import policy_episode, policy_return
+    from bsr_gym.optimizers.agents.twin_episodes import policy_episode, policy_return
 
     scenarios = [Scenario(horizon=0.1, name="calm"),
                  Scenario(horizon=0.2, name="shoved", pushes=(Push(time=0.05, velocity=(0.0, 4.0, 0.0)),))]

@@ -5,7 +5,7 @@ import pytest
 
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule
 from bsr_gym.envs.articulated import ArticulatedEnv
-from bsr_gym.optimizers.mutation import Mutator, relevance_rule
+from bsr_gym.optimizers.searches.mutation import Mutator, relevance_rule
 
 
 def test_parameter_counts_match_the_paper(capsys):
@@ -113,7 +113,7 @@ def test_the_relevance_rule_contains_a_point_of_the_path_and_is_the_most_specifi
     (l in [0.5, 2], d the path's local direction) plus a margin of 0.02-0.15 per sense, halved until
     it is the most specific stimulus containing s. Here every other rule is the path's tight
     bounding box, more specific than a first try, so only the halving can make it win."""
-    from bsr_gym.optimizers.mutation import relevance_rule
+    from bsr_gym.optimizers.searches.mutation import relevance_rule
 
     genome = ArticulatedEnv("bob", "biped_walk", controller="sensor").genome
     n, rng = genome.n_senses, np.random.default_rng(5)
@@ -141,7 +141,7 @@ def test_the_relevance_rule_contains_a_point_of_the_path_and_is_the_most_specifi
 def test_a_relevance_rule_without_rivals_has_the_documented_margins():
     """With no other stimulus at the path, no halving: each sense's bounds are the point and the
     point plus l d (l in [0.5, 2]), widened by a margin in [0.02, 0.15] on each side."""
-    from bsr_gym.optimizers.mutation import relevance_rule
+    from bsr_gym.optimizers.searches.mutation import relevance_rule
 
     genome = ArticulatedEnv("bob", "biped_walk", controller="sensor").genome
     n, rng = genome.n_senses, np.random.default_rng(6)

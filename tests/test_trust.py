@@ -176,7 +176,7 @@ def _with_evil_data(zip_path: Path, marker: Path) -> None:
 
 
 def test_an_agents_replay_and_robustness_read_its_weights_not_its_pickles(agent_runs, tmp_path):
-    from bsr_gym.optimizers.twin_episodes import policy_return
+    from bsr_gym.optimizers.agents.twin_episodes import policy_return
 
     folder = _copy(agent_runs["finished"], tmp_path)
     before = policy_return(folder)
@@ -190,7 +190,7 @@ def test_an_agents_replay_and_robustness_read_its_weights_not_its_pickles(agent_
 
 
 def test_a_pickled_policy_weight_file_is_refused(agent_runs, tmp_path):
-    from bsr_gym.optimizers.twin_episodes import policy_return
+    from bsr_gym.optimizers.agents.twin_episodes import policy_return
 
     folder = _copy(agent_runs["finished"], tmp_path)
     marker = tmp_path / "marker"

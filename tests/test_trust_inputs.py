@@ -198,7 +198,7 @@ def test_a_broken_plugin_is_one_warning_and_the_rest_keep_working(tmp_path):
     (dist / "entry_points.txt").write_text("[bsr_gym.optimizers]\nmissing = no_such_module:Thing\n"
                                            "misnamed = misnamed_plugin:Climber\n")
     (tmp_path / "misnamed_plugin.py").write_text(
-        "from bsr_gym.optimizers.hill_climbing import StochasticHillClimbing\n"
+        "from bsr_gym.optimizers.searches.hill_climbing import StochasticHillClimbing\n"
         "class Climber(StochasticHillClimbing):\n    name = 'another-name'\n")
     environment = {**os.environ, "PYTHONPATH": str(tmp_path)}
     listed = subprocess.run([sys.executable, "-m", "bsr_gym.cli", "list"], capture_output=True, text=True,

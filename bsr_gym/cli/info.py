@@ -49,7 +49,24 @@ def _list(args: argparse.Namespace) -> int:
     print("each twin also at -v1: its commands follow the actions through a 50 ms lag (command_tau=0.05) by default")
     _characters()
     _shipped()
+    _registries()
     return 0
+
+
+def _registries() -> None:
+    """The other registries, one line each: what an env's keywords and --optimizer may name."""
+    from bsr_gym import optimizers
+    from bsr_gym.envs import articulated, mr_jello, policy_search
+    from bsr_gym.tasks import TASKS
+
+    print()
+    print("tasks: " + ", ".join(f"{name} ({entry.figure.replace('_', '-')})" for name, entry in TASKS.items())
+          + "; any env takes task=NAME of its figure's kind")
+    print("controllers (rods, robots): " + ", ".join(articulated.CONTROLLERS) + "; controller=NAME")
+    print(f"engines: rods and robots {', '.join(articulated.ENGINES)}; lattices {', '.join(mr_jello.ENGINES)}; backend=NAME")
+    print("policies (BSR/<Env>Policy-v0, -v1: a neural policy's weights per step): " + ", ".join(policy_search.POLICIES))
+    print("optimizers: " + ", ".join(optimizers.available()) + f"; plug-ins add theirs through the entry-point group "
+          f"{optimizers.ENTRY_POINT_GROUP!r} (docs/optimizers.md)")
 
 
 def _characters() -> None:

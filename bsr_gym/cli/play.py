@@ -116,7 +116,7 @@ def _replay_agent(args: argparse.Namespace, folder: Path) -> int:
     if problem:
         return usage_error(problem)
     from bsr_gym.metrics import MotionReport
-    from bsr_gym.optimizers.twin_episodes import policy_episode
+    from bsr_gym.optimizers.agents.twin_episodes import policy_episode
 
     episode = policy_episode(folder, render=video is not None)
     print(f"{args.source} ({episode.optimizer}'s final policy, acting deterministically) on {episode.env_id}: "

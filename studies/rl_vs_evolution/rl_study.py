@@ -21,7 +21,7 @@ CPU seconds of the run (history's ``cpu``): on a shared machine the wall clock o
 counts every other job's work. Killed, it resumes exactly from its last checkpoint on the next
 start: a search from its pickled state, PPO on the BSR vector by replaying its history into a new
 agent (docs/runs.md), an agent on a twin from its saved agent, replay buffer, normalization
-statistics and random states (optimizers/per_step.py).
+statistics and random states (optimizers/agents/per_step.py).
 
 A run's floats depend on the BLAS kernels too: numpy's OpenBLAS picks them by CPU unless
 ``OPENBLAS_CORETYPE`` names them, kernels round dot products differently in the last bits, and a
@@ -65,7 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bsr_gym.optimizers.agent_presets import sb3_keywords
+from bsr_gym.optimizers.agents.agent_presets import sb3_keywords
 from rl_study_methods import ABLATIONS, ENVS, EXTEND, METHODS, SEEDS, STEPS, folder_of, method_of, record_of, run_order
 from rl_study_report import extended, report
 
@@ -98,7 +98,7 @@ def recorded(folder: Path, where: str, path: Path, job: dict) -> None:
     columns = {name: history[name][rows].tolist() for name in ("index", "best", "elapsed", "steps", "cpu")}
     record = dict(job, evaluations=len(history), replayable=replayable(folder, where), numerics=numerics(),
                   history=columns)
-    if where == "twin":  # an agent's policy acting deterministically at each checkpoint (optimizers/per_step.py)
+    if where == "twin":  # an agent's policy acting deterministically at each checkpoint (optimizers/agents/per_step.py)
         record["policy"] = run_folder.evaluations()
     else:  # the motion itself, so the study's results can be watched and re-measured without its folders
         config = run_folder.config
@@ -172,7 +172,7 @@ def replayable(folder: Path, where: str) -> float:
     """A search's best controller (its best fitness, exactly), or a per-step agent's final policy
     acting deterministically for one episode (its best episode was a sample)."""
     from bsr_gym.optimizers import load_history
-    from bsr_gym.optimizers.twin_episodes import policy_return
+    from bsr_gym.optimizers.agents.twin_episodes import policy_return
 
     return policy_return(folder) if where == "twin" else float(load_history(folder)["best"][-1])
 

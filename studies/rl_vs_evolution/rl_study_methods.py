@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bsr_gym.optimizers.agent_presets import ZOO_PPO, ZOO_SAC
+from bsr_gym.optimizers.agents.agent_presets import ZOO_PPO, ZOO_SAC
 
 ENVS = ("BSR/RexWalk-v0", "BSR/MrJelloJump-v0", "BSR/BobBiped-v0")
 STEPS = 2_000_000
 SEEDS = 3
 
-# the per-step agents' hyperparameters: rl-baselines3-zoo's (bsr_gym.optimizers.agent_presets)
+# the per-step agents' hyperparameters: rl-baselines3-zoo's (bsr_gym.optimizers.agents.agent_presets)
 # label -> (representation, optimizer family, optimizer, where it runs, hyperparameters)
 METHODS = {
     "BSR cmaes": ("BSR", "evolution", "cmaes", "one-step", {}),

@@ -80,7 +80,7 @@ def replayable(folder: Path, env_id: str, label: str) -> float:
     """What the run leaves you to replay: a search's best controller (its best fitness, exactly),
     or a per-step agent's final policy acting deterministically (its best episode was a sample)."""
     from bsr_gym.optimizers import load_history
-    from bsr_gym.optimizers.twin_episodes import policy_return
+    from bsr_gym.optimizers.agents.twin_episodes import policy_return
 
     _, per_step = METHODS[label]
     return policy_return(folder) if per_step else float(load_history(folder)["best"][-1])

@@ -47,7 +47,7 @@ def train(arm: str, seed: int, steps: int, out: Path) -> Path:
     """One arm's run on one core: new, resumed after a kill, or left as it is when finished."""
     from bsr_gym import optimizers
 
-    from bsr_gym.optimizers.agent_presets import zoo_hyperparameters
+    from bsr_gym.optimizers.agents.agent_presets import zoo_hyperparameters
 
     folder, scenarios = out / f"{arm}-{seed}", arms()[arm]
     if not optimizers.RunFolder(folder).finished:
@@ -64,7 +64,7 @@ def train(arm: str, seed: int, steps: int, out: Path) -> Path:
 def row(folder: Path) -> str:
     """One run's line of the report: its final policy on the held-out sets, or that it is not finished."""
     from bsr_gym import optimizers
-    from bsr_gym.optimizers.twin_episodes import policy_return
+    from bsr_gym.optimizers.agents.twin_episodes import policy_return
     from bsr_gym.robustness import agent_robustness_report
 
     if not optimizers.RunFolder(folder).finished:

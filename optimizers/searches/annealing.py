@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from bsr_gym.optimizers.base import register
-from bsr_gym.optimizers.hill_climbing import StochasticHillClimbing
+from bsr_gym.optimizers.searches.hill_climbing import StochasticHillClimbing
 
 
 @register

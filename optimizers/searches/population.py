@@ -7,7 +7,7 @@ from collections import deque
 import numpy as np
 
 from bsr_gym.optimizers.base import Optimizer, register
-from bsr_gym.optimizers.mutation import Mutator
+from bsr_gym.optimizers.searches.mutation import Mutator
 
 
 @register

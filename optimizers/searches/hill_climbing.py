@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from bsr_gym.optimizers.base import Optimizer, register
-from bsr_gym.optimizers.mutation import Mutator
+from bsr_gym.optimizers.searches.mutation import Mutator
 
 
 @register

@@ -23,7 +23,7 @@ import numpy as np
 
 from bsr_gym.optimizers import saved_state
 from bsr_gym.optimizers.run_folder import write_atomic, write_via
-from bsr_gym.optimizers.sb3 import sb3_agents
+from bsr_gym.optimizers.agents.sb3 import sb3_agents
 
 # per-step settings that are the driver's, not the agent's (learn_per_step's own keywords)
 DRIVER_SETTINGS = ("n_envs", "normalize", "vec_env")

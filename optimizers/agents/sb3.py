@@ -112,7 +112,7 @@ class SB3Agent(Optimizer):
 
     algorithm: ClassVar[str] = ""
     defaults: ClassVar[dict[str, Any]] = {}  # on the one-step env
-    # on a per-step twin (:mod:`bsr_gym.optimizers.per_step`): 48 Hz locomotion on CPU
+    # on a per-step twin (:mod:`bsr_gym.optimizers.agents.per_step`): 48 Hz locomotion on CPU
     per_step_defaults: ClassVar[dict[str, Any]] = {}
     supports_checkpoint = False  # the learner is a live thread mid-rollout: its state is not data, but
     resumes_by_replay = True  # the same seed told the same rewards learns the same, so a resume replays them

@@ -1,4 +1,4 @@
-"""A twin's episodes as the per-step driver (optimizers/per_step.py) sees them: logged step by step,
+"""A twin's episodes as the per-step driver (optimizers/agents/per_step.py) sees them: logged step by step,
 replayed on a new twin (exact resume), and played by a policy deterministically (its evaluations)."""
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from bsr_gym.optimizers.agent_files import agent_settings, frozen_normalizer, load_weights, make_agent
+from bsr_gym.optimizers.agents.agent_files import agent_settings, frozen_normalizer, load_weights, make_agent
 from bsr_gym.optimizers.run_folder import RunFolder
-from bsr_gym.optimizers.sb3 import one_torch_thread, sb3_agents
+from bsr_gym.optimizers.agents.sb3 import one_torch_thread, sb3_agents
 
 
 class EpisodeLog(gym.Wrapper):
@@ -156,7 +156,7 @@ def policy_episode(folder: str | os.PathLike, render: bool = False, scenario=Non
 def final_policy(folder: RunFolder, twin: gym.Env):
     """A per-step run's final policy: the agent made anew as the run made it (on ``twin``'s spaces),
     with the weights of ``policy.zip``, and its observation normalization (``vecnormalize.npz``,
-    frozen) or None. Nothing of the folder is unpickled (optimizers/agent_files.py)."""
+    frozen) or None. Nothing of the folder is unpickled (optimizers/agents/agent_files.py)."""
     import stable_baselines3
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
     from stable_baselines3.common.vec_env import DummyVecEnv

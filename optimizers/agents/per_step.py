@@ -12,7 +12,7 @@ Determinism: SB3's seed seeds torch, numpy and the envs, and torch runs on one t
 learning (multi-threaded CPU kernels may sum in a different order), so a seed gives the same run.
 Per-step agents do not use worker processes.
 
-Each twin is wrapped in :class:`~bsr_gym.optimizers.twin_episodes.EpisodeLog` (optimizers/twin_episodes.py),
+Each twin is wrapped in :class:`~bsr_gym.optimizers.agents.twin_episodes.EpisodeLog` (optimizers/agents/twin_episodes.py),
 which logs its episodes and replays the one in flight on resume.
 
 Evaluations: every ``checkpoint_every`` finished episodes, and at the end, the policy of the
@@ -28,7 +28,7 @@ agents, ``replay_buffer.npz``) and observation statistics (``normalize=True``: S
 ``checkpoint.npz`` naming them, with the history, the agent's state beside its weights (step
 counts, last observation), the random states (torch, numpy, python, the action space's) and, per
 env, how its episode in flight began (its generator's state, the reset's arguments) and its
-actions since. Every file is data, never a pickle (optimizers/agent_files.py). A kill at any
+actions since. Every file is data, never a pickle (optimizers/agents/agent_files.py). A kill at any
 moment leaves a consistent checkpoint. ``resume=True`` makes the agent anew from the run's
 configuration, loads the weights and the state into it, replays the episodes in flight on new
 twins (the physics is deterministic) and learns on: a killed and resumed run is the run that was
@@ -45,11 +45,12 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from bsr_gym.optimizers import agent_files, saved_state
+from bsr_gym.optimizers import saved_state
+from bsr_gym.optimizers.agents import agent_files
 from bsr_gym.optimizers.result import Result
 from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder, check_same_run
-from bsr_gym.optimizers.sb3 import one_torch_thread, sb3_agents, silent_logger
-from bsr_gym.optimizers.twin_episodes import deterministic_return, logged_twin
+from bsr_gym.optimizers.agents.sb3 import one_torch_thread, sb3_agents, silent_logger
+from bsr_gym.optimizers.agents.twin_episodes import deterministic_return, logged_twin
 
 CHECKPOINT_FILES = ("agent.zip", "replay_buffer.npz", "vecnormalize.npz")  # each named by the episode count
 VEC_ENVS = ("dummy", "subproc")  # SB3's DummyVecEnv (the twins in this process) or SubprocVecEnv (one process each)
