@@ -123,10 +123,9 @@ def motion_report(env_id: str, x: np.ndarray, env_kwargs: dict | None = None, ba
     _, fitness, _, _, info = env.step(np.asarray(x, float))
     metrics = measured(info, figure, env.unwrapped.last_trajectory if figure else None)
     report = MotionReport(env_id, float(fitness), metrics)
-    BAR_SETS.lookup(bars)
+    bar_set = BAR_SETS.lookup(bars)
     # the task played, as overridden; a neural policy's motion (a policy-search env) has no bars here
-    chosen = [] if getattr(env.unwrapped, "policy_kind", None) else list(
-        getattr(task_entry(env.unwrapped.task.name), BAR_SETS[bars]))
+    chosen = [] if getattr(env.unwrapped, "policy_kind", None) else list(getattr(task_entry(env.unwrapped.task.name), bar_set))
     if any(bar.metric == "held_out_survival" for bar in chosen):
         from bsr_gym.robustness import robustness_report
 

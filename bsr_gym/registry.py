@@ -30,7 +30,7 @@ class Registry(dict):
         if value is _MISSING:
             return lambda decorated: self.register(name, decorated)
         if name in self and self[name] is not value:
-            raise ValueError(f"a {self.kind} named {name!r} is already registered")
+            raise ValueError(f"{self.kind} {name!r} is already registered: a registry never changes what a name means")
         self[name] = value
         return value
 

@@ -14,7 +14,7 @@ def test_register_adds_once_and_refuses_a_taken_name():
         return 3
 
     assert colors.lookup("blue") is blue and list(colors) == ["red", "green", "blue"]
-    with pytest.raises(ValueError, match="a color named 'red' is already registered"):
+    with pytest.raises(ValueError, match="color 'red' is already registered"):
         colors.register("red", 5)
     assert colors["red"] == 1
 
