@@ -106,13 +106,10 @@ class PerStepEnv(gym.Env):
     def step(self, action):
         if self.motion is None or self.motion.ended:
             raise RuntimeError(f"{self._name()}: the episode has ended (or never began); call reset() first")
-        space = self.action_space
-        target = self._command(validate_vector(action, space.shape[0], self._name(), space.low, space.high))
-        lag = self._lag
+        target = self._target(action)
         for _ in range(self.frame_skip):
-            if lag is not None:  # a new array each step: the motion keeps the one it was given
-                self._commanded = self._commanded + lag * (target - self._commanded)
-            if self._advance(target if lag is None else self._commanded):
+            self._commanded = self._followed(target, self._commanded)
+            if self._advance(self._commanded):
                 break
         motion, info = self.motion, {}
         if self._samples() > self._scored_samples or motion.ended:  # the fitness changes only with new samples
@@ -129,15 +126,23 @@ class PerStepEnv(gym.Env):
     def physics_commands(self, actions: Sequence[np.ndarray]) -> np.ndarray:
         """The command of every physics step an episode of ``actions`` gives: each action held for
         ``frame_skip`` steps, through the command lag if the twin has one. (steps, A), in radians (metres)."""
-        space, lag = self.action_space, self._lag
         commanded, commands = np.array(self._start_command(), float), []
         for action in actions:
-            target = self._command(validate_vector(action, space.shape[0], self._name(), space.low, space.high))
+            target = self._target(action)
             for _ in range(self.frame_skip):
-                if lag is not None:
-                    commanded = commanded + lag * (target - commanded)
-                commands.append(target if lag is None else commanded)
-        return np.array(commands, float).reshape(-1, space.shape[0])
+                commanded = self._followed(target, commanded)
+                commands.append(commanded)
+        return np.array(commands, float).reshape(-1, self.action_space.shape[0])
+
+    def _target(self, action) -> np.ndarray:
+        """An action, checked, as the command it asks for (radians or metres)."""
+        space = self.action_space
+        return self._command(validate_vector(action, space.shape[0], self._name(), space.low, space.high))
+
+    def _followed(self, target: np.ndarray, commanded: np.ndarray) -> np.ndarray:
+        """The command of the next physics step: the target itself, or, through the lag, ``commanded``
+        moved 1 - exp(-dt / tau) of the way to it (a new array: the motion keeps the one it was given)."""
+        return target if self._lag is None else commanded + self._lag * (target - commanded)
 
     def one_step_fitness(self, actions: Sequence[np.ndarray]) -> tuple[float, dict]:
         """The one-step env's (fitness, terms) of the motion an episode of ``actions`` makes from the
