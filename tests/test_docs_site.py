@@ -40,5 +40,9 @@ def test_the_env_reference_has_a_page_per_env_with_its_versions_spaces_and_histo
     rex = (source / "reference" / "RexWalkControl.md").read_text()
     assert "`BSR/RexWalkControl-v0`, `BSR/RexWalkControl-v1`" in rex and "Box(-1.0, 1.0, (20,), float32)" in rex
     assert "### Version History" in rex and "command_tau" in rex
+    bob = (source / "reference" / "BobBiped.md").read_text()  # his keywords by group, as his id makes them
+    assert "| `ControllerOptions` | `controller='sensor'`, `n_rules=None`, `t_per=None` |" in bob
+    assert "`EpisodeOptions`" in bob and "`OutputOptions`" in bob
     jump = (source / "reference" / "MrJelloJump.md").read_text()
     assert "lowest mass clears the ground by half a side length" in jump and "`jello-jump`" in jump
+    assert "ControllerOptions" not in jump  # a mass-spring env's keywords are not grouped

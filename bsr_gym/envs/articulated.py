@@ -12,7 +12,9 @@ from bsr_gym.characters import ArticulatedSpec, UrdfSpec, load_character
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
 from bsr_gym.engines import HAS_PYBULLET, MissingEngine, default_backend, require_pybullet, say_fallback
-from bsr_gym.envs.base import BSREnv, episode_steps, padded
+from bsr_gym.envs.base import BSREnv, padded
+from bsr_gym.envs.options import (ArticulatedOptions, ControllerOptions, EngineOptions, EpisodeOptions, OutputOptions,
+                                  ScoringOptions)
 from bsr_gym.registry import Registry
 from bsr_gym.scenarios import Ground, Scenario
 from bsr_gym.render import Camera, steps_per_frame
@@ -133,6 +135,13 @@ class ArticulatedEnv(BSREnv, EzPickle):
     motion at 30 fps): PyBullet's CPU renderer, headless, a camera following the root rod.
 
     ## Arguments
+    Every keyword but ``character`` and ``task`` belongs to one typed group of
+    :mod:`bsr_gym.envs.options`, which checks it and which the env keeps as ``env.options``:
+    ``ControllerOptions`` (``controller``, ``n_rules``, ``t_per``), ``EpisodeOptions`` (``n_steps``,
+    ``horizon``, ``prelude``, ``scenarios``), ``ScoringOptions`` (``task_options``, ``aggregate``),
+    ``EngineOptions`` (``backend``, ``threads``, ``physics``) and ``OutputOptions`` (``render_mode``,
+    ``gui``, ``record_senses``, ``record_poses``); ``gym.make(id, **group.keywords())`` passes a group.
+
     ``character``: a shipped figure ("cujo", "rex", "bob", "unitree_a1", "laikago", "mini_cheetah"), the
     path of a character file, its parsed JSON or a spec (docs/characters.md): rods with two-angle
     joints, or a URDF robot whose revolute joints become the controller's angles (position motors);
@@ -158,31 +167,35 @@ class ArticulatedEnv(BSREnv, EzPickle):
         self,
         character: str = "rex",
         task: str = "walk",
-        controller: str = "time",
-        n_rules: int | None = None,
-        t_per: float | None = None,
-        n_steps: int | None = None,
+        controller: str = ControllerOptions.controller,
+        n_rules: int | None = ControllerOptions.n_rules,
+        t_per: float | None = ControllerOptions.t_per,
+        n_steps: int | None = EpisodeOptions.n_steps,
         physics: PhysicsConfig = PhysicsConfig(),
-        prelude: Sequence[Any] = (),
-        render_mode: str | None = None,
-        gui: bool = False,
-        record_senses: bool = False,
-        record_poses: int = 0,
-        task_options: dict[str, Any] | None = None,
-        horizon: float | None = None,
-        scenarios: Sequence[Scenario | dict] | None = None,
-        aggregate: str | float = "mean",
-        backend: str | None = None,
-        threads: int = 1,
+        prelude: Sequence[Any] = EpisodeOptions.prelude,
+        render_mode: str | None = OutputOptions.render_mode,
+        gui: bool = OutputOptions.gui,
+        record_senses: bool = OutputOptions.record_senses,
+        record_poses: int = OutputOptions.record_poses,
+        task_options: dict[str, Any] | None = ScoringOptions.task_options,
+        horizon: float | None = EpisodeOptions.horizon,
+        scenarios: Sequence[Scenario | dict] | None = EpisodeOptions.scenarios,
+        aggregate: str | float = ScoringOptions.aggregate,
+        backend: str | None = EngineOptions.backend,
+        threads: int = EngineOptions.threads,
     ) -> None:
         # pickled and copied as Gymnasium's envs are: rebuilt from these arguments, a PyBullet client of its own
         EzPickle.__init__(self, character, task, controller, n_rules, t_per, n_steps, physics, prelude, render_mode, gui,
                           record_senses, record_poses, task_options, horizon, scenarios, aggregate, backend, threads)
-        defaulted, backend = backend is None, default_backend("articulated") if backend is None else backend
+        # the keywords in their groups, each checked as it is made (bsr_gym.envs.options)
+        self.options = options = ArticulatedOptions.of(
+            controller=controller, n_rules=n_rules, t_per=t_per, n_steps=n_steps, horizon=horizon, prelude=prelude,
+            scenarios=scenarios, task_options=task_options, aggregate=aggregate, backend=backend, threads=threads,
+            physics=physics, render_mode=render_mode, gui=gui, record_senses=record_senses, record_poses=record_poses)
+        engine, episode, output, controller = options.engine, options.episode, options.output, options.controller.controller
+        defaulted, backend = engine.backend is None, default_backend("articulated") if engine.backend is None else engine.backend
         ENGINES.lookup(backend)
-        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-            raise ValueError(f"threads must be a positive integer (MuJoCo's rollout threads), got {threads!r}")
-        self.backend, self.threads, self._rollouts = backend, int(threads), None
+        self.backend, self.threads, self._rollouts = backend, engine.threads, None
         CONTROLLERS.lookup(controller)
         self.character = load_character(character, kinds=tuple(BODIES))
         kind = type(self.character)
@@ -193,26 +206,27 @@ class ArticulatedEnv(BSREnv, EzPickle):
         if backend == "pybullet":  # its world is built at first use: say now what it needs
             require_pybullet("a PyBullet world")
         self._world_class, self._bodies = ENGINES[backend][1]()
-        self.n_steps = episode_steps(n_steps, horizon, physics.time_step, PAPER_STEPS)
-        super().__init__(CONTROLLERS[controller](self.character, n_rules, t_per, physics.time_step), render_mode,
-                         scenarios, aggregate)
+        self.n_steps = episode.steps(physics.time_step, PAPER_STEPS)
+        genome = CONTROLLERS[controller](self.character, options.controller.n_rules, options.controller.t_per,
+                                         physics.time_step)
+        super().__init__(genome, output.render_mode, episode.scenarios, options.scoring.aggregate)
         self.env_name = f"{self.character.name}[{task}, {controller}]"
-        self.task = make_task(task, task_options)  # an unknown task: a ValueError naming the valid ones
+        self.task = make_task(task, options.scoring.task_options)  # an unknown task: a ValueError naming the valid ones
         if self.task.needs_feet and not self.character.foot_indices:
             raise ValueError(f"task {task!r} counts footfalls and {self.character.name} has no feet; mark them in the "
                              "character file ('feet' of a rod or a URDF robot), or pass task_options={'step_bonus': 0.0}")
-        self.controller_kind, self.record_senses, self.record_poses = controller, bool(record_senses), int(record_poses)
-        self.physics, self._gui = physics, gui
+        self.controller_kind, self.record_senses, self.record_poses = controller, output.record_senses, output.record_poses
+        self.physics, self._gui = physics, output.gui
         self._stages: dict[Ground, _Stage] = {}
         self._painters: dict[Ground, _Stage] = {}  # PyBullet worlds that draw another engine's motions
         self._plays: list[tuple[_Stage, Any]] = []  # (stage, trajectory) of each play of the last evaluation
         self._start_state: FigureState | None = None  # the flat world is built when first used (bsr-gym list builds none)
-        for index, vector in enumerate(prelude):
+        for index, vector in enumerate(episode.prelude):
             trajectory = self.play(self.validate(vector), None, stop_on_fall=False)
             if trajectory.diverged:
                 raise ValueError(f"{self.env_name}: prelude controller {index} diverged")
             self._start_state = trajectory.final
-        if gui:  # a window opens when the env is made, as it was asked for (and an engine without one says so now)
+        if output.gui:  # a window opens when the env is made, as it was asked for (and an engine without one says so now)
             self._stage(Ground())
         if defaulted:
             say_fallback("articulated")

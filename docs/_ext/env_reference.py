@@ -38,6 +38,18 @@ def _bars(env) -> list[str]:
     return lines + [f"- robust (20 s, held-out pushes): {bar.says}" for bar in entry.robust_bars]
 
 
+def _keyword_groups(env) -> list[str]:
+    """An articulated env's keywords by typed group (``bsr_gym.envs.options``), as this id makes them."""
+    options = getattr(getattr(env.unwrapped, "motion_env", env.unwrapped), "options", None)
+    if options is None:
+        return []
+    lines = ["Keywords, by group (`bsr_gym.envs.options`), as this id makes them:", "", "| group | keywords |", "|---|---|"]
+    for group in options.GROUPS:
+        values = getattr(options, group)
+        lines.append(f"| `{type(values).__name__}` | " + ", ".join(f"`{k}={v!r}`" for k, v in values.keywords().items()) + " |")
+    return lines + [""]
+
+
 def page(name: str, ids: list[str]) -> str:
     """The Markdown of one env's reference page."""
     import gymnasium as gym
@@ -56,7 +68,7 @@ def page(name: str, ids: list[str]) -> str:
              "| | |", "|---|---|",
              f"| action space | `{env.action_space}` |",
              f"| observation space | `{env.observation_space}` |",
-             f"| made with | `{spec.kwargs}` |", ""]
+             f"| made with | `{spec.kwargs}` |", "", *_keyword_groups(env)]
     bars = _bars(env)
     if bars:
         lines += ["Success bars (`bsr_gym.metrics.bars_of`):", "", *bars, ""]
