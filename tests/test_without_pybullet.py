@@ -2,8 +2,8 @@
 (rod figures, a URDF robot of one's own) and numba (lattices); what needs PyBullet says so in one line.
 
 Builds a fresh virtual environment with this machine's Python 3.12 (pyenv's, or python3.12 on
-the PATH) and installs the package from this checkout with its own dependencies only (about a
-minute with pip's cache, a few without); skipped, saying why, where there is no Python 3.12.
+the PATH) and installs a wheel of this checkout with its own dependencies only (about 15 s with
+pip's cache, a few minutes without); skipped, saying why, where there is no Python 3.12.
 """
 import glob
 import os
@@ -69,11 +69,12 @@ SCRIPT = textwrap.dedent("""
 @pytest.mark.skipif(PYTHON_3_12 is None, reason="no Python 3.12 on this machine (pyenv or python3.12 on the PATH)")
 def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     venv = tmp_path / "venv"
-    subprocess.run([PYTHON_3_12, "-m", "venv", str(venv)], check=True)
+    # no pip of its own (ensurepip took 4 s): this interpreter's pip installs into it
+    subprocess.run([PYTHON_3_12, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
     # --no-compile: byte-compiling every installed module (scipy, numba, ...) was half the install's time
-    install = subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--no-compile", "--disable-pip-version-check",
-                              str(ROOT)], capture_output=True, text=True)
+    install = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-compile",
+                              "--disable-pip-version-check", str(_wheel(tmp_path))], capture_output=True, text=True)
     assert install.returncode == 0, install.stderr[-3000:]
     assert subprocess.run([str(python), "-c", "import pybullet"], capture_output=True).returncode != 0
     # the first run byte-compiles what it imports into the new venv (pip did not), the next ones read it
@@ -105,6 +106,18 @@ def test_python_3_12_installs_and_runs_without_pybullet(tmp_path):
     replay = subprocess.run([str(cli), "replay", "a1-walk", "--pretrained", "--no-video"],
                             capture_output=True, text=True, cwd=tmp_path, env=env)
     assert replay.returncode == 2 and replay.stderr.count("\n") == 1 and "needs PyBullet" in replay.stderr, replay.stderr
+
+
+def _wheel(folder: Path) -> Path:
+    """This checkout as a wheel, as a user installs a release; built from a copy, since a build
+    writes build/ and an .egg-info beside the sources it reads."""
+    source = folder / "source"
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__",
+                                                                 ".pytest_cache", "_build", "runs"))
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--disable-pip-version-check",
+                            "-w", str(folder / "dist"), str(source)], capture_output=True, text=True)
+    assert built.returncode == 0, built.stderr[-3000:]
+    return next((folder / "dist").glob("bsr_gym-*.whl"))
 
 
 def _own_robot(folder: Path) -> None:
