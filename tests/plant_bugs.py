@@ -228,6 +228,16 @@ MUTANTS = (
            "first = int(round(push.time / dt)) + 1", ("tests/test_engine_constants.py",), "push"),
     Mutant("world-never-released", "bsr_gym/sim/world.py", "self._release = weakref.finalize(self, _disconnect, self.client)",
            "self._release = lambda client=self.client: _disconnect(client)", ("tests/test_env_contract.py",), "dropped"),
+    Mutant("bench-score-against-the-mean", "bsr_gym/suites/report.py", "zero = float(np.median(floor)) if len(floor) else math.nan",
+           "zero = float(np.mean(floor)) if len(floor) else math.nan", ("tests/test_bench_suites.py",), "normalized"),
+    Mutant("bench-best-at-past-the-budget", "bsr_gym/suites/records.py", "            if evaluation > budget:",
+           "            if evaluation > budget + 1:", ("tests/test_bench_suites.py",), "curve"),
+    Mutant("bench-runtime-of-the-last-point", "bsr_gym/suites/records.py",
+           "return next((float(e) for e, value in self.points if value >= target), math.inf)",
+           "return next((float(e) for e, value in reversed(self.points) if value >= target), math.inf)",
+           ("tests/test_bench_suites.py",), "curve or runtimes"),
+    Mutant("bench-finished-cell-run-again", "bsr_gym/suites/run.py", "    if folder.is_dir() and run.finished:",
+           "    if False:", ("tests/test_bench_suites.py",), "killed"),
 )
 
 

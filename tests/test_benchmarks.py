@@ -20,6 +20,7 @@ SMOKE = {
     "bench_articulated": ["--evaluations", "1"],
     "bench_backends": ["--seconds", "0.2", "--rounds", "1", "--envs", "BSR/MrJelloJump-v0"],
     "bench_biped": ["--evaluations", "1"],
+    "bench_bsr_bench": ["--fraction", "0.002"],
     "bench_mr_jello": ["--evaluations", "1"],
     "bench_mujoco": ["--repeat", "1", "--only", "rex-walk"],
     "bench_per_step": ["--episodes", "1"],
@@ -36,6 +37,7 @@ SMOKE = {
     "mujoco_agreement": ["--random", "2", "--searched", "2", "--search", "20", "--only", "rex-walk"],
     "mujoco_lattice": [],
     "probe_pybullet_contact": [],
+    "suite_targets": ["quick"],
     "twin_versions": ["--steps", "64", "--rollout", "32"],
 }
 RAY = {"bench_workers", "cluster_scaling"}  # local Ray clusters, one at a time with the other Ray tests

@@ -1,6 +1,6 @@
-"""The ``bsr-gym`` command: list, train, replay, plot, compose, studio, seed, robustness, bench.
+"""The ``bsr-gym`` command: list, train, replay, plot, compose, studio, seed, robustness, bench, bench-opt.
 
-Each command is a function of one module here (``info``, ``train``, ``play``); this module builds
+Each command is a function of one module here (``info``, ``train``, ``play``, ``compare``); this module builds
 the parser. Unknown envs, optimizers or options print the valid ones and exit with status 2.
 """
 from __future__ import annotations
@@ -12,6 +12,7 @@ import warnings
 
 from bsr_gym.cli.common import DEFAULT_BUDGET, DEFAULT_OPTIMIZER, usage_error
 from bsr_gym.engines import MissingEngine
+from bsr_gym.cli import compare
 from bsr_gym.cli.info import _bench, _list
 from bsr_gym.cli.play import _compose, _plot, _replay, _robustness, _studio
 from bsr_gym.cli.train import _seed, _train
@@ -128,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
                        help="gym.make keyword, e.g. backend=numba")
     bench.set_defaults(run=_bench)
+    compare.add_parser(commands)
     return parser
 
 

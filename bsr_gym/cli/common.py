@@ -37,7 +37,7 @@ class Progress:
         self.total, self.initial, self.unit, self.desc, self.every = total, initial, unit, desc, every
         self.quiet, self.started, self.shown_at, self.bar, self.n = quiet, time.perf_counter(), None, None, initial
 
-    def update(self, n: int, best: float) -> None:
+    def update(self, n: int, best: float | None) -> None:
         self.n = n
         if self.quiet:
             return
@@ -45,15 +45,16 @@ class Progress:
             now = time.perf_counter()
             if self.shown_at is None or now - self.shown_at >= self.every or n >= self.total:
                 self.shown_at = now
-                print(f"{self.desc}: {n}/{self.total} {self.unit}s, best {best:.4f}, {now - self.started:.1f} s",
-                      file=sys.stderr, flush=True)
+                shown = "" if best is None else f", best {best:.4f}"
+                print(f"{self.desc}: {n}/{self.total} {self.unit}s{shown}, {now - self.started:.1f} s", file=sys.stderr, flush=True)
             return
         if self.bar is None:
             from tqdm import tqdm
 
             self.bar = tqdm(total=self.total, initial=self.initial, dynamic_ncols=True, unit=self.unit, desc=self.desc)
             self.bar.start_t -= time.perf_counter() - self.started  # its rate and times count the start-up too
-        self.bar.set_postfix(best=f"{best:.4f}", refresh=False)  # one refresh an update, by update()
+        if best is not None:
+            self.bar.set_postfix(best=f"{best:.4f}", refresh=False)  # one refresh an update, by update()
         self.bar.update(n - self.bar.n)
 
     def close(self) -> None:

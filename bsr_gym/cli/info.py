@@ -67,6 +67,9 @@ def _registries() -> None:
     print("policies (BSR/<Env>Policy-v0, -v1: a neural policy's weights per step): " + ", ".join(policy_search.POLICIES))
     print("optimizers: " + ", ".join(optimizers.available()) + f"; plug-ins add theirs through the entry-point group "
           f"{optimizers.ENTRY_POINT_GROUP!r} (docs/optimizers.md)")
+    from bsr_gym.suites import shipped
+
+    print("benchmark suites: " + ", ".join(shipped()) + "; bsr-gym bench-opt --suite NAME (docs/benchmark.md)")
 
 
 def _characters() -> None:

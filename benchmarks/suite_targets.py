@@ -1,0 +1,70 @@
+"""The fixed-target levels of a bsr-bench suite: ten fitnesses per task, evenly spaced from random
+search's level to the best recorded, printed as the ``targets = [...]`` line of each task.
+
+    python benchmarks/suite_targets.py quick                  # from the suite's shipped references
+    python benchmarks/suite_targets.py standard --random 200  # no references yet: random search's best
+                                                              # of 200 and the best shipped controller
+
+With references, random search's level is its median best at the full budget and the best
+recorded is the highest final best of any reference's run; without, random search's best of
+``--random`` evaluations (seed 0) and the best fitness a shipped controller records on the env
+with the task's keywords (a lattice's compiled engine counted as PyBullet, whose motions it plays).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+from bsr_gym import optimizers, pretrained
+from bsr_gym.suites import load_suite, references
+
+
+def levels(low: float, high: float, n: int = 10) -> list[float]:
+    """``n`` levels from ``low`` to ``high``, 4 significant digits, strictly increasing."""
+    if not high > low:
+        raise ValueError(f"the best recorded ({high}) is not above random search's level ({low})")
+    out = []
+    for value in np.linspace(low, high, n):
+        rounded = float(f"{value:.4g}")
+        if not out or rounded > out[-1]:
+            out.append(rounded)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("suite")
+    parser.add_argument("--random", type=int, default=200, help="random evaluations per task, without references")
+    args = parser.parse_args(argv)
+    if args.random < 1:
+        print("suite_targets: --random must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        suite = load_suite(args.suite)
+    except ValueError as error:
+        print(f"suite_targets: {error}", file=sys.stderr)
+        return 2
+    refs = references(suite.label)
+    for task in suite.tasks:
+        if refs:
+            random = refs["random"].curves[task.name]
+            low = float(np.median([curve.best_at(task.budget) for curve in random.values()]))
+            high = max(curve.best_at(task.budget) for record in refs.values() for curve in record.curves[task.name].values())
+        else:
+            low = optimizers.optimize(task.env, "random", budget=args.random, seed=0, workers=1,
+                                      env_kwargs=task.env_kwargs).best_fitness
+            def made(kwargs: dict) -> dict:  # the compiled lattice engine plays PyBullet's motions (to 3e-8 m)
+                return {k: v for k, v in kwargs.items() if (k, v) != ("backend", "numba")}
+
+            shipped = [c.fitness for c in map(pretrained.load, pretrained.names())
+                       if c.env_id == task.env and made(c.env_kwargs) == made(task.env_kwargs)]
+            high = max(shipped, default=-math.inf)
+        print(f"{task.name}: targets = {levels(low, high)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""Best-so-far curves: what a benchmark keeps of a run, read from its run folder or from a record.
+
+A curve is the steps of a run's best fitness: ``(evaluation, best)`` each time the best improved
+(evaluations counted from 1), and the number of evaluations the run made. The best at any budget
+and the evaluations a run took to reach a target both follow from it. A record (a JSON file,
+``format = "bsr-bench-record/v1"``) holds an optimizer's curves over a suite, per task and seed,
+with the machine and the command that made them; the package ships the built-in optimizers'
+records as the references a new optimizer is compared against.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RECORD_FORMAT = "bsr-bench-record/v1"
+REFERENCES = Path(__file__).parent / "references"
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A run's best fitness after each improvement: ``points`` of (evaluation, best), and the
+    evaluations it made in all."""
+
+    points: tuple[tuple[int, float], ...]
+    evaluations: int
+
+    @classmethod
+    def of_history(cls, history: np.ndarray) -> Curve:
+        """From a run folder's history (its ``best`` column, one row per evaluation)."""
+        points, best = [], -math.inf
+        for k, value in enumerate(np.asarray(history["best"], float), start=1):
+            if value > best:
+                points.append((k, float(value)))
+                best = value
+        return cls(tuple(points), len(history))
+
+    def best_at(self, budget: int) -> float:
+        """The best fitness within the first ``budget`` evaluations (-inf before the first)."""
+        best = -math.inf
+        for evaluation, value in self.points:
+            if evaluation > budget:
+                break
+            best = value
+        return best
+
+    def runtime(self, target: float) -> float:
+        """The evaluations it took to reach ``target`` (inf if it never did)."""
+        return next((float(e) for e, value in self.points if value >= target), math.inf)
+
+    def as_json(self) -> dict:
+        return {"evaluations": self.evaluations, "points": [[e, v] for e, v in self.points]}
+
+    @classmethod
+    def from_json(cls, data: Any, where: str) -> Curve:
+        try:
+            points = tuple((int(e), float(v)) for e, v in data["points"])
+            evaluations = int(data["evaluations"])
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"{where}: a curve is {{evaluations, points: [[evaluation, best], ...]}} ({error})") from None
+        if any(not math.isfinite(v) for _, v in points) or any(b[0] <= a[0] or b[1] <= a[1] for a, b in zip(points, points[1:])):
+            raise ValueError(f"{where}: a curve's points must be finite and increase in evaluation and in best")
+        return cls(points, evaluations)
+
+
+@dataclass(frozen=True)
+class Record:
+    """An optimizer's curves over a suite: ``curves[task][seed]``."""
+
+    suite: str
+    optimizer: str
+    curves: dict[str, dict[int, Curve]]
+    made: dict[str, Any]
+
+    def as_json(self) -> str:
+        return json.dumps({"format": RECORD_FORMAT, "suite": self.suite, "optimizer": self.optimizer, "made": self.made,
+                           "curves": {task: {str(seed): curve.as_json() for seed, curve in sorted(seeds.items())}
+                                      for task, seeds in sorted(self.curves.items())}}, indent=1) + "\n"
+
+
+def load_record(path: str | Path) -> Record:
+    """A record file (JSON only: it runs nothing); a ValueError names what is wrong with it."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path}: not a readable bsr-bench record ({error})") from None
+    if not isinstance(data, dict) or data.get("format") != RECORD_FORMAT:
+        raise ValueError(f"{path}: format must be {RECORD_FORMAT!r}")
+    try:
+        curves = {str(task): {int(seed): Curve.from_json(curve, f"{path}: {task} seed {seed}") for seed, curve in seeds.items()}
+                  for task, seeds in data["curves"].items()}
+        return Record(str(data["suite"]), str(data["optimizer"]), curves, dict(data.get("made", {})))
+    except (KeyError, AttributeError, TypeError) as error:
+        raise ValueError(f"{path}: a record has suite, optimizer and curves {{task: {{seed: curve}}}} ({error})") from None
+
+
+def references(suite_label: str) -> dict[str, Record]:
+    """The shipped records of a suite (``name@version``), by optimizer."""
+    folder = REFERENCES / suite_label.replace("@", "-v")
+    return {record.optimizer: record for record in map(load_record, sorted(folder.glob("*.json")))}

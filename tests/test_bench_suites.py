@@ -1,0 +1,217 @@
+"""bsr-bench: suite files checked field by field, curves and the report's numbers on hand-made
+runs, a shipped reference cell rerun to its record, and a benchmark killed mid-run that ends with
+the report of one left alone."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bsr_gym import cli
+from bsr_gym.optimizers.run_folder import HISTORY_DTYPE
+from bsr_gym.suites import Curve, Record, load_record, load_suite, references, shipped
+from bsr_gym.suites.report import budgets, ecdf, leaderboard, normalized_scores, runtimes, write_report
+from bsr_gym.suites.run import Cell, run_cell
+from bsr_gym.suites.suite import parse_suite, tomllib
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = """format = "bsr-bench/v1"
+name = "tiny"
+version = 1
+seeds = [0, 1]
+
+[[tasks]]
+name = "jump"
+env = "BSR/MrJelloJump-v0"
+env_kwargs = { backend = "numba", n_steps = 300 }
+budget = 240
+targets = [0.005, 0.01, 0.02]
+"""
+# slow enough to be killed inside a cell: 600 evaluations of 670 steps, a checkpoint every 100
+KILLED = TINY.replace("budget = 240", "budget = 600").replace(", n_steps = 300", "")
+
+
+def _history(best: list[float]) -> np.ndarray:
+    rows = np.zeros(len(best), HISTORY_DTYPE)
+    rows["best"] = best
+    return rows
+
+
+def test_a_curve_keeps_the_improvements_and_answers_budgets_and_targets():
+    curve = Curve.of_history(_history([0.1, 0.1, 0.3, 0.3, 0.3, 0.7]))
+    assert curve.points == ((1, 0.1), (3, 0.3), (6, 0.7)) and curve.evaluations == 6
+    assert [curve.best_at(b) for b in (0, 1, 2, 5, 6, 99)] == [-math.inf, 0.1, 0.1, 0.3, 0.7, 0.7]
+    assert [curve.runtime(t) for t in (0.05, 0.3, 0.5, 0.8)] == [1.0, 3.0, 6.0, math.inf]
+    assert Curve.from_json(curve.as_json(), "here") == curve
+    with pytest.raises(ValueError, match="must be finite and increase"):
+        Curve.from_json({"evaluations": 3, "points": [[1, 0.5], [2, 0.4]]}, "here")
+
+
+def _record(name: str, finals: dict[int, float], task: str = "jump") -> Record:
+    return Record("tiny@1", name, {task: {seed: Curve(((1, value),), 240) for seed, value in finals.items()}}, {})
+
+
+def test_the_normalized_score_is_0_for_random_search_and_1_for_the_best_reference():
+    suite = parse_suite(tomllib.loads(TINY))
+    refs = {"random": _record("random", {0: 0.0, 1: 0.1, 2: 0.5}), "cmaes": _record("cmaes", {0: 0.9, 1: 1.1})}
+    mine = {"mine": _record("mine", {0: 0.4, 1: 0.8})}  # median 0.6, random's median 0.1 (its mean 0.2), the best's 1.0
+    scores = normalized_scores(suite, {**refs, **mine}, refs)
+    assert scores["random"]["jump"] == 0.0 and scores["cmaes"]["jump"] == 1.0
+    assert scores["mine"]["jump"] == pytest.approx(0.5 / 0.9)
+    board = leaderboard(suite, {**refs, **mine}, refs)
+    assert [row["optimizer"] for row in board] == ["cmaes", "mine", "random"] and board[0]["rank"] == 1
+    assert math.isnan(normalized_scores(suite, mine, {"cmaes": refs["cmaes"]})["mine"]["jump"])  # no random search: no zero
+
+
+def test_runtimes_and_their_ecdf_count_every_task_seed_and_target():
+    suite = parse_suite(tomllib.loads(TINY))  # targets 0.005, 0.01, 0.02; budget 240
+    record = Record("tiny@1", "x", {"jump": {0: Curve(((24, 0.006), (120, 0.015)), 240), 1: Curve(((240, 0.03),), 240)}}, {})
+    values = runtimes(suite, record)
+    assert values.tolist() == [0.1, 0.5, math.inf, 1.0, 1.0, 1.0]
+    assert ecdf(values, np.array([0.05, 0.1, 0.5, 1.0])).tolist() == [0.0, 1 / 6, 2 / 6, 5 / 6]
+    assert budgets(240) == [15, 30, 60, 120, 240] and budgets(3) == [1, 3]
+
+
+@pytest.mark.parametrize("change, says", [
+    (lambda s: s.replace('format = "bsr-bench/v1"', 'format = "bsr-bench/v9"'), "format must be 'bsr-bench/v1'"),
+    (lambda s: s.replace("budget = 240\n", ""), "tasks\\[0\\] \\(jump\\): missing field 'budget'"),
+    (lambda s: s.replace("budget = 240", "budget = 0"), "budget must be at least 1 evaluation, got 0"),
+    (lambda s: s.replace("BSR/MrJelloJump-v0", "BSR/Nope-v0"), "unknown env 'BSR/Nope-v0'"),
+    (lambda s: s.replace("n_steps = 300", "n_stepz = 300"), "cannot be made with .*unknown mass-spring parameters \\['n_stepz'\\]"),
+    (lambda s: s.replace("BSR/MrJelloJump-v0", "BSR/RexWalk-v0"), "BSR/RexWalk-v0 cannot be made with .*'numba'"),  # a lattice's engine
+    (lambda s: s.replace("targets = [0.005, 0.01, 0.02]", "targets = [0.01, 0.005]"), "targets must be .* increasing"),
+    (lambda s: s.replace("seeds = [0, 1]", "seeds = [1, 1]"), "seeds must be a non-empty list of distinct"),
+    (lambda s: s.replace('name = "jump"', 'name = "jump"\nbudgte = 3'), "unknown field 'budgte'"),
+    (lambda s: s + "[[[", "not a TOML suite file"),
+])
+def test_a_bad_suite_file_is_one_error_naming_the_field_and_exit_2_on_the_command_line(tmp_path, capsys, change, says):
+    path = tmp_path / "suite.toml"
+    path.write_text(change(TINY))
+    with pytest.raises(ValueError, match=says):
+        load_suite(path)
+    assert cli.main(["bench-opt", "--suite", str(path), "--optimizer", "random", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
+def test_bad_arguments_are_one_line_and_exit_2_and_nothing_of_the_users_is_touched(tmp_path, capsys):
+    suite = tmp_path / "tiny.toml"
+    suite.write_text(TINY)
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "notes.txt").write_text("mine")
+    (tmp_path / "file").write_text("x")
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "bench.json").write_text('{"format": "bsr-bench/v1", "suite": "quick@1"}')
+    for args, says in ((["--suite", "nope"], "no suite 'nope'"), (["--optimizer", "nope"], "unknown optimizer 'nope'"),
+                       (["--out", str(tmp_path / "file")], "is a file"), (["--out", str(theirs)], "other files in it"),
+                       (["--out", str(other)], "holds a benchmark of suite 'quick@1'"), (["--workers", "0"], "at least 1"),
+                       (["--against", "nope"], "no reference 'nope'"), (["--hp", "cmaes:sigma0=0.1"], "OPTIMIZER one of random")):
+        argv = {"--suite": str(suite), "--optimizer": "random", "--out": str(tmp_path / "new"), **dict(zip(args[::2], args[1::2]))}
+        assert cli.main(["bench-opt", *[x for kv in argv.items() for x in kv]]) == 2, args
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and says in err, (args, err)
+    assert (theirs / "notes.txt").read_text() == "mine" and sorted(p.name for p in theirs.iterdir()) == ["notes.txt"]
+
+
+def test_every_shipped_suite_loads_and_its_references_cover_every_cell():
+    assert {"quick", "standard"} <= set(shipped())
+    quick = load_suite("quick")
+    refs = references(quick.label)
+    assert {"random", "shc", "sa", "sphc", "sphc-random", "cmaes"} <= set(refs)
+    for name, record in refs.items():
+        assert record.suite == quick.label and set(record.curves) == {t.name for t in quick.tasks}, name
+        for task in quick.tasks:
+            assert set(record.curves[task.name]) == set(quick.seeds), (name, task.name)
+            assert all(c.evaluations == task.budget for c in record.curves[task.name].values()), (name, task.name)
+        assert record.made["machine"] and "bsr-gym bench-opt --suite quick" in record.made["command"]
+
+
+@pytest.mark.parametrize("optimizer", ["random", "cmaes"])
+def test_a_shipped_reference_cell_reruns_to_its_record(tmp_path, optimizer):
+    quick = load_suite("quick")
+    task = quick.task("jello-jump")
+    curve = run_cell(Cell(task, optimizer, quick.seeds[1]), tmp_path)
+    assert curve == references(quick.label)[optimizer].curves[task.name][quick.seeds[1]]
+
+
+def test_a_record_file_runs_nothing_and_a_broken_one_is_one_error(tmp_path):
+    path = tmp_path / "r.json"
+    path.write_text('{"format": "bsr-bench-record/v1", "suite": "tiny@1", "optimizer": "x", "curves": {"jump": {"0": [1]}}}')
+    with pytest.raises(ValueError, match="a curve is"):
+        load_record(path)
+    path.write_bytes(b"\x80\x04K\x01.")  # a pickle is not read as one
+    with pytest.raises(ValueError, match="not a readable bsr-bench record"):
+        load_record(path)
+
+
+def _bench(tmp_path: Path, out: Path) -> subprocess.Popen:
+    """bsr-gym bench-opt on the tiny suite: the docs' plug-in (advertised as an installed package) and random search."""
+    dist = tmp_path / "bsr_plugin_example-0.1.0.dist-info"
+    if not dist.exists():
+        dist.mkdir()
+        (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: bsr-plugin-example\nVersion: 0.1.0\n")
+        (dist / "entry_points.txt").write_text("[bsr_gym.optimizers]\none-plus-one = bsr_plugin_example:OnePlusOne\n")
+        (tmp_path / "tiny.toml").write_text(KILLED)
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}:{ROOT / 'examples' / 'plugin_optimizer'}"}
+    return subprocess.Popen([sys.executable, "-m", "bsr_gym.cli", "bench-opt", "--suite", str(tmp_path / "tiny.toml"),
+                             "--optimizer", "one-plus-one", "random", "--workers", "2", "--out", str(out), "--quiet"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+@pytest.mark.long
+def test_a_benchmark_killed_mid_run_and_rerun_ends_with_the_report_of_one_left_alone(tmp_path):
+    whole = _bench(tmp_path, tmp_path / "whole")
+    stdout, stderr = whole.communicate(timeout=300)
+    assert whole.returncode == 0, stderr
+    assert "| `one-plus-one` (run here) |" in stdout and "| `random` (run here) |" in stdout
+    killed = _bench(tmp_path, tmp_path / "killed")
+    runs, deadline = tmp_path / "killed" / "runs", time.time() + 120
+    while killed.poll() is None and time.time() < deadline:  # until some cell has checkpointed and some has not ended
+        checkpoints = list(runs.glob("*/*/*/checkpoint.npz")) if runs.is_dir() else []
+        if checkpoints and any(not (c.parent / "status.json").exists() for c in checkpoints):
+            break
+        time.sleep(0.01)
+    os.killpg(killed.pid, signal.SIGKILL)  # the driver and its workers, at once
+    killed.communicate()
+    assert not (tmp_path / "killed" / "report").exists(), "the run ended before it could be killed"
+    rerun = _bench(tmp_path, tmp_path / "killed")
+    stdout, stderr = rerun.communicate(timeout=300)
+    assert rerun.returncode == 0, stderr
+    for name in ("report.md", "leaderboard.csv", "leaderboard.md", "fixed_budget.csv", "ecdf.png", "curves.png"):
+        assert (tmp_path / "killed" / "report" / name).read_bytes() == (tmp_path / "whole" / "report" / name).read_bytes(), name
+    cells = sorted((tmp_path / "killed" / "runs").glob("*/*/*/*"))
+    written = {path: path.stat().st_mtime_ns for path in cells if path.name != "lock"}
+    again = _bench(tmp_path, tmp_path / "killed")  # finished: every cell is read, none run again
+    again.communicate(timeout=300)
+    assert again.returncode == 0
+    assert {path: path.stat().st_mtime_ns for path in written} == written
+    for history in (tmp_path / "killed" / "runs").glob("*/*/*/history.csv"):
+        assert len(history.read_text().splitlines()) == 1 + 600, history
+
+
+def test_the_report_is_recomputed_from_records_alone_to_the_same_bytes(tmp_path):
+    quick = load_suite("quick")
+    refs = references(quick.label)
+    for folder in ("a", "b"):
+        write_report(quick, refs, refs, [], tmp_path / folder)
+    for name in ("report.md", "leaderboard.csv", "leaderboard.md", "fixed_budget.csv", "ecdf.png", "curves.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    board = (tmp_path / "a" / "leaderboard.csv").read_text().splitlines()
+    assert board[0] == "rank,optimizer,score,targets_reached,tasks" and len(board) == 1 + len(refs)
+
+
+def test_the_docs_leaderboard_is_the_one_the_shipped_references_give():
+    from bsr_gym.suites.report import leaderboard_table
+
+    quick = load_suite("quick")
+    refs = references(quick.label)
+    table = "\n".join(leaderboard_table(leaderboard(quick, refs, refs)))
+    assert table in (ROOT / "docs" / "benchmark.md").read_text(), table
