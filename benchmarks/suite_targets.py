@@ -3,12 +3,11 @@ search's level to the best recorded, printed as the ``targets = [...]`` line of 
 
     python benchmarks/suite_targets.py quick                  # from the suite's shipped references
     python benchmarks/suite_targets.py standard --random 200  # no references yet: random search's best
-                                                              # of 200 and the best shipped controller
+                                                              # of 200 and the best shipped controller played
 
 With references, random search's level is its median best at the full budget and the best
 recorded is the highest final best of any reference's run; without, random search's best of
-``--random`` evaluations (seed 0) and the best fitness a shipped controller records on the env
-with the task's keywords (a lattice's compiled engine counted as PyBullet, whose motions it plays).
+``--random`` evaluations (seed 0) and the best of the env's shipped controllers played on the task.
 """
 from __future__ import annotations
 
@@ -34,6 +33,20 @@ def levels(low: float, high: float, n: int = 10) -> list[float]:
     return out
 
 
+def best_shipped(task) -> float:
+    """The best fitness of the shipped controllers of the task's env, each played on the task (its
+    keywords: engine, horizon, scenarios; a controller found after a prelude plays from rest here)."""
+    import gymnasium as gym
+
+    env = gym.make(task.env, **task.env_kwargs).unwrapped
+    try:
+        played = [env.step(c.x)[1] for c in map(pretrained.load, pretrained.names())
+                  if c.env_id == task.env and c.x is not None and np.shape(c.x) == env.action_space.shape]
+    finally:
+        env.close()
+    return max(played, default=-math.inf)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("suite")
@@ -56,12 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             low = optimizers.optimize(task.env, "random", budget=args.random, seed=0, workers=1,
                                       env_kwargs=task.env_kwargs).best_fitness
-            def made(kwargs: dict) -> dict:  # the compiled lattice engine plays PyBullet's motions (to 3e-8 m)
-                return {k: v for k, v in kwargs.items() if (k, v) != ("backend", "numba")}
-
-            shipped = [c.fitness for c in map(pretrained.load, pretrained.names())
-                       if c.env_id == task.env and made(c.env_kwargs) == made(task.env_kwargs)]
-            high = max(shipped, default=-math.inf)
+            high = best_shipped(task)
         print(f"{task.name}: targets = {levels(low, high)}")
     return 0
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from bsr_gym import cli
-from bsr_gym.optimizers.run_folder import HISTORY_DTYPE
+from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder
 from bsr_gym.suites import Curve, Record, load_record, load_suite, references, shipped
 from bsr_gym.suites.report import budgets, ecdf, leaderboard, normalized_scores, runtimes, write_report
 from bsr_gym.suites.run import Cell, run_cell
@@ -88,6 +88,9 @@ def test_runtimes_and_their_ecdf_count_every_task_seed_and_target():
     (lambda s: s.replace("seeds = [0, 1]", "seeds = [1, 1]"), "seeds must be a non-empty list of distinct"),
     (lambda s: s.replace('name = "jump"', 'name = "jump"\nbudgte = 3'), "unknown field 'budgte'"),
     (lambda s: s + "[[[", "not a TOML suite file"),
+    (lambda s: s.replace("budget = 240", 'budget = 240\nheld_out = "flat"'), "held_out scores a figure with feet .* is a lattice"),
+    (lambda s: s.replace("BSR/MrJelloJump-v0", "BSR/RexWalk-v0").replace('backend = "numba", n_steps = 300', 'n_steps = 30')
+     .replace("budget = 240", 'budget = 240\nheld_out = "icy"'), "held_out must be one of flat, bumpy"),
 ])
 def test_a_bad_suite_file_is_one_error_naming_the_field_and_exit_2_on_the_command_line(tmp_path, capsys, change, says):
     path = tmp_path / "suite.toml"
@@ -176,7 +179,7 @@ def test_a_benchmark_killed_mid_run_and_rerun_ends_with_the_report_of_one_left_a
     runs, deadline = tmp_path / "killed" / "runs", time.time() + 120
     while killed.poll() is None and time.time() < deadline:  # until some cell has checkpointed and some has not ended
         checkpoints = list(runs.glob("*/*/*/checkpoint.npz")) if runs.is_dir() else []
-        if checkpoints and any(not (c.parent / "status.json").exists() for c in checkpoints):
+        if any(not RunFolder(c.parent).finished for c in checkpoints):  # its status says so at every checkpoint
             break
         time.sleep(0.01)
     os.killpg(killed.pid, signal.SIGKILL)  # the driver and its workers, at once
@@ -215,3 +218,29 @@ def test_the_docs_leaderboard_is_the_one_the_shipped_references_give():
     refs = references(quick.label)
     table = "\n".join(leaderboard_table(leaderboard(quick, refs, refs)))
     assert table in (ROOT / "docs" / "benchmark.md").read_text(), table
+
+
+def test_a_held_out_task_plays_each_runs_best_on_the_held_out_set_once(tmp_path):
+    """The cell's best controller on the 24 held-out pushes and starts, measured as the robustness
+    command measures it, kept in held_out.json, read back (not played again) and reported."""
+    from bsr_gym.robustness import robustness_report
+    from bsr_gym.suites.report import held_out
+
+    text = (TINY.replace("BSR/MrJelloJump-v0", "BSR/RexWalk-v0").replace('backend = "numba", n_steps = 300', 'backend = "mujoco"')
+            .replace("budget = 240", 'budget = 3\nheld_out = "flat"'))
+    suite = parse_suite(tomllib.loads(text))
+    cell = Cell(suite.tasks[0], "random", 0)
+    curve = run_cell(cell, tmp_path)
+    best = RunFolder(cell.folder(tmp_path)).best()
+    report = robustness_report("BSR/RexWalk-v0", np.asarray(best["x"]), {"backend": "mujoco"}, "flat", footfalls=False)
+    assert curve.held_out == (report.survival_rate, float(np.mean([r.fitness for r in report.results])))
+    saved = cell.folder(tmp_path) / "held_out.json"
+    written = saved.stat().st_mtime_ns
+    assert run_cell(cell, tmp_path) == curve and saved.stat().st_mtime_ns == written  # read, not played again
+    record = Record(suite.label, "random", {"jump": {0: curve}}, {})
+    assert Curve.from_json(curve.as_json(), "here") == curve
+    rows = held_out(suite, {"random": record})
+    assert rows == [{"task": "jump", "optimizer": "random", "set": "flat", "survived": curve.held_out[0],
+                     "fitness": curve.held_out[1], "seeds": 1}]
+    write_report(suite, {"random": record}, {"random": record}, ["random"], tmp_path / "report", plots=False)
+    assert "## Held out" in (tmp_path / "report" / "report.md").read_text() and (tmp_path / "report" / "held_out.csv").is_file()

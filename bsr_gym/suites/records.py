@@ -1,7 +1,8 @@
 """Best-so-far curves: what a benchmark keeps of a run, read from its run folder or from a record.
 
 A curve is the steps of a run's best fitness: ``(evaluation, best)`` each time the best improved
-(evaluations counted from 1), and the number of evaluations the run made. The best at any budget
+(evaluations counted from 1), and the number of evaluations the run made; on a task with a
+held-out set, also how the run's best controller did there. The best at any budget
 and the evaluations a run took to reach a target both follow from it. A record (a JSON file,
 ``format = "bsr-bench-record/v1"``) holds an optimizer's curves over a suite, per task and seed,
 with the machine and the command that made them; the package ships the built-in optimizers'
@@ -28,6 +29,7 @@ class Curve:
 
     points: tuple[tuple[int, float], ...]
     evaluations: int
+    held_out: tuple[float, float] | None = None  # the best controller on its task's held-out set: (share survived, mean fitness)
 
     @classmethod
     def of_history(cls, history: np.ndarray) -> Curve:
@@ -53,18 +55,21 @@ class Curve:
         return next((float(e) for e, value in self.points if value >= target), math.inf)
 
     def as_json(self) -> dict:
-        return {"evaluations": self.evaluations, "points": [[e, v] for e, v in self.points]}
+        held_out = {} if self.held_out is None else {"held_out": {"survived": self.held_out[0], "fitness": self.held_out[1]}}
+        return {"evaluations": self.evaluations, "points": [[e, v] for e, v in self.points], **held_out}
 
     @classmethod
     def from_json(cls, data: Any, where: str) -> Curve:
         try:
             points = tuple((int(e), float(v)) for e, v in data["points"])
             evaluations = int(data["evaluations"])
+            held_out = data.get("held_out")
+            held_out = None if held_out is None else (float(held_out["survived"]), float(held_out["fitness"]))
         except (KeyError, TypeError, ValueError) as error:
             raise ValueError(f"{where}: a curve is {{evaluations, points: [[evaluation, best], ...]}} ({error})") from None
         if any(not math.isfinite(v) for _, v in points) or any(b[0] <= a[0] or b[1] <= a[1] for a, b in zip(points, points[1:])):
             raise ValueError(f"{where}: a curve's points must be finite and increase in evaluation and in best")
-        return cls(points, evaluations)
+        return cls(points, evaluations, held_out)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,8 @@
 - **Fixed target** (runtime ECDFs, as COCO draws them): for every task, seed and target, the
   evaluations a run took to reach the target, divided by the task's budget; the ECDF over all of
   them is the share of (task, target, seed) reached within each fraction of the budget.
+- **Held out**: on a task with a held-out set, each run's best controller played there (the share
+  survived and the mean fitness, medians over seeds).
 - **Leaderboard**: optimizers by their mean normalized score at the full budget over the tasks,
   with the share of targets reached.
 """
@@ -95,6 +97,22 @@ def leaderboard(suite: Suite, records: dict[str, Record], references: dict[str, 
     return [{"rank": k, **row} for k, row in enumerate(rows, start=1)]
 
 
+def held_out(suite: Suite, records: dict[str, Record]) -> list[dict]:
+    """Rows (task, optimizer, set, survived, fitness) of the tasks with a held-out set: the median
+    over seeds of the share of the set the best controller survived, and of its mean fitness there."""
+    rows = []
+    for task in suite.tasks:
+        if task.held_out is None:
+            continue
+        for name, record in records.items():
+            results = [c.held_out for _, c in sorted(record.curves.get(task.name, {}).items()) if c.held_out is not None]
+            if results:
+                rows.append({"task": task.name, "optimizer": name, "set": task.held_out,
+                             "survived": float(np.median([r[0] for r in results])),
+                             "fitness": float(np.median([r[1] for r in results])), "seeds": len(results)})
+    return rows
+
+
 def _seeds(records: dict[str, Record]) -> list[int]:
     return sorted({seed for record in records.values() for seeds in record.curves.values() for seed in seeds})
 
@@ -142,6 +160,12 @@ def markdown(suite: Suite, records: dict[str, Record], references: dict[str, Rec
                          f"({_number(scores[name][task.name])})")
         lines.append(f"| {task.name} | `{task.env}` | {task.budget} | " + " | ".join(cells) + " |")
     lines += ["", "Each cell: median best fitness [lowest, highest over seeds] (normalized score).", ""]
+    if rows := held_out(suite, records):
+        lines += ["## Held out", "", "Each run's best controller played on a held-out set of pushes and starts it was never "
+                  "searched on (`bsr_gym.robustness`): the median over seeds of the share it survived and of its mean "
+                  "fitness there.", "", "| task | set | optimizer | survived | fitness |", "|---|---|---|---|---|"]
+        lines += [f"| {r['task']} | {r['set']} | `{r['optimizer']}` | {r['survived']:.3f} | {r['fitness']:.3f} |" for r in rows]
+        lines.append("")
     if plots:
         lines += ["![runtime ECDF](ecdf.png)", "", "![best fitness against evaluations](curves.png)", ""]
     lines += ["The numbers are in `fixed_budget.csv` and `leaderboard.csv` beside this file.", ""]
@@ -161,6 +185,8 @@ def write_report(suite: Suite, records: dict[str, Record], references: dict[str,
         except ImportError:
             plots = False
     write_atomic(folder / "fixed_budget.csv", _csv(fixed_budget(suite, records)))
+    if rows := held_out(suite, records):
+        write_atomic(folder / "held_out.csv", _csv(rows))
     board = leaderboard(suite, records, references)
     write_atomic(folder / "leaderboard.csv", _csv(board))
     write_atomic(folder / "leaderboard.md", "\n".join(leaderboard_table(board, mine)) + "\n")

@@ -3,13 +3,15 @@
 ``out/runs/<task>/<optimizer>/seed-<s>/`` is an ordinary run folder (``bsr-gym replay`` and
 ``plot`` read it). A finished cell is read, never run again; an unfinished one resumes from its
 last checkpoint (bit for bit the run left alone), and one killed before its first checkpoint starts
-again. So a benchmark killed at any moment and started again with the same command ends with the
+again; a task with a held-out set also plays the cell's best controller there once, into
+``held_out.json``. So a benchmark killed at any moment and started again with the same command ends with the
 runs, and the report, of one that was never stopped. With the process executor, ``workers``
 cells run at once, each in a process of its own; with Ray, the cells run one after another and
 each spreads its evaluations over the cluster. A seed gives the same cell either way.
 """
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import shutil
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -53,7 +55,7 @@ def run_cell(cell: Cell, out: Path, executor: str = "process", address: str | No
     folder = cell.folder(out)
     run = RunFolder(folder)
     if folder.is_dir() and run.finished:
-        return Curve.of_history(run.history())
+        return _with_held_out(Curve.of_history(run.history()), cell, run)
     resume = folder.is_dir() and run.has_checkpoint
     if folder.is_dir() and not resume:  # killed before its first checkpoint: nothing to resume from
         run.lock()  # refused if a live process still runs it
@@ -62,7 +64,30 @@ def run_cell(cell: Cell, out: Path, executor: str = "process", address: str | No
                                  workers=workers, env_kwargs=cell.task.env_kwargs, out=folder, resume=resume,
                                  checkpoint_every=CHECKPOINT_EVERY, executor=executor, address=address,
                                  **dict(cell.hyperparameters))
-    return Curve.of_history(result.history)
+    return _with_held_out(Curve.of_history(result.history), cell, run)
+
+
+def _with_held_out(curve: Curve, cell: Cell, run) -> Curve:
+    """The curve with its best controller's result on the task's held-out set (played once, then
+    read from held_out.json in the cell's folder)."""
+    import json
+
+    import numpy as np
+
+    from bsr_gym.optimizers.run_folder import write_atomic
+    from bsr_gym.robustness import agent_robustness_report, robustness_report
+
+    if cell.task.held_out is None:
+        return curve
+    path = run.path / "held_out.json"
+    if not path.is_file():
+        x = run.best()["x"]
+        report = (agent_robustness_report(run.path, cell.task.held_out) if x is None else
+                  robustness_report(cell.task.env, np.asarray(x), cell.task.env_kwargs, cell.task.held_out, footfalls=False))
+        write_atomic(path, json.dumps({"set": cell.task.held_out, "survived": report.survival_rate,
+                                       "fitness": float(np.mean([r.fitness for r in report.results]))}) + "\n")
+    saved = json.loads(path.read_text())
+    return dataclasses.replace(curve, held_out=(float(saved["survived"]), float(saved["fitness"])))
 
 
 def _run_in_worker(arguments: tuple) -> Curve:

@@ -10,6 +10,8 @@ A task of a suite file::
     env_kwargs = { backend = "mujoco" }
     budget = 1000                      # evaluations per run
     targets = [-0.5, 0.0, 0.5, 1.0]    # fitness levels, increasing (the fixed-target view)
+    held_out = "flat"                  # optional: each run's best is also played on this held-out
+                                       # set of pushes and starts (bsr_gym.robustness), never searched on
 
 A suite file is read as data only (TOML, no code), and every field is checked: a missing field,
 an unknown env or keyword, a budget below 1 or targets out of order is a ValueError naming the
@@ -42,6 +44,7 @@ class Task:
     env_kwargs: dict[str, Any]
     budget: int
     targets: tuple[float, ...]
+    held_out: str | None = None  # a held-out set of bsr_gym.robustness ("flat", "bumpy") the best controller is scored on
 
     def steps(self) -> int:
         """The budget in simulation steps: evaluations times the env's episode length."""
@@ -133,7 +136,7 @@ def _task(entry: Any, where: str) -> Task:
 
     if not isinstance(entry, dict):
         raise ValueError(f"{where}: a task is a table of fields, got {entry!r}")
-    known = {"name", "env", "env_kwargs", "budget", "targets"}
+    known = {"name", "env", "env_kwargs", "budget", "targets", "held_out"}
     if unknown := sorted(set(entry) - known):
         raise ValueError(f"{where}: unknown field {unknown[0]!r}; a task has {', '.join(sorted(known))}")
     name, env = _field(entry, "name", str, where), _field(entry, "env", str, where)
@@ -142,9 +145,19 @@ def _task(entry: Any, where: str) -> Task:
         raise ValueError(f"{where}: unknown env {env!r}; `bsr-gym list` prints the env ids")
     kwargs = env_keywords(entry.get("env_kwargs", {}), env, where)
     try:  # an env that hands keywords on (a mass-spring spec's parameters) checks them when it is made
-        gym.make(env, **kwargs).close()
+        made = gym.make(env, **kwargs)
     except (ValueError, TypeError) as error:
         raise ValueError(f"{where}: {env} cannot be made with env_kwargs {kwargs}: {error}") from None
+    held_out = entry.get("held_out")
+    if held_out is not None:
+        from bsr_gym.metrics import figure_of
+        from bsr_gym.robustness import SETS
+
+        if held_out not in SETS:
+            raise ValueError(f"{where}: held_out must be one of {', '.join(SETS)}, got {held_out!r}")
+        if figure_of(made.unwrapped) is None:
+            raise ValueError(f"{where}: held_out scores a figure with feet on pushes and starts; {env} is a lattice")
+    made.close()
     budget = _field(entry, "budget", int, where)
     if budget < 1:
         raise ValueError(f"{where}: budget must be at least 1 evaluation, got {budget}")
@@ -152,4 +165,4 @@ def _task(entry: Any, where: str) -> Task:
     if (not targets or any(isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) for t in targets)
             or any(b <= a for a, b in zip(targets, targets[1:]))):
         raise ValueError(f"{where}: targets must be a non-empty list of finite fitnesses, increasing, got {targets!r}")
-    return Task(name, env, kwargs, budget, tuple(float(t) for t in targets))
+    return Task(name, env, kwargs, budget, tuple(float(t) for t in targets), held_out)
