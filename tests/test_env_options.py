@@ -55,6 +55,7 @@ def test_a_groups_keywords_make_the_env_the_flat_keywords_make():
     ("record_senses", 2, "record_senses must be True or False"),
     ("record_poses", -2, "record_poses must be 0 or a positive number"),
 ])
+@pytest.mark.filterwarnings("ignore:.*not in the possible render_modes")  # gymnasium's own note, before the env refuses it
 def test_each_group_refuses_a_bad_value_by_its_keyword(keyword, value, says):
     with pytest.raises(ValueError, match=says):
         ArticulatedOptions.of(**{keyword: value})
