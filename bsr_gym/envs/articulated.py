@@ -135,12 +135,11 @@ class ArticulatedEnv(BSREnv, EzPickle):
     motion at 30 fps): PyBullet's CPU renderer, headless, a camera following the root rod.
 
     ## Arguments
-    Every keyword but ``character`` and ``task`` belongs to one typed group of
-    :mod:`bsr_gym.envs.options`, which checks it and which the env keeps as ``env.options``:
-    ``ControllerOptions`` (``controller``, ``n_rules``, ``t_per``), ``EpisodeOptions`` (``n_steps``,
-    ``horizon``, ``prelude``, ``scenarios``), ``ScoringOptions`` (``task_options``, ``aggregate``),
-    ``EngineOptions`` (``backend``, ``threads``, ``physics``) and ``OutputOptions`` (``render_mode``,
-    ``gui``, ``record_senses``, ``record_poses``); ``gym.make(id, **group.keywords())`` passes a group.
+    Every keyword but ``character`` and ``task`` belongs to one typed group of :mod:`bsr_gym.envs.options`
+    (which checks it; the env keeps them as ``env.options``): ``ControllerOptions`` (``controller``, ``n_rules``,
+    ``t_per``), ``EpisodeOptions`` (``n_steps``, ``horizon``, ``prelude``, ``scenarios``), ``ScoringOptions``
+    (``task_options``, ``aggregate``), ``EngineOptions`` (``backend``, ``threads``, ``physics``) and
+    ``OutputOptions`` (``render_mode``, ``gui``, ``record_senses``, ``record_poses``).
 
     ``character``: a shipped figure ("cujo", "rex", "bob", "unitree_a1", "laikago", "mini_cheetah"), the
     path of a character file, its parsed JSON or a spec (docs/characters.md): rods with two-angle
