@@ -23,6 +23,7 @@ class ParamKind(str, Enum):
     ANGLE = "angle"  # a joint's target Euler angle
     TIME_CONSTANT = "time_constant"  # log-scaled rate of approach to a rule's targets
     STIMULUS = "stimulus"  # one bound of a sensor rule's hyperrectangle, in normalized sense units
+    GAIN = "gain"  # a sensor-affine rule's response to one sense, for one joint
     WEIGHT = "weight"  # a neural policy's weight or bias (bsr_gym.envs.policy_search)
 
 

@@ -104,6 +104,10 @@ class SensorPolicy:
         """The rule arbitration picks for sense point ``s``, or -1 when no stimulus contains it."""
         return _arbitrate(self.low, self.high, self.log_volume, s)
 
+    def respond(self, rule: int, s: np.ndarray) -> np.ndarray:
+        """The targets of the chosen ``rule`` at sense point ``s``: the paper's rule holds its posture."""
+        return self.targets[rule]
+
     def __call__(self, i: int, angles) -> np.ndarray:
         """The commanded angles of physics step ``i``; ``angles()`` reads the joints (at the control rate)."""
         if i % self.every == 0:
@@ -112,7 +116,7 @@ class SensorPolicy:
                 self.recorded.append(s)
             rule = self.choose(s)
             if rule >= 0:
-                self.target = self.targets[rule]
+                self.target = self.respond(rule, s)
                 self.fired[rule] = True
         self.command += (self.target - self.command) * self.alpha
         return self.command
@@ -134,7 +138,10 @@ class SensorBSRGenome(Genome):
         self.rule_of = np.repeat(np.arange(n_rules), len(per_rule))
 
     def decode(self, vector: np.ndarray) -> SensorBSR:
-        table = np.asarray(vector, float).reshape(self.n_rules, -1)
+        return self.decode_table(np.asarray(vector, float).reshape(self.n_rules, -1))
+
+    def decode_table(self, table: np.ndarray) -> SensorBSR:
+        """The controller of a (rules, 2S + J) table of the vector's entries."""
         a, b = table[:, : self.n_senses], table[:, self.n_senses : 2 * self.n_senses]
         angles = from_unit(table[:, 2 * self.n_senses :], self.limits[:, 0], self.limits[:, 1])
         low, high = np.minimum(a, b), np.maximum(a, b)
@@ -155,3 +162,13 @@ class SensorBSRGenome(Genome):
         """The vector slices of one rule's two bound vectors."""
         start = self.rule_slice(rule).start
         return slice(start, start + self.n_senses), slice(start + self.n_senses, start + 2 * self.n_senses)
+
+    def response_slices(self, rule: int) -> tuple[slice, ...]:
+        """The vector slices of one rule's response: its angles."""
+        start = self.stimulus_slices(rule)[1].stop
+        return (slice(start, start + len(self.limits)),)
+
+    def new_response(self, x: np.ndarray, rule: int, rng: np.random.Generator) -> None:
+        """A new rule's response, in place: a uniformly random posture (the relevance heuristic's)."""
+        angles = self.response_slices(rule)[0]
+        x[angles] = rng.uniform(-1.0, 1.0, angles.stop - angles.start)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -9,6 +10,7 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from bsr_gym.characters import ArticulatedSpec, UrdfSpec, load_character
+from bsr_gym.controllers.sensor_affine import SensorAffineGenome
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
 from bsr_gym.engines import HAS_PYBULLET, MissingEngine, default_backend, require_pybullet, say_fallback
@@ -57,14 +59,16 @@ def _symmetric_time_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: fl
     return SymmetricTimeBSRGenome(n_rules or 2, spec.angle_limits, t_per or PAPER_STEPS * dt / 5, spec.mirror_angles())
 
 
-def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, dt: float) -> SensorBSRGenome:
+def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None, dt: float,
+                   kind: type[SensorBSRGenome] = SensorBSRGenome) -> SensorBSRGenome:
     if t_per is not None:
-        raise ValueError("t_per is a setting of the time-based controller; the sensor controller has no period")
-    return SensorBSRGenome(n_rules or 10, sense_count(spec), spec.angle_limits)
+        raise ValueError("t_per is a setting of the time-based controller; the sensor controllers have no period")
+    return kind(n_rules or 10, sense_count(spec), spec.angle_limits)
 
 
 # controller kind -> genome factory
-CONTROLLERS = Registry("controller", {"time": _time_genome, "time-symmetric": _symmetric_time_genome, "sensor": _sensor_genome})
+CONTROLLERS = Registry("controller", {"time": _time_genome, "time-symmetric": _symmetric_time_genome, "sensor": _sensor_genome,
+                                      "sensor-affine": functools.partial(_sensor_genome, kind=SensorAffineGenome)})
 _SUMMARY_EVERY = 2  # recorded samples (every 10 steps) between centre-of-mass path entries in info
 _CHECK_EVERY = 10  # physics steps between the motion's samples (bsr_gym.sim.articulated)
 
@@ -145,7 +149,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
     path of a character file, its parsed JSON or a spec (docs/characters.md): rods with two-angle
     joints, or a URDF robot whose revolute joints become the controller's angles (position motors);
     ``task`` ("bound", "walk", "turn", "biped_walk"),
-    ``controller`` ("time", "sensor"), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
+    ``controller`` ("time", "time-symmetric", "sensor", "sensor-affine": sensor rules whose targets move with the
+    senses, :mod:`bsr_gym.controllers.sensor_affine`), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
     only, default T/5), ``n_steps`` (1000), ``record_senses`` (False), ``record_poses`` (0: physics steps
     between poses kept in ``env.last_trajectory.poses`` for analysis, :mod:`bsr_gym.metrics`),
     ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors),
@@ -262,7 +267,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
             world = self._world_class(self.physics, gui=self._gui and ground.flat, ground=ground,
                                       visuals=self.render_mode is not None)
             body = self._bodies[type(self.character)](world, self.character)
-            self._stages[ground] = _Stage(world, body, body.senses() if self.controller_kind == "sensor" else None)
+            sensed = isinstance(self.genome, SensorBSRGenome)  # the sensor controllers read the figure's senses
+            self._stages[ground] = _Stage(world, body, body.senses() if sensed else None)
         return self._stages[ground]
 
     def _start(self, scenario: Scenario | None) -> FigureState:
@@ -335,7 +341,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
         """On MuJoCo, a batch of time-based controllers (their commands known in advance) without
         scenarios, drawing or recorded poses runs through ``mujoco.rollout`` in ``threads`` threads
         (:class:`bsr_gym.sim.mujoco_rollouts.Rollouts`): each result is the one :meth:`step` gives."""
-        batched = (self.backend == "mujoco" and self.controller_kind != "sensor" and self.scenarios is None
+        batched = (self.backend == "mujoco" and not isinstance(self.genome, SensorBSRGenome) and self.scenarios is None
                    and self.render_mode is None and not self.record_poses)
         if not batched:
             return super().evaluate_batch(vectors)

@@ -35,7 +35,7 @@ class _Group:
 @dataclass(frozen=True)
 class ControllerOptions(_Group):
     """The BSR controller the action encodes: its kind (``"time"``, ``"time-symmetric"``,
-    ``"sensor"``), its rules (None: 4 time-based, 2 symmetric, 10 sensor) and the time-based
+    ``"sensor"``, ``"sensor-affine"``), its rules (None: 4 time-based, 2 symmetric, 10 sensor) and the time-based
     script's period ``t_per`` in seconds (None: a fifth of the paper's episode)."""
 
     controller: str = "time"

@@ -6,6 +6,8 @@
 - Sensor BSR genomes: either (4/5) creep every parameter of one random rule, or (1/5) replace a
   rule that never fired with a new one made by the relevance heuristic (paper §2.2): its stimulus
   contains a point of the parent's sense trajectory and reaches along the path's local direction.
+  Sensor-affine genomes the same, their gains crept with the rest of a rule, and a new rule's gains
+  zero: it starts as the paper's constant rule.
 - A bare Box (no genome): Gaussian creep of every entry.
 
 Creep adds Gaussian noise of standard deviation ``creep`` (in the [-1, 1] units of the vector) and
@@ -88,10 +90,8 @@ def relevance_rule(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Genera
     fired = set(np.flatnonzero(fired_rules(info, genome.n_rules)).tolist())
     candidates = [r for r in range(genome.n_rules) if r not in fired] or list(range(genome.n_rules))
     rule = int(candidates[rng.integers(len(candidates))])
-    block = genome.rule_slice(rule)
     low_slice, high_slice = genome.stimulus_slices(rule)
-    angles = slice(high_slice.stop, block.stop)
-    x[angles] = rng.uniform(-1.0, 1.0, angles.stop - angles.start)
+    genome.new_response(x, rule, rng)  # a random posture (and, sensor-affine, zero gains)
     path = sense_path(info, genome.n_senses)
     if len(path) == 0:
         x[low_slice], x[high_slice] = rng.uniform(-1, 1, genome.n_senses), rng.uniform(-1, 1, genome.n_senses)
