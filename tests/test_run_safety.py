@@ -232,7 +232,7 @@ def test_an_sb3_agent_writes_nothing_outside_its_run_folder(tmp_path, env_id, ag
     budget = ["--steps", "1340", "--hp", "n_steps=64"] if "Control" in env_id else ["--budget", "40"]
     result = run([sys.executable, "-m", "bsr_gym.cli", "train", env_id, "--optimizer", agent, *budget, "--seed", "0",
                   "--out", str(tmp_path / "run"), "--quiet", "--no-media"],
-                 cwd=cwd, env={**os.environ, "TMPDIR": str(temp)})
+                 cwd=cwd, env={**{k: v for k, v in os.environ.items() if k != "SB3_LOGDIR"}, "TMPDIR": str(temp)})  # SB3's own default
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "run" / "history.csv").is_file()
     # torch's per-user compile cache (made by torch.optim, one folder reused by every run) is torch's own
