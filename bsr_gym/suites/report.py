@@ -138,18 +138,15 @@ def _number(value: float) -> str:
     return "n/a" if math.isnan(value) else f"{value:.3f}"
 
 
-def markdown(suite: Suite, records: dict[str, Record], references: dict[str, Record], mine: list[str],
-             plots: bool) -> str:
-    """The one-page report."""
-    board = leaderboard(suite, records, references)
-    table = fixed_budget(suite, records)
+def markdown(suite: Suite, records: dict[str, Record], mine: list[str], board: list[dict], table: list[dict],
+             scores: dict[str, dict[str, float]], held: list[dict], plots: bool) -> str:
+    """The one-page report, from the tables :func:`write_report` computed."""
     lines = [f"# bsr-bench report: suite {suite.label}", "",
              f"{suite.description}", "",
              f"Optimizers run here: {', '.join(f'`{n}`' for n in mine) or 'none'}; references: "
              f"{', '.join(f'`{n}`' for n in records if n not in mine) or 'none'}. "
              f"Seeds {', '.join(map(str, _seeds(records)))}; score 0 = random search, 1 = the best reference.", "",
              "## Leaderboard", "", *leaderboard_table(board, mine)]
-    scores = normalized_scores(suite, records, references)
     lines += ["", "## Per task, at the full budget", "",
               "| task | env | budget | " + " | ".join(f"`{n}`" for n in records) + " |", "|---|---|---|" + "---|" * len(records)]
     for task in suite.tasks:
@@ -160,11 +157,11 @@ def markdown(suite: Suite, records: dict[str, Record], references: dict[str, Rec
                          f"({_number(scores[name][task.name])})")
         lines.append(f"| {task.name} | `{task.env}` | {task.budget} | " + " | ".join(cells) + " |")
     lines += ["", "Each cell: median best fitness [lowest, highest over seeds] (normalized score).", ""]
-    if rows := held_out(suite, records):
+    if held:
         lines += ["## Held out", "", "Each run's best controller played on a held-out set of pushes and starts it was never "
                   "searched on (`bsr_gym.robustness`): the median over seeds of the share it survived and of its mean "
                   "fitness there.", "", "| task | set | optimizer | survived | fitness |", "|---|---|---|---|---|"]
-        lines += [f"| {r['task']} | {r['set']} | `{r['optimizer']}` | {r['survived']:.3f} | {r['fitness']:.3f} |" for r in rows]
+        lines += [f"| {r['task']} | {r['set']} | `{r['optimizer']}` | {r['survived']:.3f} | {r['fitness']:.3f} |" for r in held]
         lines.append("")
     if plots:
         lines += ["![runtime ECDF](ecdf.png)", "", "![best fitness against evaluations](curves.png)", ""]
@@ -184,14 +181,14 @@ def write_report(suite: Suite, records: dict[str, Record], references: dict[str,
             _plots(suite, records, folder)
         except ImportError:
             plots = False
-    write_atomic(folder / "fixed_budget.csv", _csv(fixed_budget(suite, records)))
-    if rows := held_out(suite, records):
-        write_atomic(folder / "held_out.csv", _csv(rows))
-    board = leaderboard(suite, records, references)
+    board, table, held = leaderboard(suite, records, references), fixed_budget(suite, records), held_out(suite, records)
+    write_atomic(folder / "fixed_budget.csv", _csv(table))
+    if held:
+        write_atomic(folder / "held_out.csv", _csv(held))
     write_atomic(folder / "leaderboard.csv", _csv(board))
     write_atomic(folder / "leaderboard.md", "\n".join(leaderboard_table(board, mine)) + "\n")
-    report = markdown(suite, records, references, mine, plots)
-    write_atomic(folder / "report.md", report)
+    scores = normalized_scores(suite, records, references)
+    write_atomic(folder / "report.md", markdown(suite, records, mine, board, table, scores, held, plots))
     return folder / "report.md"
 
 

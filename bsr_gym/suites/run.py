@@ -12,12 +12,15 @@ each spreads its evaluations over the cluster. A seed gives the same cell either
 from __future__ import annotations
 
 import dataclasses
+import json
 import multiprocessing
 import shutil
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
+
+import numpy as np
 
 from bsr_gym.suites.records import Curve, Record
 from bsr_gym.suites.suite import Suite, Task
@@ -70,10 +73,6 @@ def run_cell(cell: Cell, out: Path, executor: str = "process", address: str | No
 def _with_held_out(curve: Curve, cell: Cell, run) -> Curve:
     """The curve with its best controller's result on the task's held-out set (played once, then
     read from held_out.json in the cell's folder)."""
-    import json
-
-    import numpy as np
-
     from bsr_gym.optimizers.run_folder import write_atomic
     from bsr_gym.robustness import agent_robustness_report, robustness_report
 

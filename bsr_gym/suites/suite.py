@@ -1,6 +1,5 @@
 """Benchmark suites as data: a versioned TOML file (``format = "bsr-bench/v1"``) naming the tasks
-(env id and keywords), each task's budget in evaluations (and what it comes to in simulation
-steps), the seeds, and the fitness targets of the fixed-target view.
+(env id and keywords), each task's budget in evaluations, the seeds, and the fitness targets of the fixed-target view.
 
 A task of a suite file::
 
@@ -45,16 +44,6 @@ class Task:
     budget: int
     targets: tuple[float, ...]
     held_out: str | None = None  # a held-out set of bsr_gym.robustness ("flat", "bumpy") the best controller is scored on
-
-    def steps(self) -> int:
-        """The budget in simulation steps: evaluations times the env's episode length."""
-        import gymnasium as gym
-
-        env = gym.make(self.env, **self.env_kwargs)
-        try:
-            return self.budget * int(env.unwrapped.n_steps)
-        finally:
-            env.close()
 
 
 @dataclass(frozen=True)
