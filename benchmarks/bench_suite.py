@@ -6,8 +6,10 @@
 It runs pytest as ``make test`` does (``-n WORKERS --dist loadgroup``) with a small plugin that
 records, in each worker, every test's time and how far it raised the worker's peak resident
 memory, and the worker's own peak and its children's largest peak (subprocesses a test starts).
-It prints the suite's wall time, the seconds each file took summed over its tests (the share of
-the suite's worker time), the slowest tests, and each worker's peak RSS against the 2 GB bar.
+It prints the suite's wall time, the seconds and CPU seconds each file took summed over its
+tests (the share of the suite's worker time), the slowest tests, the tests that waited longest
+with their CPU idle (on Ray, a browser or a sleep: what a worker more than the cores fills), and
+each worker's peak RSS against the 2 GB bar.
 The process's exit status is pytest's.
 """
 from __future__ import annotations
@@ -40,12 +42,16 @@ def _now_mb():
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
+def _cpu():
+    t = os.times()  # this worker's and its finished subprocesses' CPU seconds
+    return t.user + t.system + t.children_user + t.children_system
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    before, started = _peak_mb(resource.RUSAGE_SELF), time.perf_counter()
+    before, started, cpu = _peak_mb(resource.RUSAGE_SELF), time.perf_counter(), _cpu()
     yield
     _rows.append([item.nodeid, time.perf_counter() - started, _peak_mb(resource.RUSAGE_SELF) - before,
-                  _now_mb()])
+                  _now_mb(), _cpu() - cpu])
 
 def pytest_sessionfinish(session):
     folder = os.environ["BSR_SUITE_REPORT"]
@@ -64,7 +70,8 @@ def _children_cpu() -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--workers", default="auto", help="pytest-xdist workers (default: auto, at most 4)")
+    parser.add_argument("--workers", default=str(min(len(os.sched_getaffinity(0)) + 1, 4)),
+                        help="pytest-xdist workers (default: as make test, one per core and one more, at most 4)")
     parser.add_argument("--slowest", type=int, default=15, help="how many of the slowest tests to list")
     parser.add_argument("tests", nargs="*", help="test files or node ids (default: the whole suite)")
     args = parser.parse_args()
@@ -75,7 +82,7 @@ def main() -> int:
         env = {**os.environ, "BSR_SUITE_REPORT": folder,
                "PYTHONPATH": os.pathsep.join([folder, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
         command = [sys.executable, "-m", "pytest", "-q", "-p", "bsr_suite_plugin", "-p", "no:cacheprovider", "-n", args.workers,
-                   "--maxprocesses", "4", "--dist", "loadgroup", *(args.tests or [])]
+                   "--dist", "loadgroup", *(args.tests or [])]
         started, cpu_before = time.perf_counter(), _children_cpu()
         done = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True)
         wall, cpu = time.perf_counter() - started, _children_cpu() - cpu_before
@@ -91,18 +98,23 @@ def main() -> int:
         print(done.stdout[-3000:], done.stderr[-3000:], sep="\n")
         return done.returncode or 1
     tests = [row for report in reports.values() for row in report["tests"]]
-    per_file: dict[str, float] = defaultdict(float)
-    for nodeid, seconds, *_ in tests:
-        per_file[nodeid.split("::")[0]] += seconds
-    busy = sum(per_file.values())
-    print(f"\ntime per file (summed over its tests; {busy:.0f} s of worker time in all):")
-    for name, seconds in sorted(per_file.items(), key=lambda kv: -kv[1]):
-        print(f"  {seconds:7.1f} s  {100 * seconds / busy:5.1f} %  {name}")
-    print(f"\nthe {args.slowest} slowest tests:")
-    for nodeid, seconds, *_ in sorted(tests, key=lambda row: -row[1])[:args.slowest]:
-        print(f"  {seconds:7.1f} s  {nodeid}")
+    per_file: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0])
+    for nodeid, seconds, _, _, cpu in tests:
+        per_file[nodeid.split("::")[0]][0] += seconds
+        per_file[nodeid.split("::")[0]][1] += cpu
+    busy = sum(seconds for seconds, _ in per_file.values())
+    print(f"\ntime per file (summed over its tests; {busy:.0f} s of worker time in all; CPU: the worker's and the "
+          f"subprocesses' it waited for, not Ray's or browsers'):")
+    for name, (seconds, cpu) in sorted(per_file.items(), key=lambda kv: -kv[1][0]):
+        print(f"  {seconds:7.1f} s  {100 * seconds / busy:5.1f} %  {cpu:7.1f} CPU s  {name}")
+    print(f"\nthe {args.slowest} slowest tests (wall, CPU):")
+    for nodeid, seconds, _, _, cpu in sorted(tests, key=lambda row: -row[1])[:args.slowest]:
+        print(f"  {seconds:7.1f} s {cpu:7.1f} CPU s  {nodeid}")
+    print("\nthe tests that waited longest with their CPU idle (wall minus CPU):")
+    for nodeid, seconds, _, _, cpu in sorted(tests, key=lambda row: row[4] - row[1])[:10]:
+        print(f"  {seconds - cpu:7.1f} s idle of {seconds:.1f} s  {nodeid}")
     print("\nthe tests that raised a worker's peak memory most:")
-    for nodeid, _, grew, _ in sorted(tests, key=lambda row: -row[2])[:5]:
+    for nodeid, _, grew, *_ in sorted(tests, key=lambda row: -row[2])[:5]:
         print(f"  +{grew:6.0f} MB  {nodeid}")
     # memory still held after a test: what a worker carries on to the next ones
     kept = [(row[3] - before[3], row[0]) for report in reports.values()

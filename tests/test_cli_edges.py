@@ -12,12 +12,17 @@ import pytest
 from bsr_gym import optimizers
 from bsr_gym import cli
 
+from . import cli_process
+
 JUMP = "BSR/MrJelloJump-v0"
 CHEAP = ["--env-kwarg", "n_steps=60"]
 
 
 def bsr_gym(*args, cwd=None, timeout=300, prelude: str = ""):
-    """Run the command in a fresh interpreter (``prelude``: Python run first, e.g. to hide a package)."""
+    """Run the command in a process of its own (``prelude``: Python run first in a fresh interpreter,
+    e.g. to hide a package)."""
+    if not prelude:
+        return cli_process.bsr_gym(*args, cwd=cwd, timeout=timeout)
     code = f"{prelude}\nimport sys\nfrom bsr_gym.cli import main\nsys.exit(main({list(map(str, args))!r}))"
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, cwd=cwd)
 

@@ -125,7 +125,11 @@ def test_a_search_survives_a_simulated_node_dying_with_the_undisturbed_result():
         ray.shutdown()
     kwargs = dict(budget=120, seed=4, env_kwargs={"n_steps": 300}, batch_size=12, initial=12, population=6)
     undisturbed = optimizers.optimize(JUMP, "sphc", workers=1, **kwargs)
-    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "include_dashboard": False})
+    # Ray marks a silent node dead after 5 missed health checks 3 s apart; a local cluster's checks
+    # answer in microseconds, so 3 missed 0.5 s apart detect the same death 13 s sooner
+    detect_fast = {"health_check_period_ms": 500, "health_check_timeout_ms": 500, "health_check_failure_threshold": 3}
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "include_dashboard": False,
+                                                            "_system_config": detect_fast})
     nodes = [cluster.add_node(num_cpus=1) for _ in range(3)]
     cluster.wait_for_nodes()
     ray.init(address=cluster.address, log_to_driver=False, configure_logging=False)

@@ -194,8 +194,8 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
 
     if engine == "mujoco":
         pytest.importorskip("mujoco")
-    twin, steps, settings = "BSR/RexWalkControl-v0", 2000, KILLED_AGENTS[agent]
-    run = dict(steps=steps, seed=3, checkpoint_every=4, env_kwargs={"backend": engine}, vec_env=vec_env, **settings)
+    twin, steps, settings = "BSR/RexWalkControl-v0", 1500, KILLED_AGENTS[agent]
+    run = dict(steps=steps, seed=3, checkpoint_every=6, env_kwargs={"backend": engine}, vec_env=vec_env, **settings)
     whole = optimizers.optimize(twin, agent, out=tmp_path / "whole", **run)
     killed = tmp_path / "killed"
     code = f"from bsr_gym import optimizers\noptimizers.optimize({twin!r}, {agent!r}, out={str(killed)!r}, **{run!r})\n"

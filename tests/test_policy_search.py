@@ -2,8 +2,6 @@
 in Gymnasium's and SB3's vector envs."""
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +12,8 @@ import bsr_gym
 from bsr_gym import optimizers
 from bsr_gym.envs import POLICY_SPECS, policy_env
 from bsr_gym.envs.policy_search import PolicyGenome, act
+
+from . import cli_process
 
 SHORT = {"twin_kwargs": {"horizon": 0.6}}
 CASES = [("BSR/RexWalkPolicy-v0", "linear"), ("BSR/BobBipedPolicy-v0", "mlp"), ("BSR/MrJelloJumpPolicy-v0", "linear")]
@@ -88,8 +88,7 @@ def test_the_suites_searches_optimize_a_policy_the_same_on_any_number_of_workers
 
 def test_train_with_a_policy_on_the_command_line(tmp_path):
     def run(*args):
-        return subprocess.run([sys.executable, "-m", "bsr_gym.cli", "train", *args], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=300)
+        return cli_process.bsr_gym("train", *args, cwd=tmp_path, timeout=300)
 
     done = run("BSR/RexWalkControl-v0", "--optimizer", "cmaes", "--policy", "linear", "--budget", "4", "--workers", "1",
                "--env-kwarg", "twin_kwargs={'horizon': 0.5}", "--out", "pol", "--no-media", "--quiet")

@@ -15,6 +15,8 @@ import pytest
 from bsr_gym import optimizers
 from bsr_gym.optimizers.base import Optimizer
 
+from . import cli_process
+
 JUMP = "BSR/MrJelloJump-v0"
 CHEAP = {"n_steps": 120}
 
@@ -26,6 +28,10 @@ def train(out, budget=60, every=20, workers=1, extra=()):
 
 
 def run(command, **kwargs):
+    """The command in a process of its own; ``bsr-gym`` in the environment it was given forks from one
+    that has done the imports (tests/cli_process.py)."""
+    if command[:3] == [sys.executable, "-m", "bsr_gym.cli"] and "env" not in kwargs:
+        return cli_process.bsr_gym(*command[3:], timeout=600, **kwargs)
     return subprocess.run(command, capture_output=True, text=True, timeout=600, **kwargs)
 
 

@@ -13,6 +13,7 @@ from bsr_gym import optimizers
 from bsr_gym.optimizers.evaluation import ProcessEvaluator, SerialEvaluator
 
 from .conftest import evaluate_killing_a_worker
+from . import cli_process
 
 JUMP = "BSR/MrJelloJump-v0"
 CHEAP = {"n_steps": 120}
@@ -171,7 +172,7 @@ def test_broken_and_foreign_folders_get_clear_errors(tmp_path):
 
 
 def _cli(*args, check=True):
-    return subprocess.run([sys.executable, "-m", "bsr_gym.cli", *args], capture_output=True, text=True, check=check)
+    return cli_process.bsr_gym(*args, check=check)
 
 
 def test_cli_unknown_names_list_the_valid_ones_and_exit_2():

@@ -12,7 +12,6 @@ import json
 import pickle
 import shutil
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -21,6 +20,8 @@ import pytest
 
 from bsr_gym import optimizers
 from bsr_gym.optimizers import saved_state
+
+from . import cli_process
 
 JUMP = "BSR/MrJelloJump-v0"
 TWIN = "BSR/MrJelloJumpControl-v0"
@@ -42,8 +43,7 @@ def evil_pickle(marker: Path) -> bytes:
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "bsr_gym.cli", *args], capture_output=True, text=True, timeout=600,
-                          cwd=cwd)
+    return cli_process.bsr_gym(*args, cwd=cwd, timeout=600)
 
 
 def one_line_refusal(result: subprocess.CompletedProcess, says: str) -> None:

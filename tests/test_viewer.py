@@ -7,7 +7,6 @@ import io
 import json
 import shutil
 import subprocess
-import sys
 import threading
 from pathlib import Path
 
@@ -17,6 +16,8 @@ import pytest
 
 from bsr_gym import pretrained
 from bsr_gym.viewer import Segment, motion_scene, viewer_html, write_html
+
+from . import cli_process
 from bsr_gym.viewer.studio import Composer, Library, create_app, read_composition
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -29,8 +30,7 @@ def shipped_segment(name: str) -> Segment:
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "bsr_gym.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=300)
+    return cli_process.bsr_gym(*args, cwd=cwd, timeout=300)
 
 
 # --- scenes: what the viewer shows is what was simulated -------------------------------------------------

@@ -13,6 +13,7 @@ stepSimulation, measured 2-4 times slower (benchmarks/bench_articulated.py).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from bsr_gym.engines import pybullet as p
 from bsr_gym.characters.articulated import ArticulatedSpec
@@ -233,6 +234,26 @@ class ArticulatedBody(Figure):
                                                       physicsClientId=self.world.client)]
         centres = [_in_world(*frame, offset) for frame, offset in zip(frames, self._foot_offsets)]
         return np.array(centres) - (0.0, 0.0, self.spec.contact_radius)
+
+    def soles_in(self, poses) -> np.ndarray:
+        """:meth:`sole_positions` of each pose in ``poses``, as (poses, feet, 3): the figure posed
+        and its feet's frames read in a loop, the offsets turned into the world in one batch (the
+        footfall analysis of a 20 s motion poses it 5,000 times)."""
+        if -1 in self._foot_links or not poses:
+            return np.array([self.sole_positions(*pose) for pose in poses]).reshape(len(poses), -1, 3)
+        c, links, joints = self.world.client, self._foot_links, self.joints
+        zero = [[0.0]] * len(joints)
+        frames = []
+        for base_position, base_orientation, angles in poses:
+            p.resetBasePositionAndOrientation(self.id, base_position, base_orientation, physicsClientId=c)
+            p.resetJointStatesMultiDof(self.id, joints, [[q] for q in np.asarray(angles).tolist()], zero,
+                                       physicsClientId=c)
+            frames.append([s[4] + s[5] for s in p.getLinkStates(self.id, links, computeForwardKinematics=True,
+                                                                physicsClientId=c)])
+        frames = np.array(frames)  # (poses, feet, 7): position, then orientation (x, y, z, w)
+        offsets = np.array(self._foot_offsets)
+        turned = Rotation.from_quat(frames[:, :, 3:].reshape(-1, 4)).apply(np.tile(offsets, (len(poses), 1)))
+        return frames[:, :, :3] + turned.reshape(frames.shape[0], len(links), 3) - (0.0, 0.0, self.spec.contact_radius)
 
     def contact_positions(self, base_position, base_orientation, angles) -> np.ndarray:
         """World positions (k, 3) of the spec's contact points in a pose (analysis; poses the figure)."""
