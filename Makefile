@@ -28,12 +28,9 @@ run: setup
 	$(BIN)/bsr-gym train BSR/MrJelloJump-v0 --optimizer cmaes --budget 6000 --seed 0 --env-kwarg backend=numba --out $(RUN_OUT)
 	$(BIN)/bsr-gym replay $(RUN_OUT) --env-kwarg backend=pybullet --no-video
 
-# pytest-xdist workers: one per core and one more, at most 4 (a worker waiting on a subprocess, Ray
-# or the browser leaves its core to the others: 2 cores ran the suite 5 % faster on 3 workers than
-# on 2); the Ray tests share one worker (--dist loadgroup).
-TEST_WORKERS ?= $(shell $(PYTHON) -c "import os; print(min(len(os.sched_getaffinity(0)) + 1, 4))")
+# One pytest worker per core (pytest-xdist), at most 4; the Ray tests share one (--dist loadgroup).
 test: setup
-	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadgroup
+	$(BIN)/python -m pytest -n auto --maxprocesses 4 --dist loadgroup
 
 bench: setup
 	$(BIN)/python benchmarks/bench_mr_jello.py

@@ -8,7 +8,7 @@ records, in each worker, every test's time and how far it raised the worker's pe
 memory, and the worker's own peak and its children's largest peak (subprocesses a test starts).
 It prints the suite's wall time, the seconds and CPU seconds each file took summed over its
 tests (the share of the suite's worker time), the slowest tests, the tests that waited longest
-with their CPU idle (on Ray, a browser or a sleep: what a worker more than the cores fills), and
+with their CPU idle (waiting on Ray, a browser or a sleep), and
 each worker's peak RSS against the 2 GB bar.
 The process's exit status is pytest's.
 """
@@ -70,8 +70,7 @@ def _children_cpu() -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--workers", default=str(min(len(os.sched_getaffinity(0)) + 1, 4)),
-                        help="pytest-xdist workers (default: as make test, one per core and one more, at most 4)")
+    parser.add_argument("--workers", default="auto", help="pytest-xdist workers (default: auto, at most 4, as make test)")
     parser.add_argument("--slowest", type=int, default=15, help="how many of the slowest tests to list")
     parser.add_argument("tests", nargs="*", help="test files or node ids (default: the whole suite)")
     args = parser.parse_args()
@@ -82,7 +81,7 @@ def main() -> int:
         env = {**os.environ, "BSR_SUITE_REPORT": folder,
                "PYTHONPATH": os.pathsep.join([folder, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
         command = [sys.executable, "-m", "pytest", "-q", "-p", "bsr_suite_plugin", "-p", "no:cacheprovider", "-n", args.workers,
-                   "--dist", "loadgroup", *(args.tests or [])]
+                   "--maxprocesses", "4", "--dist", "loadgroup", *(args.tests or [])]
         started, cpu_before = time.perf_counter(), _children_cpu()
         done = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True)
         wall, cpu = time.perf_counter() - started, _children_cpu() - cpu_before

@@ -7,7 +7,8 @@ search's level to the best recorded, printed as the ``targets = [...]`` line of 
 
 With references, random search's level is its median best at the full budget and the best
 recorded is the highest final best of any reference's run; without, random search's best of
-``--random`` evaluations (seed 0) and the best of the env's shipped controllers played on the task.
+``--random`` evaluations (seed 0) and the best of the env's shipped controllers played on the task;
+a policy-search task (no controller ships for one) takes the best of its motion's BSR task in the suite.
 """
 from __future__ import annotations
 
@@ -47,6 +48,16 @@ def best_shipped(task) -> float:
     return max(played, default=-math.inf)
 
 
+def same_motion_best(task, suite, highs: dict[str, float]) -> float:
+    """The best recorded of the suite's tasks whose one-step env's policy-search env is ``task``'s
+    (the same motion, searched as a BSR controller)."""
+    from bsr_gym.envs import POLICY_SPECS, policy_env
+
+    same = [highs[other.name] for other in suite.tasks
+            if other.env not in POLICY_SPECS and policy_env(other.env) == task.env]
+    return max(same, default=-math.inf)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("suite")
@@ -61,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"suite_targets: {error}", file=sys.stderr)
         return 2
     refs = references(suite.label)
+    lows, highs = {}, {}
     for task in suite.tasks:
         if refs:
             random = refs["random"].curves[task.name]
@@ -70,7 +82,10 @@ def main(argv: list[str] | None = None) -> int:
             low = optimizers.optimize(task.env, "random", budget=args.random, seed=0, workers=1,
                                       env_kwargs=task.env_kwargs).best_fitness
             high = best_shipped(task)
-        print(f"{task.name}: targets = {levels(low, high)}")
+        lows[task.name], highs[task.name] = low, high
+    for task in suite.tasks:  # a policy-search task (no controller ships for one) takes its motion's best
+        high = highs[task.name] if math.isfinite(highs[task.name]) else same_motion_best(task, suite, highs)
+        print(f"{task.name}: targets = {levels(lows[task.name], high)}")
     return 0
 
 

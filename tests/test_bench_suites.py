@@ -1,6 +1,7 @@
 """bsr-bench: suite files checked field by field, curves and the report's numbers on hand-made
 runs, a shipped reference cell rerun to its record, and a benchmark killed mid-run that ends with
 the report of one left alone."""
+import json
 import math
 import os
 import signal
@@ -44,7 +45,7 @@ def _history(best: list[float]) -> np.ndarray:
 
 def test_a_curve_keeps_the_improvements_and_answers_budgets_and_targets():
     curve = Curve.of_history(_history([0.1, 0.1, 0.3, 0.3, 0.3, 0.7]))
-    assert curve.points == ((1, 0.1), (3, 0.3), (6, 0.7)) and curve.evaluations == 6
+    assert curve.points == ((1, 0.1), (3, 0.3), (6, 0.7)) and curve.spent == 6
     assert [curve.best_at(b) for b in (0, 1, 2, 5, 6, 99)] == [-math.inf, 0.1, 0.1, 0.3, 0.7, 0.7]
     assert [curve.runtime(t) for t in (0.05, 0.3, 0.5, 0.8)] == [1.0, 3.0, 6.0, math.inf]
     assert Curve.from_json(curve.as_json(), "here") == curve
@@ -54,6 +55,52 @@ def test_a_curve_keeps_the_improvements_and_answers_budgets_and_targets():
 
 def _record(name: str, finals: dict[int, float], task: str = "jump") -> Record:
     return Record("tiny@1", name, {task: {seed: Curve(((1, value),), 240) for seed, value in finals.items()}}, {})
+
+
+def test_a_curve_in_simulation_steps_counts_the_steps_used_when_the_best_improved():
+    rows = _history([0.1, 0.1, 0.3, 0.3])
+    rows["steps"] = [100, 250, 300, 520]  # used so far: the evaluations ended at different lengths
+    curve = Curve.of_history(rows, "steps")
+    assert curve.points == ((100, 0.1), (300, 0.3)) and curve.spent == 520 and curve.unit == "steps"
+    assert curve.best_at(99) == -np.inf and curve.best_at(299) == 0.1 and curve.best_at(300) == 0.3
+    assert curve.runtime(0.2) == 300 and curve.runtime(0.5) == np.inf
+    assert Curve.from_json(curve.as_json(), "here") == curve and curve.as_json()["steps"] == 520
+    with pytest.raises(ValueError, match="evaluations or steps"):
+        Curve.from_json({"points": [], "evaluations": 3, "steps": 3}, "here")
+
+
+STEPS = """format = "bsr-bench/v1"
+name = "steps"
+version = 1
+seeds = [0]
+
+[[tasks]]
+name = "jump-mlp"
+env = "BSR/MrJelloJumpPolicy-v0"
+env_kwargs = { policy = "mlp", twin_kwargs = { backend = "numba" } }
+agent_env = "BSR/MrJelloJumpControl-v0"
+agent_env_kwargs = { backend = "numba" }
+steps = 2010
+targets = [0.001, 0.01]
+"""
+
+
+def test_a_task_in_simulation_steps_searches_the_policy_env_and_an_agent_learns_on_the_twin(tmp_path):
+    """The RL-against-evolution protocol: the same steps for a search of the policy's weights and an
+    SB3 agent acting per step on the twin, each curve in steps, each run where its family runs."""
+    pytest.importorskip("stable_baselines3")
+    task = parse_suite(tomllib.loads(STEPS)).tasks[0]
+    assert task.unit == "steps" and task.budget_keywords() == {"steps": 2010}
+    for optimizer, env, hp in (("random", "BSR/MrJelloJumpPolicy-v0", ()),
+                               ("ppo", "BSR/MrJelloJumpControl-v0", (("batch_size", 32), ("n_steps", 64)))):
+        cell = Cell(task, optimizer, 0, hp)
+        curve = run_cell(cell, tmp_path)
+        run = RunFolder(cell.folder(tmp_path))
+        history = run.history()
+        assert json.loads((run.path / "config.json").read_text())["env_id"] == env, optimizer
+        assert curve.unit == "steps" and curve.spent == history["steps"][-1] >= 2010, optimizer
+        improved = np.flatnonzero(np.diff(np.concatenate([[-np.inf], history["best"]])) > 0)
+        assert curve.points == tuple(zip(history["steps"][improved].tolist(), history["best"][improved].tolist()))
 
 
 def test_the_normalized_score_is_0_for_random_search_and_1_for_the_best_reference():
@@ -79,7 +126,14 @@ def test_runtimes_and_their_ecdf_count_every_task_seed_and_target():
 
 @pytest.mark.parametrize("change, says", [
     (lambda s: s.replace('format = "bsr-bench/v1"', 'format = "bsr-bench/v9"'), "format must be 'bsr-bench/v1'"),
-    (lambda s: s.replace("budget = 240\n", ""), "tasks\\[0\\] \\(jump\\): missing field 'budget'"),
+    (lambda s: s.replace("budget = 240\n", ""), "tasks\\[0\\] \\(jump\\): a task has one budget: budget .* or steps"),
+    (lambda s: s.replace("budget = 240", "budget = 240\nsteps = 2000"), "a task has one budget"),
+    (lambda s: s.replace("budget = 240", "steps = 0"), "steps must be at least 1 simulation step, got 0"),
+    (lambda s: s.replace("budget = 240", 'budget = 240\nagent_env = "BSR/RexWalk-v0"'), "agent_env must be a per-step twin"),
+    (lambda s: s.replace("budget = 240", 'budget = 240\nagent_env_kwargs = { backend = "numba" }'),
+     "agent_env_kwargs without agent_env"),
+    (lambda s: s.replace("budget = 240", 'budget = 240\nagent_env = "BSR/MrJelloJumpControl-v0"\n'
+                         'agent_env_kwargs = { frame_skip = 0 }'), "BSR/MrJelloJumpControl-v0 cannot be made with agent_env_kwargs"),
     (lambda s: s.replace("budget = 240", "budget = 0"), "budget must be at least 1 evaluation, got 0"),
     (lambda s: s.replace("BSR/MrJelloJump-v0", "BSR/Nope-v0"), "unknown env 'BSR/Nope-v0'"),
     (lambda s: s.replace("n_steps = 300", "n_stepz = 300"), "cannot be made with .*unknown mass-spring parameters \\['n_stepz'\\]"),
@@ -133,7 +187,7 @@ def test_every_shipped_suite_loads_and_its_references_cover_every_cell():
         assert record.suite == quick.label and set(record.curves) == {t.name for t in quick.tasks}, name
         for task in quick.tasks:
             assert set(record.curves[task.name]) == set(quick.seeds), (name, task.name)
-            assert all(c.evaluations == task.budget for c in record.curves[task.name].values()), (name, task.name)
+            assert all(c.spent == task.budget for c in record.curves[task.name].values()), (name, task.name)
         assert record.made["machine"] and "bsr-gym bench-opt --suite quick" in record.made["command"]
 
 

@@ -1,8 +1,9 @@
 """Best-so-far curves: what a benchmark keeps of a run, read from its run folder or from a record.
 
-A curve is the steps of a run's best fitness: ``(evaluation, best)`` each time the best improved
-(evaluations counted from 1), and the number of evaluations the run made; on a task with a
-held-out set, also how the run's best controller did there. The best at any budget
+A curve is the steps of a run's best fitness: ``(spent, best)`` each time the best improved, in
+the unit of its task's budget (evaluations, counted from 1, or simulation steps used so far),
+and what the run spent in all; on a task with a held-out set, also how the run's best controller
+did there. The best at any budget
 and the evaluations a run took to reach a target both follow from it. A record (a JSON file,
 ``format = "bsr-bench-record/v1"``) holds an optimizer's curves over a suite, per task and seed,
 with the machine and the command that made them; the package ships the built-in optimizers'
@@ -20,56 +21,65 @@ import numpy as np
 
 RECORD_FORMAT = "bsr-bench-record/v1"
 REFERENCES = Path(__file__).parent / "references"
+UNITS = ("evaluations", "steps")  # what a task's budget counts
 
 
 @dataclass(frozen=True)
 class Curve:
-    """A run's best fitness after each improvement: ``points`` of (evaluation, best), and the
-    evaluations it made in all."""
+    """A run's best fitness after each improvement: ``points`` of (spent, best), and what it
+    spent in all, in ``unit`` (``"evaluations"`` or ``"steps"``)."""
 
     points: tuple[tuple[int, float], ...]
-    evaluations: int
+    spent: int
     held_out: tuple[float, float] | None = None  # the best controller on its task's held-out set: (share survived, mean fitness)
+    unit: str = "evaluations"
 
     @classmethod
-    def of_history(cls, history: np.ndarray) -> Curve:
-        """From a run folder's history (its ``best`` column, one row per evaluation)."""
+    def of_history(cls, history: np.ndarray, unit: str = "evaluations") -> Curve:
+        """From a run folder's history (its ``best`` column, one row per evaluation or episode, and
+        its ``steps`` column, the simulation steps used so far)."""
+        if unit not in UNITS:
+            raise ValueError(f"unit must be one of {UNITS}, got {unit!r}")
+        spent = np.arange(1, len(history) + 1) if unit == "evaluations" else np.asarray(history["steps"], np.int64)
         points, best = [], -math.inf
-        for k, value in enumerate(np.asarray(history["best"], float), start=1):
+        for used, value in zip(spent.tolist(), np.asarray(history["best"], float).tolist()):
             if value > best:
-                points.append((k, float(value)))
+                points.append((used, value))
                 best = value
-        return cls(tuple(points), len(history))
+        return cls(tuple(points), int(spent[-1]) if len(spent) else 0, unit=unit)
 
     def best_at(self, budget: int) -> float:
-        """The best fitness within the first ``budget`` evaluations (-inf before the first)."""
+        """The best fitness within a budget of ``budget`` (in the curve's unit; -inf before the first)."""
         best = -math.inf
-        for evaluation, value in self.points:
-            if evaluation > budget:
+        for used, value in self.points:
+            if used > budget:
                 break
             best = value
         return best
 
     def runtime(self, target: float) -> float:
-        """The evaluations it took to reach ``target`` (inf if it never did)."""
-        return next((float(e) for e, value in self.points if value >= target), math.inf)
+        """What it spent to reach ``target`` (in the curve's unit; inf if it never did)."""
+        return next((float(used) for used, value in self.points if value >= target), math.inf)
 
     def as_json(self) -> dict:
         held_out = {} if self.held_out is None else {"held_out": {"survived": self.held_out[0], "fitness": self.held_out[1]}}
-        return {"evaluations": self.evaluations, "points": [[e, v] for e, v in self.points], **held_out}
+        return {self.unit: self.spent, "points": [[e, v] for e, v in self.points], **held_out}
 
     @classmethod
     def from_json(cls, data: Any, where: str) -> Curve:
         try:
+            units = [unit for unit in UNITS if unit in data]
+            if len(units) != 1:
+                raise KeyError("evaluations or steps")
             points = tuple((int(e), float(v)) for e, v in data["points"])
-            evaluations = int(data["evaluations"])
+            spent = int(data[units[0]])
             held_out = data.get("held_out")
             held_out = None if held_out is None else (float(held_out["survived"]), float(held_out["fitness"]))
         except (KeyError, TypeError, ValueError) as error:
-            raise ValueError(f"{where}: a curve is {{evaluations, points: [[evaluation, best], ...]}} ({error})") from None
+            raise ValueError(f"{where}: a curve is {{evaluations or steps, points: [[spent, best], ...]}} ({error})") from None
         if any(not math.isfinite(v) for _, v in points) or any(b[0] <= a[0] or b[1] <= a[1] for a, b in zip(points, points[1:])):
-            raise ValueError(f"{where}: a curve's points must be finite and increase in evaluation and in best")
-        return cls(points, evaluations, held_out)
+            raise ValueError(f"{where}: a curve's points must be finite and increase in what was spent and in best")
+        return cls(points, spent, held_out, units[0])
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,12 @@
 """The benchmark report, computed from records alone (so bit for bit the same for the same runs).
 
 - **Fixed budget**: per task, each optimizer's best fitness at budgets of 1/16, 1/8, 1/4, 1/2
-  and all of the task's evaluations: the median over seeds and its range.
+  and all of the task's budget (evaluations, or simulation steps): the median over seeds and its range.
 - **Normalized score** at a budget: ``(median - random) / (best - random)``, where ``random`` is
   random search's median at the same budget and ``best`` the best reference's median at the
   task's full budget: 0 is random search, 1 the best reference, above 1 better than every one.
 - **Fixed target** (runtime ECDFs, as COCO draws them): for every task, seed and target, the
-  evaluations a run took to reach the target, divided by the task's budget; the ECDF over all of
+  evaluations (or steps) a run took to reach the target, divided by the task's budget; the ECDF over all of
   them is the share of (task, target, seed) reached within each fraction of the budget.
 - **Held out**: on a task with a held-out set, each run's best controller played there (the share
   survived and the mean fitness, medians over seeds).
@@ -27,10 +27,17 @@ from bsr_gym.suites.suite import Suite
 
 FRACTIONS = (16, 8, 4, 2, 1)  # budgets of the fixed-budget view: the task's budget divided by these
 RANDOM = "random"
+UNIT_LABEL = {"evaluations": "evaluations", "steps": "simulation steps"}
+
+
+def _spent(suite: Suite) -> str:
+    """What the suite's budgets count, for axis labels."""
+    units = {task.unit for task in suite.tasks}
+    return UNIT_LABEL[units.pop()] if len(units) == 1 else "budget spent"
 
 
 def budgets(budget: int) -> list[int]:
-    """The fixed-budget view's budgets of a task of ``budget`` evaluations."""
+    """The fixed-budget view's budgets of a task of ``budget`` (evaluations or simulation steps)."""
     return sorted({max(1, budget // k) for k in FRACTIONS})
 
 
@@ -39,14 +46,15 @@ def _finals(record: Record, task: str, budget: int) -> np.ndarray:
 
 
 def fixed_budget(suite: Suite, records: dict[str, Record]) -> list[dict]:
-    """Rows (task, optimizer, budget, median, low, high, seeds)."""
+    """Rows (task, optimizer, budget, unit, median, low, high, seeds)."""
     rows = []
     for task in suite.tasks:
         for name, record in records.items():
             for budget in budgets(task.budget):
                 values = _finals(record, task.name, budget)
                 if len(values):
-                    rows.append({"task": task.name, "optimizer": name, "budget": budget, "median": float(np.median(values)),
+                    rows.append({"task": task.name, "optimizer": name, "budget": budget, "unit": task.unit,
+                                 "median": float(np.median(values)),
                                  "low": float(values.min()), "high": float(values.max()), "seeds": len(values)})
     return rows
 
@@ -70,7 +78,7 @@ def normalized_scores(suite: Suite, records: dict[str, Record], references: dict
 
 
 def runtimes(suite: Suite, record: Record) -> np.ndarray:
-    """Every (task, seed, target)'s evaluations to reach the target over the task's budget (inf: not reached)."""
+    """Every (task, seed, target)'s evaluations (or steps) to reach the target over the task's budget (inf: not reached)."""
     out = []
     for task in suite.tasks:
         for _, curve in sorted(record.curves.get(task.name, {}).items()):
@@ -155,7 +163,9 @@ def markdown(suite: Suite, records: dict[str, Record], mine: list[str], board: l
             final = [r for r in table if r["task"] == task.name and r["optimizer"] == name and r["budget"] == task.budget]
             cells.append("" if not final else f"{final[0]['median']:.3f} [{final[0]['low']:.3f}, {final[0]['high']:.3f}] "
                          f"({_number(scores[name][task.name])})")
-        lines.append(f"| {task.name} | `{task.env}` | {task.budget} | " + " | ".join(cells) + " |")
+        env = f"`{task.env}`" + ("" if task.agent_env is None else f" (SB3 agents: `{task.agent_env}`)")
+        budget = f"{task.budget}" + ("" if task.unit == "evaluations" else " steps")
+        lines.append(f"| {task.name} | {env} | {budget} | " + " | ".join(cells) + " |")
     lines += ["", "Each cell: median best fitness [lowest, highest over seeds] (normalized score).", ""]
     if held:
         lines += ["## Held out", "", "Each run's best controller played on a held-out set of pushes and starts it was never "
@@ -164,7 +174,7 @@ def markdown(suite: Suite, records: dict[str, Record], mine: list[str], board: l
         lines += [f"| {r['task']} | {r['set']} | `{r['optimizer']}` | {r['survived']:.3f} | {r['fitness']:.3f} |" for r in held]
         lines.append("")
     if plots:
-        lines += ["![runtime ECDF](ecdf.png)", "", "![best fitness against evaluations](curves.png)", ""]
+        lines += ["![runtime ECDF](ecdf.png)", "", f"![best fitness against {_spent(suite)}](curves.png)", ""]
     lines += ["The numbers are in `fixed_budget.csv` and `leaderboard.csv` beside this file.", ""]
     return "\n".join(lines)
 
@@ -205,7 +215,7 @@ def _plots(suite: Suite, records: dict[str, Record], folder: Path) -> None:
     figure, axes = plt.subplots(figsize=(6, 4))
     for name, record in records.items():
         axes.step(grid, ecdf(runtimes(suite, record), grid), where="post", label=name)
-    axes.set(xscale="log", xlabel="evaluations / task budget", ylabel="share of (task, target, seed) reached",
+    axes.set(xscale="log", xlabel=f"{_spent(suite)} / task budget", ylabel="share of (task, target, seed) reached",
              ylim=(0, 1), title=f"runtime ECDF, suite {suite.label}")
     axes.legend(fontsize=8)
     figure.tight_layout()
@@ -219,7 +229,7 @@ def _plots(suite: Suite, records: dict[str, Record], folder: Path) -> None:
             x = np.array(budgets(task.budget))
             medians = [np.median(_finals(record, task.name, b)) if record.curves.get(task.name) else np.nan for b in x]
             axes.plot(x, medians, marker="o", label=name)
-        axes.set(xscale="log", title=task.name, xlabel="evaluations", ylabel="median best fitness")
+        axes.set(xscale="log", title=task.name, xlabel=UNIT_LABEL[task.unit], ylabel="median best fitness")
     for axes in list(grid_axes.flat)[len(suite.tasks):]:
         axes.axis("off")
     grid_axes.flat[0].legend(fontsize=7)

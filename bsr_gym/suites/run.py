@@ -58,16 +58,18 @@ def run_cell(cell: Cell, out: Path, executor: str = "process", address: str | No
     folder = cell.folder(out)
     run = RunFolder(folder)
     if folder.is_dir() and run.finished:
-        return _with_held_out(Curve.of_history(run.history()), cell, run)
+        return _with_held_out(Curve.of_history(run.history(), cell.task.unit), cell, run)
     resume = folder.is_dir() and run.has_checkpoint
     if folder.is_dir() and not resume:  # killed before its first checkpoint: nothing to resume from
         run.lock()  # refused if a live process still runs it
         shutil.rmtree(folder)
-    result = optimizers.optimize(cell.task.env, cell.optimizer, budget=cell.task.budget, seed=cell.seed,
-                                 workers=workers, env_kwargs=cell.task.env_kwargs, out=folder, resume=resume,
-                                 checkpoint_every=CHECKPOINT_EVERY, executor=executor, address=address,
-                                 **dict(cell.hyperparameters))
-    return _with_held_out(Curve.of_history(result.history), cell, run)
+    env, env_kwargs = cell.task.env_for(cell.optimizer)
+    if env != cell.task.env:  # an SB3 agent on the task's per-step twin: it learns in this process
+        workers, executor, address = 1, "process", None
+    result = optimizers.optimize(env, cell.optimizer, seed=cell.seed, workers=workers, env_kwargs=env_kwargs, out=folder,
+                                 resume=resume, checkpoint_every=CHECKPOINT_EVERY, executor=executor, address=address,
+                                 **cell.task.budget_keywords(), **dict(cell.hyperparameters))
+    return _with_held_out(Curve.of_history(result.history, cell.task.unit), cell, run)
 
 
 def _with_held_out(curve: Curve, cell: Cell, run) -> Curve:

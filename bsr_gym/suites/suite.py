@@ -1,5 +1,6 @@
 """Benchmark suites as data: a versioned TOML file (``format = "bsr-bench/v1"``) naming the tasks
-(env id and keywords), each task's budget in evaluations, the seeds, and the fitness targets of the fixed-target view.
+(env id and keywords), each task's budget in evaluations or in simulation steps, the seeds, and the
+fitness targets of the fixed-target view.
 
 A task of a suite file::
 
@@ -7,10 +8,18 @@ A task of a suite file::
     name = "rex-walk"                  # how the report names it
     env = "BSR/RexWalk-v0"
     env_kwargs = { backend = "mujoco" }
-    budget = 1000                      # evaluations per run
+    budget = 1000                      # evaluations per run; or steps = 200_000, simulation steps
+                                       # per run (a fall ends an evaluation early and costs less)
     targets = [-0.5, 0.0, 0.5, 1.0]    # fitness levels, increasing (the fixed-target view)
     held_out = "flat"                  # optional: each run's best is also played on this held-out
                                        # set of pushes and starts (bsr_gym.robustness), never searched on
+    agent_env = "BSR/RexWalkControl-v0"  # optional: where SB3 agents (ppo, sac, td3) learn instead,
+    agent_env_kwargs = {}                # acting at every control step of this per-step twin
+
+A budget in simulation steps is the currency searches and per-step agents share: the
+RL-against-evolution suite gives a search of policy weights (``BSR/RexWalkPolicy-v0``) and an
+agent learning the same policy per step on the twin the same steps, and scores both by the same
+motion fitness (a twin's episode return is its one-step env's fitness).
 
 A suite file is read as data only (TOML, no code), and every field is checked: a missing field,
 an unknown env or keyword, a budget below 1 or targets out of order is a ValueError naming the
@@ -20,7 +29,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +45,7 @@ _MAX_SUITE_BYTES = 1 << 20
 
 @dataclass(frozen=True)
 class Task:
-    """One task of a suite: an env with its keywords, a budget of evaluations, fitness targets."""
+    """One task of a suite: an env with its keywords, a budget (of ``unit``), fitness targets."""
 
     name: str
     env: str
@@ -44,6 +53,23 @@ class Task:
     budget: int
     targets: tuple[float, ...]
     held_out: str | None = None  # a held-out set of bsr_gym.robustness ("flat", "bumpy") the best controller is scored on
+    unit: str = "evaluations"  # or "steps": what budget counts
+    agent_env: str | None = None  # the per-step twin SB3 agents learn on instead of env
+    agent_env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def env_for(self, optimizer: str) -> tuple[str, dict[str, Any]]:
+        """The env (and keywords) ``optimizer`` runs on: ``agent_env`` for an SB3 agent where the
+        task names one, else ``env``."""
+        if self.agent_env is not None:
+            from bsr_gym.optimizers.agents.sb3 import sb3_agents
+
+            if optimizer in sb3_agents():
+                return self.agent_env, self.agent_env_kwargs
+        return self.env, self.env_kwargs
+
+    def budget_keywords(self) -> dict[str, int]:
+        """``budget=`` or ``steps=`` for :func:`bsr_gym.optimizers.optimize`."""
+        return {"budget" if self.unit == "evaluations" else "steps": self.budget}
 
 
 @dataclass(frozen=True)
@@ -125,7 +151,7 @@ def _task(entry: Any, where: str) -> Task:
 
     if not isinstance(entry, dict):
         raise ValueError(f"{where}: a task is a table of fields, got {entry!r}")
-    known = {"name", "env", "env_kwargs", "budget", "targets", "held_out"}
+    known = {"name", "env", "env_kwargs", "budget", "steps", "targets", "held_out", "agent_env", "agent_env_kwargs"}
     if unknown := sorted(set(entry) - known):
         raise ValueError(f"{where}: unknown field {unknown[0]!r}; a task has {', '.join(sorted(known))}")
     name, env = _field(entry, "name", str, where), _field(entry, "env", str, where)
@@ -133,10 +159,18 @@ def _task(entry: Any, where: str) -> Task:
     if env not in gym.registry or not env.startswith("BSR/"):
         raise ValueError(f"{where}: unknown env {env!r}; `bsr-gym list` prints the env ids")
     kwargs = env_keywords(entry.get("env_kwargs", {}), env, where)
-    try:  # an env that hands keywords on (a mass-spring spec's parameters) checks them when it is made
-        made = gym.make(env, **kwargs)
-    except (ValueError, TypeError) as error:
-        raise ValueError(f"{where}: {env} cannot be made with env_kwargs {kwargs}: {error}") from None
+    made = _made(env, kwargs, "env_kwargs", where)
+    agent_env, agent_kwargs = entry.get("agent_env"), {}
+    if agent_env is not None:
+        from bsr_gym.envs import is_twin
+
+        if not isinstance(agent_env, str) or agent_env not in gym.registry or not is_twin(agent_env):
+            raise ValueError(f"{where}: agent_env must be a per-step twin (BSR/RexWalkControl-v0; `bsr-gym list` "
+                             f"prints them), got {agent_env!r}")
+        agent_kwargs = env_keywords(entry.get("agent_env_kwargs", {}), agent_env, where)
+        _made(agent_env, agent_kwargs, "agent_env_kwargs", where).close()
+    elif "agent_env_kwargs" in entry:
+        raise ValueError(f"{where}: agent_env_kwargs without agent_env")
     held_out = entry.get("held_out")
     if held_out is not None:
         from bsr_gym.metrics import figure_of
@@ -147,11 +181,26 @@ def _task(entry: Any, where: str) -> Task:
         if figure_of(made.unwrapped) is None:
             raise ValueError(f"{where}: held_out scores a figure with feet on pushes and starts; {env} is a lattice")
     made.close()
-    budget = _field(entry, "budget", int, where)
+    if ("budget" in entry) == ("steps" in entry):
+        raise ValueError(f"{where}: a task has one budget: budget (evaluations) or steps (simulation steps)")
+    unit = "evaluations" if "budget" in entry else "steps"
+    budget = _field(entry, "budget" if unit == "evaluations" else "steps", int, where)
     if budget < 1:
-        raise ValueError(f"{where}: budget must be at least 1 evaluation, got {budget}")
+        raise ValueError(f"{where}: {'budget' if unit == 'evaluations' else 'steps'} must be at least 1 "
+                         f"{'evaluation' if unit == 'evaluations' else 'simulation step'}, got {budget}")
     targets = _field(entry, "targets", list, where)
     if (not targets or any(isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) for t in targets)
             or any(b <= a for a, b in zip(targets, targets[1:]))):
         raise ValueError(f"{where}: targets must be a non-empty list of finite fitnesses, increasing, got {targets!r}")
-    return Task(name, env, kwargs, budget, tuple(float(t) for t in targets), held_out)
+    return Task(name, env, kwargs, budget, tuple(float(t) for t in targets), held_out, unit, agent_env, agent_kwargs)
+
+
+def _made(env: str, kwargs: dict, field_name: str, where: str):
+    """``gym.make(env, **kwargs)``; an env that hands keywords on (a mass-spring spec's parameters)
+    checks them when it is made."""
+    import gymnasium as gym
+
+    try:
+        return gym.make(env, **kwargs)
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{where}: {env} cannot be made with {field_name} {kwargs}: {error}") from None
