@@ -25,6 +25,14 @@ The script ends by playing the best student alone on the held-out flat set (20 s
 
     python studies/bob_sensor_walker/bob_imitation.py --teacher ... --student mlp --out runs/bob-imitation-mlp
 
+    python studies/bob_sensor_walker/bob_imitation.py --teacher ... --student affine --out runs/bob-imitation-affine
+
+``--student affine`` keeps the tree's boxes and fits each leaf's response by least squares: the
+teacher's targets there as a posture plus a linear function of the senses about the box's centre
+(``controller="sensor-affine"``, bsr_gym.controllers.sensor_affine; ridge-regularized, gains
+within the genome's range). Its seed is a vector for ``BSR/BobBiped-v0`` with
+``controller="sensor-affine"``.
+
 ``--student mlp`` is the control: the same DAgger with a 256x256 MLP of the same senses, read and
 followed the same way, in place of the tree. It is not a BSR controller; it asks whether the senses
 hold what the teacher needs (README.md: enough to stay up through the held-out pushes,
@@ -45,14 +53,18 @@ import bob_feedback_walker as walker
 
 import bsr_gym  # noqa: F401
 from bsr_gym.controllers.genome import from_unit, to_unit
+from bsr_gym.controllers.sensor_affine import GAIN_SCALE, SensorAffineBSR, SensorAffineRule
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_control
+
+RIDGE = 1e-2  # of the least-squares fit of a box's gains, per sample: a box's senses are often nearly collinear
 from bsr_gym.optimizers.run_folder import write_atomic
 from bsr_gym.robustness import training_scenarios
 from bsr_gym.scenarios import Ground, as_scenarios
 
 
-def tree_rules(tree, n_senses: int, limits: np.ndarray) -> list[SensorRule]:
-    """One rule per leaf of a fitted regression tree over normalized senses (targets in unit form)."""
+def tree_rules(tree, n_senses: int, limits: np.ndarray, nodes: list[int] | None = None) -> list[SensorRule]:
+    """One rule per leaf of a fitted regression tree over normalized senses (targets in unit form);
+    ``nodes``, if given, receives each rule's leaf (the tree's node id, as ``tree.apply`` gives it)."""
     t = tree.tree_
     rules = []
 
@@ -61,6 +73,8 @@ def tree_rules(tree, n_senses: int, limits: np.ndarray) -> list[SensorRule]:
             unit = np.clip(t.value[node][:, 0], -1.0, 1.0)
             rules.append(SensorRule(tuple(map(float, low)), tuple(map(float, high)),
                                     tuple(map(float, from_unit(unit, limits[:, 0], limits[:, 1])))))
+            if nodes is not None:
+                nodes.append(node)
             return
         f, threshold = t.feature[node], float(t.threshold[node])
         left_high = high.copy()
@@ -72,6 +86,37 @@ def tree_rules(tree, n_senses: int, limits: np.ndarray) -> list[SensorRule]:
 
     leaf_boxes(0, np.full(n_senses, -1.0), np.full(n_senses, 1.0))
     return rules
+
+
+def affine_rules(tree, points: np.ndarray, labels: np.ndarray, limits: np.ndarray,
+                 ridge: float = RIDGE) -> list[SensorAffineRule]:
+    """The tree's boxes, each answering with the least-squares affine fit of the teacher's targets
+    (radians) to the senses of its samples about the box's centre: the intercept is the posture at
+    the centre (within the joints' limits), the slopes the gains (within +-GAIN_SCALE)."""
+    nodes: list[int] = []
+    boxes = tree_rules(tree, points.shape[1], limits, nodes)
+    leaves = tree.apply(points)
+    targets = from_unit(labels, limits[:, 0], limits[:, 1])
+    rules = []
+    for leaf, box in zip(nodes, boxes):
+        inside = leaves == leaf
+        centre = (np.array(box.low) + np.array(box.high)) / 2
+        x = np.hstack([np.ones((inside.sum(), 1)), points[inside] - centre])
+        penalty = ridge * inside.sum() * np.eye(x.shape[1])
+        penalty[0, 0] = 0.0  # the posture itself is not shrunk
+        coefficients = np.linalg.solve(x.T @ x + penalty, x.T @ targets[inside])  # (1 + senses, joints)
+        angles = np.clip(coefficients[0], limits[:, 0], limits[:, 1])
+        gains = np.clip(coefficients[1:].T, -GAIN_SCALE, GAIN_SCALE)  # (joints, senses)
+        rules.append(SensorAffineRule(box.low, box.high, tuple(map(float, angles)),
+                                      tuple(tuple(map(float, row)) for row in gains)))
+    return rules
+
+
+def controller_of(rules: list[SensorRule], limits: np.ndarray) -> SensorBSR:
+    """The bank the student's rules make: affine rules keep to the joints' limits as the env's do."""
+    if rules and isinstance(rules[0], SensorAffineRule):
+        return SensorAffineBSR(tuple(rules), tuple((float(lo), float(hi)) for lo, hi in limits))
+    return SensorBSR(tuple(rules))
 
 
 class Lesson:
@@ -93,7 +138,7 @@ class Lesson:
         self.limits = env.character.angle_limits
         dt, start = env.world.config.time_step, env.start_state.command
         full = SensorRule((-1.0,) * senses.size, (1.0,) * senses.size, tuple(start))
-        self.student = SensorBSR(tuple(rules or [full])).policy(senses, start, dt)  # resets the senses' filter
+        self.student = controller_of(rules or [full], self.limits).policy(senses, start, dt)  # resets the senses' filter
         self.alone, self.beta, self.rng, self.model = rules is None and model is None, beta, rng, model
         self.senses, self.every = senses, steps_per_control(dt)
         self.command, self.target = np.array(start, float), np.array(start, float)
@@ -112,7 +157,7 @@ class Lesson:
                 unit = np.clip(self.model.predict(s.reshape(1, -1))[0], -1.0, 1.0)
                 self.target = from_unit(unit, self.limits[:, 0], self.limits[:, 1])
             elif (rule := self.student.choose(s)) >= 0:
-                self.target = self.student.targets[rule]
+                self.target = self.student.respond(rule, s)
         self.command += (self.target - self.command) * self.student.alpha
         return self.command
 
@@ -140,8 +185,9 @@ def main() -> None:
     parser.add_argument("--scenarios", type=int, default=12, help="training scenarios per iteration")
     parser.add_argument("--horizon", type=float, default=10.0)
     parser.add_argument("--min-leaf", type=int, default=20, help="fewest sense points in a leaf")
-    parser.add_argument("--student", choices=("tree", "mlp"), default="tree",
+    parser.add_argument("--student", choices=("tree", "affine", "mlp"), default="tree",
                         help="tree: the sensor BSR controller (a regression tree's leaves, --rules of them); "
+                             "affine: the same boxes, each answering with a least-squares affine fit (sensor-affine); "
                              "mlp: the control, a 256x256 MLP of the same senses read the same way (not a BSR)")
     args = parser.parse_args()
     for name, value, least in (("--rules", args.rules, 2), ("--iterations", args.iterations, 1),
@@ -167,7 +213,8 @@ def main() -> None:
     except ImportError:
         parser.exit(2, "bob_imitation: the regression tree is scikit-learn's: pip install scikit-learn\n")
     out.mkdir(parents=True, exist_ok=True)
-    env = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon).unwrapped
+    controller = "sensor-affine" if args.student == "affine" else "sensor"
+    env = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon, controller=controller).unwrapped
     scenarios = as_scenarios(training_scenarios(args.scenarios, 12, horizon=args.horizon))
     points, labels, lasted = lessons(env, gains, None, 1.0, scenarios, 0)
     log = [{"iteration": "teacher", "lasted": lasted}]
@@ -175,9 +222,11 @@ def main() -> None:
     best = (-np.inf, None, None)  # mean seconds up alone, and the student: its rules, or the regressor
     for iteration in range(args.iterations):
         rules, model = None, None
-        if args.student == "tree":
+        if args.student in ("tree", "affine"):
             tree = DecisionTreeRegressor(max_leaf_nodes=args.rules, min_samples_leaf=args.min_leaf, random_state=0)
-            rules = tree_rules(tree.fit(points, labels), points.shape[1], env.character.angle_limits)
+            tree.fit(points, labels)
+            rules = (tree_rules(tree, points.shape[1], env.character.angle_limits) if args.student == "tree" else
+                     affine_rules(tree, points, labels, env.character.angle_limits))
             rules += [rules[-1]] * (args.rules - len(rules))  # a tree with fewer leaves: repeat one (it never wins a tie)
         else:
             with warnings.catch_warnings():  # 200 epochs are the budget, converged or not
@@ -196,11 +245,12 @@ def main() -> None:
               f"then beta {beta:.2f}, {len(points)} points", flush=True)
     _, rules, model = best
     if rules is not None:
-        vector = env.genome.encode(SensorBSR(tuple(rules)))
-        made = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon)
+        vector = env.genome.encode(controller_of(rules, env.character.angle_limits))
+        made = gym.make("BSR/BobBiped-v0", n_rules=args.rules, horizon=args.horizon, controller=controller)
         made.reset(seed=0)
         fitness = made.step(vector)[1]
-        write_atomic(out / "seed.json", json.dumps({"env_id": "BSR/BobBiped-v0", "env_kwargs": {"n_rules": args.rules},
+        kwargs = {"n_rules": args.rules, **({"controller": controller} if controller != "sensor" else {})}
+        write_atomic(out / "seed.json", json.dumps({"env_id": "BSR/BobBiped-v0", "env_kwargs": kwargs,
                                                     "x": vector.tolist(), "fitness": fitness,
                                                     "mean_seconds_lasted": best[0], "log": log}, indent=1))
         print(f"seed: {out / 'seed.json'} (fitness {fitness:.3f} on the nominal {args.horizon:g} s)")
@@ -208,12 +258,12 @@ def main() -> None:
         write_atomic(out / "student.pkl", pickle.dumps(model))
         write_atomic(out / "log.json", json.dumps({"mean_seconds_lasted": best[0], "log": log}, indent=1))
         print(f"student: {out / 'student.pkl'}")
-    held_out_test(gains, rules, model)
+    held_out_test(gains, rules, model, controller)
 
 
-def held_out_test(gains, rules, model) -> int:
+def held_out_test(gains, rules, model, controller: str = "sensor") -> int:
     """The student alone on the held-out flat set (20 s, the sensor controller's loop): survivors."""
-    env = gym.make("BSR/BobBiped-v0", n_rules=max(2, len(rules or ())), horizon=20.0).unwrapped
+    env = gym.make("BSR/BobBiped-v0", n_rules=max(2, len(rules or ())), horizon=20.0, controller=controller).unwrapped
     print("student:", flush=True)
     return walker.held_out_test(env, lambda: Lesson(env, gains, rules, 0.0, np.random.default_rng(0), model))
 

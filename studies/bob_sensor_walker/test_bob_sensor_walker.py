@@ -114,3 +114,46 @@ def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_pa
     refuses(HERE / "bob_imitation.py", ["--teacher", teacher, "--out", out, "--horizon", "nan"], "--horizon")
     refuses(HERE / "bob_feedback_walker.py", ["--held-out", str(broken)], "broken.json")
     assert not (tmp_path / "out").exists()
+
+
+def test_an_affine_student_recovers_a_teacher_that_is_affine_in_each_box():
+    """Two boxes (a tree's one split on the first sense), and in each a teacher whose targets are a
+    posture plus gains times the senses about the box's centre: the least-squares fit gives back
+    exactly those, and the sensor-affine policy answers a sense point with the teacher's target."""
+    from types import SimpleNamespace
+
+    from bsr_gym.controllers.genome import to_unit
+
+    rng = np.random.default_rng(0)
+    limits = np.array([[-1.0, 1.0], [-0.5, 0.8]])
+    points = rng.uniform(-1, 1, (400, 3))
+    split = 0.2
+    right = points[:, 0] > split
+    # a fitted tree as scikit-learn lays it out (node 0 splits; 1, 2 are leaves), without scikit-learn
+    tree = SimpleNamespace(tree_=SimpleNamespace(children_left=[1, -1, -1], children_right=[2, -1, -1], feature=[0, 0, 0],
+                                                 threshold=[split, 0.0, 0.0], value=np.zeros((3, 2, 1))),
+                           apply=lambda x: np.where(x[:, 0] <= split, 1, 2))
+    boxes = {False: ((-1 + split) / 2, (-0.2, 0.4), [[-0.1, 0.0, 0.04], [0.05, 0.0, 0.0]]),  # centre's s0, posture, gains
+             True: ((split + 1) / 2, (0.3, -0.1), [[0.1, -0.05, 0.0], [0.0, 0.08, 0.02]])}
+    teacher = np.array([np.add(boxes[r][1], np.array(boxes[r][2]) @ (s - [boxes[r][0], 0.0, 0.0]))
+                        for r, s in zip(right, points)])
+    labels = to_unit(teacher, limits[:, 0], limits[:, 1])
+    rules = bob_imitation.affine_rules(tree, points, labels, limits, ridge=0.0)
+    assert len(rules) == 2
+    for rule in rules:
+        _, posture, gains = boxes[rule.low[0] > -1]  # the right box starts at the split
+        np.testing.assert_allclose(rule.angles, posture, atol=1e-9)
+        np.testing.assert_allclose(rule.gains, gains, atol=1e-9)
+
+    class Senses:
+        size = 3
+
+        def reset(self):
+            pass
+
+        def set_period(self, period):
+            pass
+
+    policy = bob_imitation.controller_of(rules, limits).policy(Senses(), np.zeros(2), 1 / 240)
+    for k in range(5):
+        np.testing.assert_allclose(policy.respond(policy.choose(points[k]), points[k]), teacher[k], atol=1e-9)
