@@ -56,10 +56,11 @@ from bsr_gym.controllers.genome import from_unit, to_unit
 from bsr_gym.controllers.sensor_affine import GAIN_SCALE, SensorAffineBSR, SensorAffineRule
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_control
 
-RIDGE = 1e-2  # of the least-squares fit of a box's gains, per sample: a box's senses are often nearly collinear
 from bsr_gym.optimizers.run_folder import write_atomic
 from bsr_gym.robustness import training_scenarios
 from bsr_gym.scenarios import Ground, as_scenarios
+
+RIDGE = 1e-2  # of the least-squares fit of a box's gains, per sample: a box's senses are often nearly collinear
 
 
 def tree_rules(tree, n_senses: int, limits: np.ndarray, nodes: list[int] | None = None) -> list[SensorRule]:
