@@ -55,7 +55,6 @@ import bsr_gym  # noqa: F401
 from bsr_gym.controllers.genome import from_unit, to_unit
 from bsr_gym.controllers.sensor_affine import GAIN_SCALE, SensorAffineBSR, SensorAffineRule
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_control
-
 from bsr_gym.optimizers.run_folder import write_atomic
 from bsr_gym.robustness import training_scenarios
 from bsr_gym.scenarios import Ground, as_scenarios
