@@ -1,4 +1,4 @@
-"""``bsr-gym ARGS`` in a process of its own, without paying for Python's imports each time.
+"""``bsr-gym ARGS`` (or ``python SCRIPT ARGS``) in a process of its own, without paying for Python's imports each time.
 
 The tests run the command line some two hundred times, most of them to see a bad input refused in
 one line; a fresh ``python -m bsr_gym.cli`` spends half a second importing before it says so. Here
@@ -66,10 +66,17 @@ os.environ.update(child["env"])
 import tempfile
 tempfile.tempdir = None  # found again from this environment's TMPDIR, as a fresh process finds it
 signal.signal(signal.SIGINT, signal.default_int_handler)
-sys.argv = ["bsr-gym", *child["args"]]
-from bsr_gym.cli import main
 try:
-    code = main(child["args"])
+    if child["script"] is None:
+        sys.argv = ["bsr-gym", *child["args"]]
+        from bsr_gym.cli import main
+        code = main(child["args"])
+    else:  # as `python SCRIPT ARGS` runs it: its folder first on the path, run as __main__
+        import runpy
+        sys.argv = [child["script"], *child["args"]]
+        sys.path[0] = os.path.dirname(os.path.abspath(child["script"]))
+        runpy.run_path(child["script"], run_name="__main__")
+        code = 0
 except SystemExit as done:
     code = done.code
 except BaseException:
@@ -120,8 +127,10 @@ class CliServer:
         line, self._pending = self._pending.split(b"\n", 1)
         return json.loads(line)
 
-    def run(self, args, cwd=None, timeout: float = 600, env: dict | None = None) -> subprocess.CompletedProcess:
-        """``bsr-gym *args`` as ``subprocess.run(..., capture_output=True, text=True)`` would give it."""
+    def run(self, args, cwd=None, timeout: float = 600, env: dict | None = None,
+            script: str | None = None) -> subprocess.CompletedProcess:
+        """``bsr-gym *args`` (``python script *args`` with ``script``) as ``subprocess.run(...,
+        capture_output=True, text=True)`` would give it."""
         if self.process is None or self.process.poll() is not None:
             self._start()
         args = [str(a) for a in args]
@@ -131,16 +140,17 @@ class CliServer:
         with tempfile.TemporaryDirectory() as folder:
             out, err = Path(folder, "stdout"), Path(folder, "stderr")
             out.touch(), err.touch()
-            request = {"args": args, "cwd": str(cwd or os.getcwd()), "env": env,
+            request = {"args": args, "cwd": str(cwd or os.getcwd()), "env": env, "script": script,
                        "stdout": str(out), "stderr": str(err)}
             self.process.stdin.write((json.dumps(request) + "\n").encode())
             pid = self._reply(timeout=60)["pid"]
             done = self._reply(timeout)
+            command = ["bsr-gym", *args] if script is None else ["python", script, *args]
             if done is None:
                 os.kill(pid, signal.SIGKILL)
                 self._reply(timeout=60)
-                raise subprocess.TimeoutExpired(["bsr-gym", *args], timeout, out.read_text(), err.read_text())
-            return subprocess.CompletedProcess(["bsr-gym", *args], done["returncode"], out.read_text(), err.read_text())
+                raise subprocess.TimeoutExpired(command, timeout, out.read_text(), err.read_text())
+            return subprocess.CompletedProcess(command, done["returncode"], out.read_text(), err.read_text())
 
     def close(self) -> None:
         if self.process is not None and self.process.poll() is None:
@@ -160,3 +170,9 @@ def bsr_gym(*args, cwd=None, timeout: float = 600, env: dict | None = None, chec
     if check:
         done.check_returncode()
     return done
+
+
+def python(script, *args, cwd=None, timeout: float = 600, env: dict | None = None) -> subprocess.CompletedProcess:
+    """``python SCRIPT ARGS`` in a fresh process (forked from one that has done the imports): its
+    exit status, stdout and stderr."""
+    return _SERVER.run(args, cwd=cwd, timeout=timeout, env=env, script=str(script))

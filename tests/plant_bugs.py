@@ -234,14 +234,19 @@ MUTANTS = (
            "        pass", ("tests/test_sensor_affine.py",), "relevance"),
     Mutant("bench-score-against-the-mean", "bsr_gym/suites/report.py", "zero = float(np.median(floor)) if len(floor) else math.nan",
            "zero = float(np.mean(floor)) if len(floor) else math.nan", ("tests/test_bench_suites.py",), "normalized"),
-    Mutant("bench-best-at-past-the-budget", "bsr_gym/suites/records.py", "            if evaluation > budget:",
-           "            if evaluation > budget + 1:", ("tests/test_bench_suites.py",), "curve"),
+    Mutant("bench-best-at-past-the-budget", "bsr_gym/suites/records.py", "            if used > budget:",
+           "            if used > budget + 1:", ("tests/test_bench_suites.py",), "curve"),
     Mutant("bench-runtime-of-the-last-point", "bsr_gym/suites/records.py",
-           "return next((float(e) for e, value in self.points if value >= target), math.inf)",
-           "return next((float(e) for e, value in reversed(self.points) if value >= target), math.inf)",
+           "return next((float(used) for used, value in self.points if value >= target), math.inf)",
+           "return next((float(used) for used, value in reversed(self.points) if value >= target), math.inf)",
            ("tests/test_bench_suites.py",), "curve or runtimes"),
     Mutant("bench-finished-cell-run-again", "bsr_gym/suites/run.py", "    if folder.is_dir() and run.finished:",
            "    if False:", ("tests/test_bench_suites.py",), "killed"),
+    Mutant("bench-steps-counted-as-evaluations", "bsr_gym/suites/records.py",
+           'spent = np.arange(1, len(history) + 1) if unit == "evaluations" else',
+           "spent = np.arange(1, len(history) + 1) if True else", ("tests/test_bench_suites.py",), "steps"),
+    Mutant("bench-agent-on-the-search-env", "bsr_gym/suites/suite.py", "            if optimizer in sb3_agents():",
+           "            if optimizer not in sb3_agents():", ("tests/test_bench_suites.py",), "steps"),
 )
 
 

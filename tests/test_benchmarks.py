@@ -1,15 +1,15 @@
-"""Every benchmark script still runs: each at its smallest size, as a user runs it (its own
-process, from its folder's path), ending with exit status 0. The figures are not checked here
+"""Every benchmark script still runs: each at its smallest size, as a user runs it (a process of its
+own, forked from one that has done the imports; its folder first on the path), ending with exit status 0. The figures are not checked here
 (a shared machine's timings are noise at these sizes); a script that no longer starts is caught.
 Two broke unseen when studies/rl_vs_evolution/rl_study.py was split in three files."""
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from . import cli_process
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
@@ -57,8 +57,7 @@ def test_every_benchmark_script_has_a_smoke_size():
 def test_a_benchmark_runs_at_its_smallest_size(script, tmp_path):
     if script == "bench_studio" and not (shutil.which("chromium") or shutil.which("chromium-browser")):
         pytest.skip("no Chromium here (Debian: apt-get install chromium); .ci/run installs it where it can")
-    done = subprocess.run([sys.executable, str(BENCHMARKS / f"{script}.py"), *SMOKE[script]], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=600)
+    done = cli_process.python(BENCHMARKS / f"{script}.py", *SMOKE[script], cwd=tmp_path, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip(), "a benchmark prints its figures"
     assert not any(tmp_path.iterdir()), "a benchmark writes nothing where it is run from"

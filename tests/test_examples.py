@@ -1,18 +1,18 @@
 """The numbered examples run as a user runs them, at a tiny size, and write only into --out."""
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from . import cli_process
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _run(tmp_path: Path, script: str, *args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "MPLBACKEND": "Agg", "SB3_LOGDIR": str(tmp_path / "sb3-log")}  # SB3_LOGDIR: to see a stray log
-    return subprocess.run([sys.executable, str(EXAMPLES / script), *args], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=300, env=env)
+    return cli_process.python(EXAMPLES / script, *args, cwd=tmp_path, timeout=300, env=env)
 
 
 def test_every_numbered_example_is_tested_here():
