@@ -26,10 +26,7 @@ _POSE_EVERY = 2  # physics steps between recorded poses for footfall analysis
 def _soles(body, trajectory) -> tuple[np.ndarray, np.ndarray]:
     """(heights (n, feet) above the ground under each foot, positions (n, feet, 3)) of the feet's
     soles in a motion's recorded poses."""
-    if hasattr(body, "soles_in"):  # PyBullet's rods: posed in a loop, the offsets turned in one batch
-        positions = body.soles_in(trajectory.poses)
-    else:
-        positions = np.array([body.sole_positions(*pose) for pose in trajectory.poses])
+    positions = body.soles_in(trajectory.poses)
     return positions[:, :, 2] - body.world.terrain.height_at(positions[:, :, :2]), positions
 
 

@@ -240,7 +240,7 @@ class ArticulatedBody(Figure):
         and its feet's frames read in a loop, the offsets turned into the world in one batch (the
         footfall analysis of a 20 s motion poses it 5,000 times)."""
         if -1 in self._foot_links or not poses:
-            return np.array([self.sole_positions(*pose) for pose in poses]).reshape(len(poses), -1, 3)
+            return super().soles_in(poses)
         c, links, joints = self.world.client, self._foot_links, self.joints
         zero = [[0.0]] * len(joints)
         frames = []

@@ -136,6 +136,11 @@ class Simulates:
     """What every figure's body shares whatever its engine: a whole motion, run by the body's own
     :meth:`motion` (a subclass defines it) a physics step at a time."""
 
+    def soles_in(self, poses) -> np.ndarray:
+        """The soles' world positions (poses, feet, 3) in each recorded pose (analysis; poses the
+        figure): its ``sole_positions`` pose by pose (an engine may batch it)."""
+        return np.array([self.sole_positions(*pose) for pose in poses]).reshape(len(poses), -1, 3)
+
     def simulate(self, commands: np.ndarray | None, start: FigureState, stop_on_fall: bool = True,
                  timed: bool = False, record_every: int = 0, policy=None, n_steps: int | None = None,
                  track_feet: bool = False, kicks: dict | None = None) -> ArticulatedTrajectory:
