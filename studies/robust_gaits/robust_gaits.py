@@ -42,7 +42,7 @@ class Stage:
 @dataclass(frozen=True)
 class Task:
     env_id: str
-    start_from: str | None  # a shipped controller, a .json vector beside this script, or None: from scratch
+    start_from: str | None  # a shipped controller, a .json vector (its path from studies/), or None: from scratch
     stages: tuple[Stage, ...]
     env_kwargs: dict = field(default_factory=dict)
     task_options: dict = field(default_factory=dict)
@@ -74,10 +74,16 @@ TASKS = {
     )),
     # Bob from a copy of the state walker that walks through the held-out pushes under the 50 ms lag
     # (studies/bob_sensor_walker/bob_imitation.py, 24 rules: its students fall at 1.2-2.8 s), on held-out-like pushes
-    "bob-imitated": Task("BSR/BobBiped-v0", "walkers/bob-imitation-seed-24-rules.json", (
+    "bob-imitated": Task("BSR/BobBiped-v0", "bob_sensor_walker/walkers/bob-imitation-seed-24-rules.json", (
         Stage(10.0, 8, "shc", 4000, seed=2),
         Stage(20.0, 8, "shc", 4000, seed=3),
     ), env_kwargs={"n_rules": 24}),
+    # the same search from the copy whose 24 boxes answer affinely (bob_imitation.py --student affine:
+    # its students fall at 1.2-3.8 s on the held-out set, the constant boxes' at 1.0-2.3 s)
+    "bob-affine": Task("BSR/BobBiped-v0", "bob_sensor_walker/walkers/bob-affine-seed-24-rules.json", (
+        Stage(10.0, 8, "shc", 4000, seed=2),
+        Stage(20.0, 8, "shc", 4000, seed=3),
+    ), env_kwargs={"n_rules": 24, "controller": "sensor-affine"}),
     "bob-time": Task("BSR/BobBiped-v0", "bob-biped-time", (
         Stage(6.0, 4, "cmaes", 3000, {"sigma0": 0.05}, scenario_options=BOB_FORWARD),
         Stage(10.0, 6, "cmaes", 4000, {"sigma0": 0.05}, seed=2, scenario_options=BOB_WIDER),
@@ -144,9 +150,9 @@ def stage_kwargs(task: Task, stage: Stage) -> dict:
 
 
 def start_vector(start_from: str) -> np.ndarray:
-    """A shipped controller's vector, or that of a .json file (its ``x``) relative to this script."""
+    """A shipped controller's vector, or that of a .json file (its ``x``), its path from studies/."""
     if start_from.endswith(".json"):
-        return np.array(json.loads((Path(__file__).parent / start_from).read_text())["x"], float)
+        return np.array(json.loads((Path(__file__).parents[1] / start_from).read_text())["x"], float)
     return pretrained.load(start_from).x
 
 
@@ -198,7 +204,8 @@ SHIPPED_AS = {"rex-time": "rex-walk-robust", "cujo-time": "cujo-bound-robust", "
               "bob-sensor-mujoco": "bob-biped-mujoco-robust", "bob-time-mujoco": "bob-biped-time-mujoco-robust",
               "rex-time-bumpy": "rex-walk-bumpy-robust",
               "bob-sensor-long": "bob-biped-long-robust", "bob-time-long": "bob-biped-time-long-robust",
-              "cujo-time-bumpy": "cujo-bound-bumpy-robust", "bob-imitated": "bob-biped-imitated-robust"}
+              "cujo-time-bumpy": "cujo-bound-bumpy-robust", "bob-imitated": "bob-biped-imitated-robust",
+              "bob-affine": "bob-biped-affine-robust"}
 
 
 def stage_folders(out: Path, name: str) -> list[Path]:
