@@ -29,7 +29,7 @@ PRELOAD = ["numpy", "scipy.spatial.transform", "gymnasium", "bsr_gym", "bsr_gym.
            "torch", "stable_baselines3"]
 
 SERVER = r'''
-import contextlib, importlib, io, json, os, signal, sys, traceback, warnings
+import atexit, contextlib, importlib, io, json, os, runpy, signal, sys, tempfile, traceback, warnings
 
 said, caught = io.StringIO(), []
 with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
@@ -63,7 +63,6 @@ sys.stdin = open(0, closefd=False)
 os.chdir(child["cwd"])
 os.environ.clear()
 os.environ.update(child["env"])
-import tempfile
 tempfile.tempdir = None  # found again from this environment's TMPDIR, as a fresh process finds it
 signal.signal(signal.SIGINT, signal.default_int_handler)
 try:
@@ -72,7 +71,6 @@ try:
         from bsr_gym.cli import main
         code = main(child["args"])
     else:  # as `python SCRIPT ARGS` runs it: its folder first on the path, run as __main__
-        import runpy
         sys.argv = [child["script"], *child["args"]]
         sys.path[0] = os.path.dirname(os.path.abspath(child["script"]))
         runpy.run_path(child["script"], run_name="__main__")
@@ -87,7 +85,6 @@ if code is not None and not isinstance(code, int):
     code = 1
 # as an interpreter ends: the atexit handlers and the streams flushed (tearing down the modules, which
 # nothing of a command's outcome depends on, is skipped: with torch imported it takes most of a second)
-import atexit
 atexit._run_exitfuncs()
 sys.stdout.flush()
 sys.stderr.flush()
@@ -102,7 +99,7 @@ class CliServer:
         self.process: subprocess.Popen | None = None
         self._pending = b""
 
-    def _start(self) -> subprocess.Popen:
+    def _start(self) -> None:
         self._pending = b""
         self.process = subprocess.Popen([sys.executable, "-c", SERVER, json.dumps(PRELOAD)], stdin=subprocess.PIPE,
                                         stdout=subprocess.PIPE, bufsize=0)
@@ -111,7 +108,6 @@ class CliServer:
             self.process.kill()
             raise RuntimeError(f"the imports before a command printed or warned, which a fresh process would "
                                f"show:\n{hello['noise']}")
-        return self.process
 
     def _reply(self, timeout: float) -> dict | None:
         """The server's next line as JSON, or None if none came within ``timeout`` seconds."""

@@ -183,11 +183,10 @@ def _task(entry: Any, where: str) -> Task:
     made.close()
     if ("budget" in entry) == ("steps" in entry):
         raise ValueError(f"{where}: a task has one budget: budget (evaluations) or steps (simulation steps)")
-    unit = "evaluations" if "budget" in entry else "steps"
-    budget = _field(entry, "budget" if unit == "evaluations" else "steps", int, where)
+    key, unit, one = ("budget", "evaluations", "evaluation") if "budget" in entry else ("steps", "steps", "simulation step")
+    budget = _field(entry, key, int, where)
     if budget < 1:
-        raise ValueError(f"{where}: {'budget' if unit == 'evaluations' else 'steps'} must be at least 1 "
-                         f"{'evaluation' if unit == 'evaluations' else 'simulation step'}, got {budget}")
+        raise ValueError(f"{where}: {key} must be at least 1 {one}, got {budget}")
     targets = _field(entry, "targets", list, where)
     if (not targets or any(isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) for t in targets)
             or any(b <= a for a, b in zip(targets, targets[1:]))):
