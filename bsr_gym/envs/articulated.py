@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from bsr_gym.characters import ArticulatedSpec, UrdfSpec, load_character
+from bsr_gym.controllers.foot_placement import FootPlacementGenome, check_biped
 from bsr_gym.controllers.sensor_affine import SensorAffineGenome
 from bsr_gym.controllers.sensor_bsr import SensorBSRGenome
 from bsr_gym.controllers.time_bsr import SymmetricTimeBSRGenome, TimeBSRGenome
@@ -66,9 +67,18 @@ def _sensor_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | No
     return kind(n_rules or 10, sense_count(spec), spec.angle_limits)
 
 
+def _foot_placement_genome(spec: ArticulatedSpec, n_rules: int | None, t_per: float | None,
+                           dt: float) -> FootPlacementGenome:
+    if n_rules is not None or t_per is not None:
+        raise ValueError("controller='foot-placement' is 12 gains: it has no rules (n_rules) and no period (t_per)")
+    check_biped(spec)
+    return FootPlacementGenome()
+
+
 # controller kind -> genome factory
 CONTROLLERS = Registry("controller", {"time": _time_genome, "time-symmetric": _symmetric_time_genome, "sensor": _sensor_genome,
-                                      "sensor-affine": functools.partial(_sensor_genome, kind=SensorAffineGenome)})
+                                      "sensor-affine": functools.partial(_sensor_genome, kind=SensorAffineGenome),
+                                      "foot-placement": _foot_placement_genome})
 _SUMMARY_EVERY = 2  # recorded samples (every 10 steps) between centre-of-mass path entries in info
 _CHECK_EVERY = 10  # physics steps between the motion's samples (bsr_gym.sim.articulated)
 
@@ -150,7 +160,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
     joints, or a URDF robot whose revolute joints become the controller's angles (position motors);
     ``task`` ("bound", "walk", "turn", "biped_walk"),
     ``controller`` ("time", "time-symmetric", "sensor", "sensor-affine": sensor rules whose targets move with the
-    senses, :mod:`bsr_gym.controllers.sensor_affine`), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
+    senses, :mod:`bsr_gym.controllers.sensor_affine`; "foot-placement": Bob's state-feedback reference walker, 12
+    gains, :mod:`bsr_gym.controllers.foot_placement`), ``n_rules`` (4 time-based, 10 sensor), ``t_per`` (s; time-based
     only, default T/5), ``n_steps`` (1000), ``record_senses`` (False), ``record_poses`` (0: physics steps
     between poses kept in ``env.last_trajectory.poses`` for analysis, :mod:`bsr_gym.metrics`),
     ``physics`` (:class:`PhysicsConfig`, time step 1/240 s), ``prelude`` (controller vectors),
@@ -283,6 +294,9 @@ class ArticulatedEnv(BSREnv, EzPickle):
 
     def play(self, vector: np.ndarray, scenario: Scenario | None, timed: bool = False, stop_on_fall: bool = True):
         controller = self.genome.decode(vector)
+        if isinstance(self.genome, FootPlacementGenome):  # state feedback: a closed loop over the body, as play_policy's
+            walker = controller.policy(self.character.angle_names, self.start_state.command, self.world.config.time_step)
+            return self.play_policy(walker, scenario, stop_on_fall, timed)
 
         def drive(stage: _Stage, start: FigureState, n_steps: int, dt: float, common: dict):
             if stage.senses is None:
@@ -293,7 +307,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
 
         return self._play(drive, scenario, timed, stop_on_fall)
 
-    def play_policy(self, policy, scenario: Scenario | None = None, stop_on_fall: bool = True):
+    def play_policy(self, policy, scenario: Scenario | None = None, stop_on_fall: bool = True, timed: bool = False):
         """Play any closed-loop controller on this env's figure, start, ground and pushes (a
         scenario's, or the env's own): ``policy(i, q, body)`` returns the joint targets (rad) for
         physics step ``i`` from the joint angles ``q``, and may read ``body`` (an
@@ -304,7 +318,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
             return stage.body.simulate(None, start, policy=lambda i, angles: policy(i, angles(), stage.body),
                                        n_steps=n_steps, **common)
 
-        return self._play(drive, scenario, False, stop_on_fall)
+        return self._play(drive, scenario, timed, stop_on_fall)
 
     def _play(self, drive, scenario: Scenario | None, timed: bool, stop_on_fall: bool):
         """One motion under a scenario: its ground's stage, start, horizon and pushes around ``drive``."""

@@ -8,7 +8,7 @@
   contains a point of the parent's sense trajectory and reaches along the path's local direction.
   Sensor-affine genomes the same, their gains crept with the rest of a rule, and a new rule's gains
   zero: it starts as the paper's constant rule.
-- A bare Box (no genome): Gaussian creep of every entry.
+- The foot-placement walker's gains (no rules) and a bare Box (no genome): Gaussian creep of every entry.
 
 Creep adds Gaussian noise of standard deviation ``creep`` (in the [-1, 1] units of the vector) and
 clips; randomizing draws uniformly, which is log-uniform for time constants since those are
@@ -20,6 +20,7 @@ from typing import Callable
 
 import numpy as np
 
+from bsr_gym.controllers.foot_placement import FootPlacementGenome
 from bsr_gym.controllers.genome import Genome, ParamKind
 from bsr_gym.controllers.mass_spring_bsr import MassSpringGenome
 from bsr_gym.controllers.sensor_bsr import MIN_WIDTH, SensorBSRGenome
@@ -159,7 +160,7 @@ def sensor_mutation(x: np.ndarray, genome: SensorBSRGenome, rng: np.random.Gener
 
 # Genome type -> its mutation; looked up along the class hierarchy, rule mutation by default.
 MUTATIONS = Registry("mutation", {MassSpringGenome: mass_spring_mutation, SensorBSRGenome: sensor_mutation,
-                                   Genome: rule_mutation})  # genome class -> the paper's mutation of it
+                                   FootPlacementGenome: gaussian_mutation, Genome: rule_mutation})  # genome class -> the paper's mutation of it
 # genomes whose mutation reads the parent's motion: the driver asks the env to record senses
 NEEDS_INFOS = (SensorBSRGenome,)
 

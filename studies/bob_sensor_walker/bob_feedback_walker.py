@@ -19,6 +19,14 @@ it), ``--long`` adds 20 s pushed scenarios as the held-out set has (its walker s
 without the lag), and ``--ease-lag`` then brings the sensor controller's lag in: 2, 5, 10, 25, 50 ms
 (its walker survives 23 of the 24 under the 50 ms lag: the teacher of studies/bob_sensor_walker/bob_imitation.py).
 
+    python studies/bob_sensor_walker/bob_feedback_walker.py --ship studies/bob_sensor_walker/walkers/bob-state-walker-lag50ms-1728.json
+
+``--ship`` writes a state walker that passes Bob's robust bars as the package's reference walker,
+``bsr_gym/pretrained/bob-biped-foot-placement-robust.json``: the same law as
+``controller="foot-placement"`` of ``BSR/BobBiped-v0`` (:mod:`bsr_gym.controllers.foot_placement`),
+its gains as that kind's vector. ``bsr-gym robustness bob-biped-foot-placement-robust`` then plays it
+through the held-out set.
+
     python studies/bob_sensor_walker/bob_feedback_walker.py --senses --workers 2   # the walker that sees only the senses
 
 With ``--senses``, a walker a bank of sensor rules could copy exactly (:class:`SenseWalker`):
@@ -247,7 +255,15 @@ def main() -> None:
     parser.add_argument("--ease-lag", dest="ease_lag", action="store_true",
                         help="then 20 s pushed stages with the command lag brought in by steps: 2, 5, 10, 25, 50 ms")
     parser.add_argument("--held-out", dest="held", default=None, metavar="WALKER_JSON", help="only test this walker")
+    parser.add_argument("--ship", default=None, metavar="WALKER_JSON",
+                        help="ship this state walker (50 ms lag) as bsr_gym/pretrained/%s.json if it passes the robust bars"
+                             % SHIPPED_AS)
     args = parser.parse_args()
+    if args.ship is not None:
+        try:
+            raise SystemExit(ship(args.ship))
+        except ValueError as error:
+            parser.exit(2, f"bob_feedback_walker: {error}\n")
     if args.senses and args.walker not in ("state", "senses"):
         parser.exit(2, f"bob_feedback_walker: --senses is --walker senses; it cannot go with --walker {args.walker}\n")
     kind = "senses" if args.senses else args.walker
@@ -296,6 +312,50 @@ def main() -> None:
                                                          "lag": lag, "filtered": filtered, "stages": record}, indent=1))
         print(f"gains: {folder / 'walker.json'}")
     held_out_test(env, lambda: walker_of(kind, gains, env, lag, filtered))
+
+
+SHIPPED_AS = "bob-biped-foot-placement-robust"
+# the command whose curriculum found the shipped walker (its stages are in its walker.json)
+SEARCH = "python studies/bob_sensor_walker/bob_feedback_walker.py --no-lag --resample --long --ease-lag --workers 2"
+
+
+def ship(path) -> int:
+    """Ship the state walker of ``path`` (lagged by the sensor controller's 50 ms, as the
+    ``foot-placement`` kind is) if it passes Bob's robust bars; 0 if shipped, 1 if not."""
+    from bsr_gym import pretrained
+    from bsr_gym.controllers.foot_placement import FootPlacement, FootPlacementGenome
+    from bsr_gym.metrics import motion_report
+
+    kind, gains, lag, _ = load_walker(path)
+    if kind != "state" or lag not in (True, COMMAND_TAU):
+        raise ValueError(f"{path} is a {kind} walker with lag {lag!r}; the foot-placement kind is the state walker "
+                         f"under the sensor controller's {COMMAND_TAU * 1000:g} ms lag")
+    x = FootPlacementGenome().encode(FootPlacement(dict(zip(GAINS, gains))))
+    kwargs = {"controller": "foot-placement", "horizon": 20.0}
+    checked = motion_report("BSR/BobBiped-v0", x, kwargs, bars="robust")
+    print("\n".join(checked.lines()))
+    if not checked.passed:
+        print(f"{path}: does not pass Bob's robust bars; not shipped")
+        return 1
+    stages = json.loads(Path(path).read_text())["stages"]
+    provenance = {"optimizer": "+".join("cmaes" for _ in stages), "seed": 1,
+                  "budget": sum(stage_budget(name) for name in stages),
+                  "evaluations": sum(stage["evaluations"] for stage in stages.values()),
+                  "seconds": round(sum(stage.get("seconds", 0.0) for stage in stages.values()), 1),
+                  "start_from": "the hand-set gains (bob_walkers.START)", "search": SEARCH,
+                  "walker": f"studies/bob_sensor_walker/walkers/{Path(path).name}",
+                  "stages": [{"name": name, **stage} for name, stage in stages.items()]}
+    untimed = [name for name, stage in stages.items() if "seconds" not in stage]
+    if untimed:
+        provenance["seconds_of"] = f"the stages that recorded their time ({', '.join(untimed)}: a checkpoint taken during the run)"
+    print("shipped", pretrained.save(SHIPPED_AS, "BSR/BobBiped-v0", kwargs, x, checked.fitness, provenance, checked,
+                                     default=False, bars="robust"))
+    return 0
+
+
+def stage_budget(name: str) -> int:
+    """The CMA-ES budget of the curriculum's stage ``name``."""
+    return {stage[0]: stage[2] for stage in (*NO_LAG_STAGES, LONG_STAGE, *EASED_LAG_STAGES)}[name]
 
 
 def held_out_test(env, new_policy) -> int:

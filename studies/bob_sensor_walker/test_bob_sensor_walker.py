@@ -15,7 +15,7 @@ import pytest
 import bob_feedback_walker
 import bob_imitation
 import bob_walkers
-from bsr_gym.scenarios import Scenario
+from bsr_gym.scenarios import Push, Scenario
 
 HERE = Path(__file__).resolve().parent
 
@@ -99,6 +99,32 @@ def test_the_walker_found_under_the_sensor_lag_walks_through_a_held_out_push():
     env.close()
 
 
+def test_the_package_s_foot_placement_kind_is_the_state_walker_and_ships_the_1728_checkpoint():
+    """``controller="foot-placement"`` (bsr_gym.controllers.foot_placement) plays the study's state
+    walker under the 50 ms lag bit for bit, through a start push and a push mid-walk; the shipped
+    reference walker's vector decodes to the 1,728-evaluation checkpoint's gains."""
+    from bsr_gym import pretrained
+    from bsr_gym.controllers.foot_placement import FootPlacement
+
+    found = json.loads((HERE / "walkers" / "bob-state-walker-lag50ms-1728.json").read_text())
+    gains = [found["gains"][g] for g in bob_walkers.GAINS]
+    scenario = Scenario(horizon=3.0, start_speed=0.25, start_direction=40.0, name="pushed",
+                        pushes=(Push(time=1.5, velocity=(0.1, -0.2, 0.0)),))
+    study = bob_feedback_walker._make_env()
+    package = gym.make("BSR/BobBiped-v0", controller="foot-placement").unwrapped
+    walker = FootPlacement(dict(zip(bob_walkers.GAINS, gains))).policy(package.character.angle_names,
+                                                                       package.start_state.command, 1 / 240)
+    theirs = study.play_policy(bob_walkers.FootPlacement(gains, study.character, lag=True), scenario)
+    ours = package.play_policy(walker, scenario)
+    assert ours.steps == theirs.steps == 720 and not ours.fell
+    np.testing.assert_array_equal(ours.com, theirs.com)
+    shipped = pretrained.load(bob_feedback_walker.SHIPPED_AS)
+    assert shipped.env_kwargs["controller"] == "foot-placement" and shipped.bars == "robust"
+    np.testing.assert_allclose(list(package.genome.decode(shipped.x).gains.values()), gains, rtol=0, atol=1e-15)
+    study.close()
+    package.close()
+
+
 @pytest.mark.long
 def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_path, refuses):
     """bob_imitation.py and bob_feedback_walker.py --held-out: a missing or broken walker.json, an
@@ -113,6 +139,10 @@ def test_the_walker_scripts_refuse_bad_input_in_one_line_and_make_nothing(tmp_pa
     refuses(HERE / "bob_imitation.py", ["--teacher", teacher, "--out", out, "--rules", "1"], "--rules")
     refuses(HERE / "bob_imitation.py", ["--teacher", teacher, "--out", out, "--horizon", "nan"], "--horizon")
     refuses(HERE / "bob_feedback_walker.py", ["--held-out", str(broken)], "broken.json")
+    refuses(HERE / "bob_feedback_walker.py", ["--ship", str(broken)], "broken.json")
+    unlagged = tmp_path / "unlagged.json"
+    unlagged.write_text(json.dumps({**json.loads(Path(teacher).read_text()), "lag": False}))
+    refuses(HERE / "bob_feedback_walker.py", ["--ship", str(unlagged)], "50 ms lag")
     assert not (tmp_path / "out").exists()
 
 
