@@ -78,6 +78,8 @@ def test_the_stance_leg_trades_when_the_swing_foot_lands_after_half_a_swing():
     assert policy.stance == 1  # the left foot on the ground at once: too early to land (phase 0)
     policy.decide(30, q, Body((0.0, 0.0, 0.9), (0.0, 0.0, 0.0), feet=lifted))  # 0.125 s: still swinging
     assert policy.stance == 1
+    policy.decide(35, q, Body((0.0, 0.0, 0.9), (0.0, 0.0, 0.0), feet=landed))  # down at 0.146 s, under half of 0.3 s:
+    assert policy.stance == 1  # a scuff, not a landing
     policy.decide(40, q, Body((0.0, 0.0, 0.9), (0.0, 0.0, 0.0), feet=landed))  # 0.167 s, past half of 0.3 s, down
     assert (policy.stance, policy.since) == (0, 40)
     right_lifted = ((0.0, 0.1, 0.0), (0.0, -0.1, 0.05))  # the right foot now swings
