@@ -23,10 +23,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-# What the commands import on their way to work or to a refusal; torch and SB3 (the rl extra) when installed.
+# What the commands import on their way to work or to a refusal (pycma: 1.4 s of scipy.stats, for every script that
+# searches by CMA-ES); torch and SB3 (the rl extra) when installed.
 PRELOAD = ["numpy", "scipy.spatial.transform", "gymnasium", "bsr_gym", "bsr_gym.cli", "bsr_gym.envs.mr_jello",
            "bsr_gym.envs.articulated", "bsr_gym.optimizers", "bsr_gym.metrics", "bsr_gym.render", "imageio.v3",
-           "torch", "stable_baselines3"]
+           "cma", "torch", "stable_baselines3"]
 
 SERVER = r'''
 import atexit, contextlib, importlib, io, json, os, runpy, signal, sys, tempfile, traceback, warnings

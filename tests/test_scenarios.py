@@ -215,9 +215,10 @@ def test_the_robustness_command_prints_every_scenario_and_draws_the_plot(tmp_pat
     pytest.importorskip("matplotlib")
     from bsr_gym import cli
 
-    assert cli.main(["robustness", "rex-walk", "--plot", str(tmp_path / "held-out.png")]) == 0
+    # the paper's Bob falls within 2.5 s of every held-out start (docs/results.md): the 24 plays are short
+    assert cli.main(["robustness", "bob-biped", "--plot", str(tmp_path / "held-out.png")]) == 0
     out = capsys.readouterr().out
-    assert out.count("held-out-flat-") == 24 and "survived 24 of 24" in out
+    assert out.count("held-out-flat-") == 24 and out.count(" FELL ") == 24 and "survived 0 of 24" in out
     assert (tmp_path / "held-out.png").read_bytes()[:4] == b"\x89PNG"
     assert cli.main(["robustness", "jello-jump"]) == 2 and cli.main(["robustness", "rex-walk", "--plot", "x.pdf"]) == 2
     assert cli.main(["robustness", "worm-crawl"]) == 2  # any lattice, not just Mr. Jello
