@@ -14,24 +14,75 @@ from bsr_gym.engines import pybullet as p
 
 RENDER_FPS = 30
 WIDTH, HEIGHT = 320, 240
+FAR = 50.0  # m: the far plane; TinyRenderer draws nothing beyond it (the white sky)
+
+
+# The ground's checker as TinyRenderer draws PyBullet's plane under its default light: 1 m squares,
+# light where floor(x) + floor(y) is odd; the sky beyond the far plane is white.
+LIGHT_SQUARE, DARK_SQUARE = np.array((239, 239, 239), np.uint8), np.array((162, 186, 239), np.uint8)
 
 
 class Camera:
-    """A camera that follows a target point from a fixed direction."""
+    """A camera that follows a target point from a fixed direction.
+
+    ``ground``: the world's ground plane (its body id), drawn by the camera instead of TinyRenderer,
+    which spends most of a frame filling the plane's pixels (27 ms of a 320 x 240 frame, the figure
+    4 ms): the plane is made invisible to the renderer and every pixel where nothing else was drawn
+    gets the checker square its ray meets on z = 0 (``benchmarks/bench_render.py``). Not for a GUI
+    client, whose window would lose its ground.
+    """
 
     def __init__(self, client: int, distance: float = 2.5, yaw: float = 40.0, pitch: float = -20.0,
-                 width: int = WIDTH, height: int = HEIGHT) -> None:
+                 width: int = WIDTH, height: int = HEIGHT, ground: int | None = None) -> None:
         self.client, self.distance, self.yaw, self.pitch = client, distance, yaw, pitch
         self.width, self.height = width, height
-        self.projection = p.computeProjectionMatrixFOV(fov=50, aspect=width / height, nearVal=0.05, farVal=50)
+        self.projection = p.computeProjectionMatrixFOV(fov=50, aspect=width / height, nearVal=0.05, farVal=FAR)
+        self.ground, self._rays = ground, None
+        if ground is not None:
+            p.changeVisualShape(ground, -1, rgbaColor=[1.0, 1.0, 1.0, 0.0], physicsClientId=client)
 
     def frame(self, target: Sequence[float]) -> np.ndarray:
         """(height, width, 3) uint8 image looking at ``target``."""
         view = p.computeViewMatrixFromYawPitchRoll(cameraTargetPosition=list(target), distance=self.distance,
                                                    yaw=self.yaw, pitch=self.pitch, roll=0, upAxisIndex=2)
-        _, _, rgba, _, _ = p.getCameraImage(self.width, self.height, view, self.projection,
-                                            renderer=p.ER_TINY_RENDERER, physicsClientId=self.client)
-        return np.reshape(np.asarray(rgba, np.uint8), (self.height, self.width, 4))[:, :, :3].copy()
+        _, _, rgba, _, drawn = p.getCameraImage(self.width, self.height, view, self.projection,
+                                                renderer=p.ER_TINY_RENDERER, physicsClientId=self.client)
+        image = np.reshape(np.asarray(rgba, np.uint8), (self.height, self.width, 4))[:, :, :3].copy()
+        if self.ground is not None:
+            self._draw_ground(image, np.reshape(np.asarray(drawn, np.int32), (self.height, self.width)) < 0, view)
+        return image
+
+    def _draw_ground(self, image: np.ndarray, empty: np.ndarray, view) -> None:
+        """Give the ``empty`` pixels whose rays meet z = 0 within the far plane their checker square."""
+        matrix = np.reshape(view, (4, 4)).T  # OpenGL's matrices are column-major
+        eye = -matrix[:3, :3].T @ matrix[:3, 3]
+        if self._rays is None:  # the camera turns with nothing: each pixel's ray keeps its direction
+            self._rays = self._directions(matrix)
+        dx, dy, inverse_dz, depth = self._rays
+        s = inverse_dz * -eye[2]  # along the ray to the ground (negative: it points up)
+        ground = empty & (s > 0) & (s * depth < FAR)
+        x, y = s * dx, s * dy
+        x += eye[0]
+        y += eye[1]
+        x = np.floor(x, out=x) + np.floor(y, out=y)
+        light = np.remainder(x, 2.0, out=x) == 1.0
+        np.copyto(image, LIGHT_SQUARE, where=(ground & light)[..., None])
+        np.copyto(image, DARK_SQUARE, where=(ground & ~light)[..., None])
+
+    def _directions(self, view: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per pixel: its ray's direction (x, y), 1 / its z where it points down (else 0) and its depth
+        along the camera's axis per unit of it, from the pixel's point on the near and far planes
+        (TinyRenderer puts pixel (u, v) at 2 u / width - 1, 1 - 2 (v + 1) / height)."""
+        u, v = np.meshgrid(np.arange(self.width, dtype=float), np.arange(self.height, dtype=float))
+        ndc = np.stack([2.0 * u / self.width - 1.0, 1.0 - 2.0 * (v + 1.0) / self.height], axis=-1).reshape(-1, 2)
+        unproject = np.linalg.inv(np.reshape(self.projection, (4, 4)).T @ view)
+        ends = [np.column_stack([ndc, np.full(len(ndc), z), np.ones(len(ndc))]) @ unproject.T for z in (-1.0, 1.0)]
+        near, far = (end[:, :3] / end[:, 3:] for end in ends)
+        direction = (far - near).reshape(self.height, self.width, 3)
+        axis = -view[2, :3]  # the camera looks along its -z
+        down = direction[..., 2] < 0
+        inverse_dz = np.divide(1.0, direction[..., 2], out=np.zeros(down.shape), where=down)
+        return direction[..., 0], direction[..., 1], inverse_dz, direction @ axis
 
 
 def capsule_between(client: int, radius: float, length: float, color: Sequence[float]) -> int:

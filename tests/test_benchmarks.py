@@ -28,6 +28,7 @@ SMOKE = {
     "bench_scenarios": ["--k", "2", "--repeats", "1", "--horizon", "1"],
     "bench_sensor": ["--evaluations", "1"],
     "bench_startup": ["--rounds", "1", "--budget", "4"],
+    "bench_render": ["--frames", "1"],
     "bench_studio": ["--repeats", "1"],
     "bench_suite": ["--workers", "1", "tests/test_metrics.py"],
     "bench_vec_env": ["--steps", "200", "--n-envs", "2"],

@@ -392,7 +392,8 @@ class ArticulatedEnv(BSREnv, EzPickle):
             raise RuntimeError(f"{self.env_name} was made without render_mode, so without its meshes; make it with "
                                "render_mode='rgb_array' (or 'rgb_array_list') to draw frames")
         if stage.camera is None:
-            stage.camera = Camera(stage.world.client, distance=4.0 * stage.body.start_position[2] + 1.0)
+            stage.camera = Camera(stage.world.client, distance=4.0 * stage.body.start_position[2] + 1.0,
+                                  ground=None if stage.world.gui else stage.world.ground)
         if not live:
             stage.body.show_pose(position, orientation, angles)
         return stage.camera.frame((position[0], position[1], stage.body.start_position[2] * 0.6))

@@ -231,7 +231,7 @@ class MassSpringPainter:
         self.half = spec.natural_lengths / 2
         self.capsules = [[capsule_between(world.client, 0.01, half, self.COLORS[kind]) for _ in range(2)]
                          for kind, half in zip(spec.spring_kinds, self.half)]
-        self.camera = Camera(world.client, distance=4.0 * spec.extent)
+        self.camera = Camera(world.client, distance=4.0 * spec.extent, ground=None if world.gui else world.ground)
 
     def frame(self, positions: np.ndarray, live: bool = False) -> np.ndarray:
         """A frame of the body at ``positions``. ``live=True``: the body is there now, mid-motion
