@@ -286,3 +286,20 @@ def test_a_search_made_on_the_compiled_engine_replays_on_pybullet_as_make_run_co
     lines = [line for line in trained.stderr.splitlines() if "evals, best" in line]
     assert lines and lines[-1].startswith(f"{JUMP} cmaes: 40/40 evals, best {best:.4f}")
     assert len(lines) == len(set(lines)) and "\r" not in trained.stderr
+
+
+@pytest.mark.parametrize("args, says", [
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+    (["train", JUMP, "--workers", "x"], "--workers: invalid int value: 'x'"),
+    (["train", JUMP, "--executor", "mpi"], "--executor: invalid choice: 'mpi'"),
+    (["robustness", "bob-biped", "--set", "nope"], "--set: invalid choice: 'nope'"),
+    (["replay"], "required: RUN_OR_VECTOR"),
+    (["plot", "runs/a", "--frob"], "unrecognized arguments: --frob"),
+    (["bench-opt", "--suite"], "--suite: expected one argument"),
+])
+def test_an_argument_the_parser_refuses_is_one_line_naming_it_and_the_help(args, says):
+    """Every command's parser errors (unknown option, choice not offered, wrong type, missing value):
+    one line on stderr, exit status 2, nothing run; the usage is one --help away."""
+    result = bsr_gym(*args)
+    one_line_error(result, says)
+    assert "--help)" in result.stderr and not result.stdout

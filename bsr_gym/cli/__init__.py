@@ -18,6 +18,15 @@ from bsr_gym.cli.play import _compose, _plot, _replay, _robustness, _studio
 from bsr_gym.cli.train import _seed, _train
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument the parser refuses (an unknown option, a choice not offered, a value of the wrong
+    type) is one line on stderr and exit status 2, as every other refusal of the command; the usage
+    is one ``--help`` away instead of printed before it."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     import bsr_gym
     import bsr_gym.envs
@@ -26,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     envs = list(bsr_gym.ENV_SPECS)
     trainable = envs + list(bsr_gym.CONTROL_SPECS) + list(bsr_gym.envs.LATER_TWIN_SPECS) + list(bsr_gym.envs.POLICY_SPECS)
-    parser = argparse.ArgumentParser(prog="bsr-gym", description="Motion synthesis with BSR controllers.")
+    parser = OneLineParser(prog="bsr-gym", description="Motion synthesis with BSR controllers.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands.add_parser("list", help="every env with its character, task and parameter counts").set_defaults(run=_list)
 
