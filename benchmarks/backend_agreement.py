@@ -13,7 +13,6 @@ docs/backends.md come from this table.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import time
 
@@ -25,6 +24,7 @@ import bsr_gym  # noqa: F401  (registers the BSR/* ids)
 from bsr_gym import optimizers
 from bsr_gym.metrics import motion_report
 from bsr_gym.pretrained import load
+from bsr_gym.cli.common import OneLineParser
 
 TASKS = {"jump": ("BSR/MrJelloJump-v0", "jello-jump"), "tumble": ("BSR/MrJelloTumble-v0", "jello-tumble"),
          "shuffle": ("BSR/MrJelloShuffle-v0", "jello-shuffle"), "crawl": ("BSR/WormCrawl-v0", "worm-crawl")}
@@ -80,7 +80,7 @@ def compare(task: str, args) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--random", type=int, default=200)
     parser.add_argument("--searched", type=int, default=200)
     parser.add_argument("--budget", type=int, default=3000, help="CMA-ES evaluations on the numba backend")

@@ -14,13 +14,13 @@ compare the ratios, not the milliseconds across runs.
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
 
 import bsr_gym
 from bsr_gym.optimizers.agents.agent_presets import zoo_hyperparameters
+from bsr_gym.cli.common import OneLineParser
 
 STUDY_STEPS = 2_000_000
 
@@ -57,7 +57,7 @@ def learning(twin_id: str, agent_steps: int, threads: int, warm_up: int) -> tupl
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="BSR/RexWalk-v0", help="a one-step env; its twin is timed")
     parser.add_argument("--agent-steps", type=int, default=400, help="agent steps timed (a multiple of 8)")
     parser.add_argument("--warm-up", type=int, default=1_000, help="agent steps learned before the timed ones")

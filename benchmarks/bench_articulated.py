@@ -11,7 +11,6 @@ pose plus small random offsets, checked to run all 1000 steps):
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
@@ -22,6 +21,7 @@ import bsr_gym  # noqa: F401
 from bsr_gym.envs.articulated import ArticulatedEnv
 from bsr_gym.sim.world import PhysicsConfig
 from bsr_gym.benchmark import measure
+from bsr_gym.cli.common import OneLineParser
 
 ENVS = ["BSR/CujoBound-v0", "BSR/RexWalk-v0", "BSR/RexTurn-v0", "BSR/BobBiped-v0"]
 
@@ -64,7 +64,7 @@ def position_control_ms(env: ArticulatedEnv, actions: np.ndarray) -> tuple[float
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", type=int, default=10)
     args = parser.parse_args()
     rng = np.random.default_rng(0)

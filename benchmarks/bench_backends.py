@@ -11,7 +11,6 @@ time inside the simulation call, the rest is commands and scoring in numpy.
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
@@ -19,6 +18,7 @@ import numpy as np
 
 import bsr_gym  # noqa: F401  (registers the BSR/* ids)
 from bsr_gym.sim import mass_spring_numba
+from bsr_gym.cli.common import OneLineParser
 
 ENVS = ["BSR/MrJelloJump-v0", "BSR/MrJelloTumble-v0", "BSR/MrJelloShuffle-v0", "BSR/WormCrawl-v0"]
 BATCHES = (1, 16, 256)
@@ -55,7 +55,7 @@ def compiled_share(env, actions: np.ndarray) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="per figure and round")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--envs", nargs="+", default=ENVS)

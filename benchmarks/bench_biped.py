@@ -9,17 +9,17 @@ time per evaluation is the cost of the tracking and the step count.
 """
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 
 from bsr_gym import pretrained
 from bsr_gym.benchmark import measure
 from bsr_gym.envs.articulated import ArticulatedEnv
+from bsr_gym.cli.common import OneLineParser
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", type=int, default=10)
     args = parser.parse_args()
     shipped = pretrained.load("bob-biped")

@@ -11,7 +11,6 @@ beside the model's. Everything is written into a temporary folder, removed at th
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import heapq
 import os
@@ -23,6 +22,7 @@ from pathlib import Path
 from bsr_gym.optimizers.base import check_name
 from bsr_gym.suites import load_suite, run_suite
 from bsr_gym.suites.run import Cell, run_cell
+from bsr_gym.cli.common import OneLineParser
 
 
 def makespan(costs: list[float], workers: int) -> float:
@@ -34,7 +34,7 @@ def makespan(costs: list[float], workers: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--suite", default="quick")
     parser.add_argument("--optimizer", default="random")
     parser.add_argument("--fraction", type=float, default=0.1, help="of each task's budget, for the measurements")

@@ -12,7 +12,6 @@ Prints one table measured in one run, so the ratios hold even on a noisy shared 
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
@@ -23,6 +22,7 @@ import bsr_gym
 from bsr_gym.envs.mr_jello import MrJelloEnv
 from bsr_gym.sim.world import PhysicsConfig
 from bsr_gym.benchmark import measure
+from bsr_gym.cli.common import OneLineParser
 
 
 def naive_evaluation(env: MrJelloEnv, action: np.ndarray) -> tuple[float, float]:
@@ -53,7 +53,7 @@ def naive_evaluation(env: MrJelloEnv, action: np.ndarray) -> tuple[float, float]
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", type=int, default=30)
     args = parser.parse_args()
     rng = np.random.default_rng(0)

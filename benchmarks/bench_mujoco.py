@@ -13,7 +13,6 @@ through ``env.step_batch`` (MuJoCo's C loop, 1 and 2 threads; the results are th
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
@@ -21,6 +20,7 @@ import numpy as np
 import bsr_gym  # noqa: F401
 from bsr_gym import pretrained
 from bsr_gym.benchmark import measure
+from bsr_gym.cli.common import OneLineParser
 
 TASKS = ("rex-walk", "cujo-bound", "rex-turn", "bob-biped-time", "bob-biped", "rex-walk-robust", "a1-walk", "laikago-walk",
          "mini-cheetah-walk")
@@ -39,7 +39,7 @@ def per_step(env, actions: np.ndarray) -> tuple[float, float, float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="random controllers per task beside the shipped one")
     parser.add_argument("--only", nargs="*", choices=TASKS, default=list(TASKS))
     args = parser.parse_args()

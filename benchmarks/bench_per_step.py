@@ -11,7 +11,6 @@ outside stepSimulation, at the default 48 Hz (frame_skip 5) and at 240 Hz (frame
 """
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 
@@ -21,6 +20,7 @@ import numpy as np
 import bsr_gym  # noqa: F401
 from bsr_gym.benchmark import measure
 from bsr_gym.controllers.genome import to_unit
+from bsr_gym.cli.common import OneLineParser
 
 
 def twin_episode(env, action) -> None:
@@ -53,7 +53,7 @@ def time_twin(twin_id: str, frame_skip: int, action_of, episodes: int) -> tuple[
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=5)
     args = parser.parse_args()
     if args.episodes < 1:

@@ -9,7 +9,6 @@ bit for bit (tests/test_pretrained.py replays every shipped controller to its re
 """
 from __future__ import annotations
 
-import argparse
 import timeit
 
 import gymnasium as gym
@@ -17,10 +16,11 @@ import numpy as np
 
 import bsr_gym  # noqa: F401
 from bsr_gym.engines import pybullet as p
+from bsr_gym.cli.common import OneLineParser
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=20000, help="calls per timing")
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (the best of each is printed)")
     args = parser.parse_args()

@@ -9,7 +9,6 @@ between the two (the squares' edges). CPU time of this process, the two interlea
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import bsr_gym  # noqa: F401  (first: it imports PyBullet without its banner)
@@ -19,6 +18,7 @@ import pybullet as p
 from bsr_gym.envs.mr_jello import MassSpringEnv
 from bsr_gym.render import Camera
 from bsr_gym.scenarios import Ground
+from bsr_gym.cli.common import OneLineParser
 
 FIGURES = ("BSR/RexWalk-v0", "BSR/BobBiped-v0", "BSR/MrJelloJump-v0")
 
@@ -55,7 +55,7 @@ def measure(env_id: str, frames: int) -> tuple[float, float, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=60, help="frames timed per figure and way")
     args = parser.parse_args()
     if args.frames < 1:

@@ -9,7 +9,6 @@ interleaved, warm; the ratio is the overhead of the scenario machinery (the bar:
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
@@ -17,10 +16,11 @@ import gymnasium as gym
 import bsr_gym  # noqa: F401
 from bsr_gym import pretrained
 from bsr_gym.robustness import training_scenarios
+from bsr_gym.cli.common import OneLineParser
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--k", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--horizon", type=float, default=10.0)

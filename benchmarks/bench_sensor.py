@@ -10,13 +10,13 @@ figures are per simulated step of falling motions of both kinds.
 """
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 
 from bsr_gym.benchmark import measure
 from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule
 from bsr_gym.envs.articulated import ArticulatedEnv
+from bsr_gym.cli.common import OneLineParser
 
 
 def never_firing(env) -> np.ndarray:
@@ -26,7 +26,7 @@ def never_firing(env) -> np.ndarray:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", type=int, default=5)
     args = parser.parse_args()
     print(f"{'figure':8s} {'controller':10s} {'ms/eval':>8s} {'ms/step':>8s} {'ms in step':>10s} {'outside':>8s}  ratio")

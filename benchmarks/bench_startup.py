@@ -13,7 +13,7 @@ batch under 3 s.
 """
 from __future__ import annotations
 
-import argparse
+from bsr_gym.cli.common import OneLineParser
 import re
 import statistics
 import subprocess
@@ -41,7 +41,7 @@ def search(budget: int, extra: list[str]) -> tuple[float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--budget", type=int, default=100)
     args = parser.parse_args()

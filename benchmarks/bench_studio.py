@@ -13,7 +13,6 @@ The bar: under a second after the first simulation of each segment (the last two
 """
 from __future__ import annotations
 
-import argparse
 import logging
 import shutil
 import statistics
@@ -23,6 +22,7 @@ from playwright.sync_api import sync_playwright
 from werkzeug.serving import make_server
 
 from bsr_gym.viewer.studio import create_app
+from bsr_gym.cli.common import OneLineParser
 
 # software WebGL for our own pages, asked for by name (Chromium deprecated falling back to it silently)
 ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
@@ -41,7 +41,7 @@ def play(page, names: list[str]) -> tuple[float, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     logging.getLogger("werkzeug").setLevel(logging.ERROR)  # no line per request

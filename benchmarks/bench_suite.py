@@ -14,7 +14,7 @@ The process's exit status is pytest's.
 """
 from __future__ import annotations
 
-import argparse
+from bsr_gym.cli.common import OneLineParser
 import json
 import os
 import resource
@@ -69,7 +69,7 @@ def _children_cpu() -> float:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", default="auto", help="pytest-xdist workers (default: auto, at most 4, as make test)")
     parser.add_argument("--slowest", type=int, default=15, help="how many of the slowest tests to list")
     parser.add_argument("tests", nargs="*", help="test files or node ids (default: the whole suite)")

@@ -11,7 +11,6 @@ own share of the time (its gradient steps are serial).
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 import time
@@ -22,12 +21,13 @@ import numpy as np
 import bsr_gym  # noqa: F401
 from bsr_gym import optimizers
 from bsr_gym.optimizers.agents.agent_presets import zoo_hyperparameters
+from bsr_gym.cli.common import OneLineParser
 
 ZOO_PPO = {key: value for key, value in zoo_hyperparameters("ppo").items() if key != "n_envs"}  # n_envs: --n-envs
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=40_000, help="simulation steps per run")
     parser.add_argument("--n-envs", type=int, default=16, help="twins")
     args = parser.parse_args()

@@ -11,12 +11,12 @@ for the before/after figure.
 """
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 
 from bsr_gym.optimizers.evaluation import make_evaluator, make_env, evaluate
+from bsr_gym.cli.common import OneLineParser
 
 _cached = {}
 
@@ -51,7 +51,7 @@ def rate(evaluator, batches: np.ndarray) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", type=int, default=240)
     parser.add_argument("--env", default="BSR/MrJelloJump-v0")
     parser.add_argument("--batch", type=int, default=20, help="candidates per ask (CMA-ES asks 20 here)")

@@ -14,11 +14,12 @@ the instructions for is skipped (OpenBLAS falls back to another, which the table
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
 import sys
+
+from bsr_gym.cli.common import OneLineParser
 
 REPLAY = """
 import json, sys, threadpoolctl
@@ -42,7 +43,7 @@ def replays(kernels: str, names: list[str]) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kernels", nargs="+", default=["machine", "default", "SkylakeX", "Haswell"],
                         help="OPENBLAS_CORETYPE values ('machine': as set here; 'default': OpenBLAS's own choice)")
     parser.add_argument("--only", nargs="+", metavar="NAME", help="these shipped controllers (default: every one)")

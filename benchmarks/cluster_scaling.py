@@ -21,7 +21,6 @@ and at a batch as large as the cluster (the population a user would set there).
 """
 from __future__ import annotations
 
-import argparse
 import os
 import time
 
@@ -32,6 +31,7 @@ import bsr_gym  # noqa: F401
 from bsr_gym import optimizers
 from bsr_gym.optimizers.evaluation import SerialEvaluator, evaluate
 from bsr_gym.optimizers.ray_evaluation import RayEvaluator
+from bsr_gym.cli.common import OneLineParser
 
 
 def system_cpu_seconds() -> float:
@@ -68,7 +68,7 @@ def measure_batches(evaluator, batches: np.ndarray) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="BSR/MrJelloJump-v0")
     parser.add_argument("--batch", type=int, default=20, help="candidates per batch (CMA-ES: 20 for Mr. Jello, 17 for Rex)")
     parser.add_argument("--batches", type=int, default=12, help="batches per measured rate")

@@ -14,7 +14,6 @@ in [-1, 1]^D. Same numbers on every run (seeded).
 """
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -22,6 +21,7 @@ from scipy.stats import spearmanr
 import bsr_gym  # noqa: F401
 from bsr_gym import optimizers, pretrained
 from bsr_gym.metrics import motion_report
+from bsr_gym.cli.common import OneLineParser
 
 TASKS = ("rex-walk", "rex-turn", "cujo-bound", "bob-biped", "bob-biped-time", "a1-walk", "laikago-walk", "mini-cheetah-walk")
 
@@ -48,7 +48,7 @@ def fitnesses(name: str, backend: str, controllers: np.ndarray) -> np.ndarray:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--random", type=int, default=100)
     parser.add_argument("--searched", type=int, default=100)
     parser.add_argument("--search", type=int, default=600, help="evaluations of the CMA-ES run the searched ones come from")

@@ -12,7 +12,6 @@ a policy-search task (no controller ships for one) takes the best of its motion'
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 
@@ -20,6 +19,7 @@ import numpy as np
 
 from bsr_gym import optimizers, pretrained
 from bsr_gym.suites import load_suite, references
+from bsr_gym.cli.common import OneLineParser
 
 
 def levels(low: float, high: float, n: int = 10) -> list[float]:
@@ -59,7 +59,7 @@ def same_motion_best(task, suite, highs: dict[str, float]) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("suite")
     parser.add_argument("--random", type=int, default=200, help="random evaluations per task, without references")
     args = parser.parse_args(argv)

@@ -10,13 +10,13 @@ mean length in agent steps and the mean return of the last tenth of the episodes
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 import gymnasium as gym
 import numpy as np
 
 import bsr_gym  # noqa: F401  (registers the envs)
+from bsr_gym.cli.common import OneLineParser
 
 
 class Episodes(gym.Wrapper):
@@ -40,7 +40,7 @@ class Episodes(gym.Wrapper):
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="BSR/RexWalkControl", help="a twin's name without its version")
     parser.add_argument("--steps", type=int, default=30_000, help="agent steps per version")
     parser.add_argument("--seed", type=int, default=0)

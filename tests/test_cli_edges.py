@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from bsr_gym import cli
 
 from . import cli_process
 
+ROOT = Path(__file__).resolve().parents[1]
 JUMP = "BSR/MrJelloJump-v0"
 CHEAP = ["--env-kwarg", "n_steps=60"]
 
@@ -303,3 +305,23 @@ def test_an_argument_the_parser_refuses_is_one_line_naming_it_and_the_help(args,
     result = bsr_gym(*args)
     one_line_error(result, says)
     assert "--help)" in result.stderr and not result.stdout
+
+
+SCRIPTS = sorted(path for folder in ("benchmarks", "studies") for path in (ROOT / folder).glob("*.py" if folder == "benchmarks" else "*/*.py")
+                 if "OneLineParser(" in path.read_text())
+
+
+def test_every_script_with_options_parses_them_with_the_one_line_parser():
+    """A script of benchmarks/ or studies/ that takes options builds its parser as bsr-gym does."""
+    with_options = [path for folder in ("benchmarks", "studies") for path in (ROOT / folder).rglob("*.py")
+                    if "add_argument(" in path.read_text()]
+    assert len(SCRIPTS) >= 30 and set(with_options) == set(SCRIPTS), set(with_options) ^ set(SCRIPTS)
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda path: path.name)
+def test_a_script_refuses_an_unknown_option_in_one_line(script):
+    """(or the arguments it requires, where those are missing too: argparse says that first)"""
+    result = cli_process.python(script, "--no-such-option")
+    one_line_error(result, "error:")
+    assert ("unrecognized arguments: --no-such-option" in result.stderr or "are required" in result.stderr) \
+        and f"(see {script.name} --help)" in result.stderr, result.stderr

@@ -10,21 +10,12 @@ import os
 import sys
 import warnings
 
-from bsr_gym.cli.common import DEFAULT_BUDGET, DEFAULT_OPTIMIZER, usage_error
+from bsr_gym.cli.common import DEFAULT_BUDGET, DEFAULT_OPTIMIZER, OneLineParser, usage_error
 from bsr_gym.engines import MissingEngine
 from bsr_gym.cli import compare
 from bsr_gym.cli.info import _bench, _list
 from bsr_gym.cli.play import _compose, _plot, _replay, _robustness, _studio
 from bsr_gym.cli.train import _seed, _train
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An argument the parser refuses (an unknown option, a choice not offered, a value of the wrong
-    type) is one line on stderr and exit status 2, as every other refusal of the command; the usage
-    is one ``--help`` away instead of printed before it."""
-
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

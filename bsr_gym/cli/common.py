@@ -1,6 +1,7 @@
 """What every bsr-gym command shares: errors as one line, KEY=VALUE options, output checks, frames."""
 from __future__ import annotations
 
+import argparse
 import ast
 import sys
 import time
@@ -11,6 +12,15 @@ import numpy as np
 
 DEFAULT_BUDGET = 1000  # evaluations of a train without --budget or --steps
 DEFAULT_OPTIMIZER = "sphc-random"
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument the parser refuses (an unknown option, a choice not offered, a value of the wrong
+    type) is one line on stderr and exit status 2, as every other refusal of the command; the usage
+    is one ``--help`` away instead of printed before it."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def key_values(pairs: list[str], flag: str) -> dict:

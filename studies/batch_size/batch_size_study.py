@@ -14,7 +14,6 @@ killed study resumes where it stopped and a finished run is read, not run again.
 """
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -22,6 +21,7 @@ import numpy as np
 
 from bsr_gym import optimizers
 from bsr_gym.optimizers.run_folder import RunFolder
+from bsr_gym.cli.common import OneLineParser
 
 STUDIES = {
     "jello": {"env": "BSR/MrJelloJump-v0", "env_kwargs": {"backend": "numba"}, "budget": 6000, "seeds": 5,
@@ -55,7 +55,7 @@ def run(study: dict, optimizer: str, key: str, value: int, extra: dict, seed: in
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=list(STUDIES), nargs="+", default=list(STUDIES))
     parser.add_argument("--out", default="runs/batch-study", help="run folders go here")
     parser.add_argument("--report", action="store_true", help="print what the run folders hold, run nothing")

@@ -52,7 +52,6 @@ The walkers themselves are in studies/bob_sensor_walker/bob_walkers.py; this scr
 """
 from __future__ import annotations
 
-import argparse
 import json
 import pickle
 import time
@@ -68,6 +67,7 @@ from bsr_gym.robustness import held_out, training_scenarios
 from bsr_gym.envs.policy_search import POLICIES
 from bsr_gym.scenarios import as_scenarios
 from bsr_gym.optimizers.run_folder import write_atomic
+from bsr_gym.cli.common import OneLineParser
 
 from bob_walkers import (GAINS, SENSE_GAINS, SENSE_START, START, FootPlacement,
                          LinearSenseWalker, NeuralSenseWalker, SenseWalker)
@@ -233,7 +233,7 @@ def load_walker(path) -> tuple[str, list[float], bool | float, bool]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--walker", choices=sorted(WALKERS), default="state",
                         help="state: the state machine; senses: the foot-placement law over the senses; linear, mlp: "
                              "a neural policy over the senses (the last three always lagged)")

@@ -40,7 +40,6 @@ where the boxes fall; not yet its forward walk).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import pickle
 import warnings
@@ -58,6 +57,7 @@ from bsr_gym.controllers.sensor_bsr import SensorBSR, SensorRule, steps_per_cont
 from bsr_gym.optimizers.run_folder import write_atomic
 from bsr_gym.robustness import training_scenarios
 from bsr_gym.scenarios import Ground, as_scenarios
+from bsr_gym.cli.common import OneLineParser
 
 RIDGE = 1e-2  # of the least-squares fit of a box's gains, per sample: a box's senses are often nearly collinear
 
@@ -177,7 +177,7 @@ def lessons(env, gains, rules, beta: float, scenarios, seed: int,
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--teacher", required=True, help="walker.json of studies/bob_sensor_walker/bob_feedback_walker.py")
     parser.add_argument("--out", required=True, help="a folder for seed.json and the log")
     parser.add_argument("--rules", type=int, default=24)

@@ -15,7 +15,6 @@ which of the searches that work for Mr. Jello still work, and after how many eva
 """
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ import numpy as np
 
 import bsr_gym  # noqa: F401  (registers the envs)
 from bsr_gym import optimizers, pretrained
+from bsr_gym.cli.common import OneLineParser
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,7 @@ def write_gif(env_id: str, x: np.ndarray, path: Path, env_kwargs: dict | None = 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(SEARCHES), default=list(SEARCHES))
     parser.add_argument("--backend", choices=("pybullet", "mujoco"), default="pybullet",
                         help="the engine the searches run on (mujoco: the robots, not the worm)")

@@ -8,7 +8,6 @@ min, max), and writes the spread plot and one per-evaluation plot per optimizer.
 """
 from __future__ import annotations
 
-import argparse
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 
 from bsr_gym import optimizers
 from bsr_gym.optimizers import plots
+from bsr_gym.cli.common import OneLineParser
 
 SEARCHES = ["shc", "sa", "sphc-random", "cmaes", "ppo"]
 
@@ -28,7 +28,7 @@ def run(name: str, seed: int, budget: int, out: Path) -> tuple[str, int, float, 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=1500)
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--out", default="runs/compare")

@@ -11,18 +11,18 @@ which the shipped file records.
 """
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 from bsr_gym import optimizers
+from bsr_gym.cli.common import OneLineParser
 
 BEFORE = Path(__file__).resolve().parent / "before_portable_numerics"
 
 
 def main() -> None:
     names = sorted(path.stem for path in BEFORE.glob("*.json"))
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("name", choices=names, help="the controller to polish")
     parser.add_argument("--out", type=Path, required=True, help="the run folder")
     parser.add_argument("--workers", type=int, default=None, help="evaluation processes (default: all cores)")

@@ -18,7 +18,6 @@ controller (:mod:`bsr_gym.optimizers.seeding`); ``bob-sensor`` is the same searc
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -31,6 +30,7 @@ import numpy as np
 
 import bsr_gym  # noqa: F401  (registers the envs)
 from bsr_gym import optimizers
+from bsr_gym.cli.common import OneLineParser
 @dataclass(frozen=True)
 class Search:
     """One task of the reproduction: one or more segments searched one after another."""
@@ -262,7 +262,7 @@ def report(out: Path, tasks: list[str], optimizer_names: list[str], seed: int, s
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(SEARCHES), default=list(SEARCHES))
     parser.add_argument("--optimizers", nargs="*", default=list(OPTIMIZERS))
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)

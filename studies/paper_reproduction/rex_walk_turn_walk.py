@@ -7,14 +7,14 @@ and is scored only on its own segment, as in the paper's Figure 14.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
 
 from bsr_gym import optimizers
+from bsr_gym.cli.common import OneLineParser
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=2000, help="evaluations per segment")
     parser.add_argument("--optimizer", default="cmaes")
     parser.add_argument("--seed", type=int, default=0)

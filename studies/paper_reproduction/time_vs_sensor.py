@@ -9,7 +9,6 @@ the same budget and seeds for both controller kinds; prints a Markdown table of 
 """
 from __future__ import annotations
 
-import argparse
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 
 from bsr_gym import optimizers
 from bsr_gym.optimizers import plots
+from bsr_gym.cli.common import OneLineParser
 
 CASES = [("BSR/RexWalk-v0", "time"), ("BSR/RexWalk-v0", "sensor"), ("BSR/BobBiped-v0", "time"), ("BSR/BobBiped-v0", "sensor")]
 
@@ -30,7 +30,7 @@ def run(env_id: str, kind: str, seed: int, budget: int, out: Path):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=1500)
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--out", default="runs/time-vs-sensor")

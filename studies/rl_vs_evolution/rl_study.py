@@ -56,7 +56,6 @@ hyperparameters, budgets); ``rl_study_report.py`` reads the records and writes t
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
@@ -66,6 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from bsr_gym.optimizers.agents.agent_presets import sb3_keywords
+from bsr_gym.cli.common import OneLineParser
 from rl_study_methods import ABLATIONS, ENVS, EXTEND, METHODS, SEEDS, STEPS, folder_of, method_of, record_of, run_order
 from rl_study_report import extended, report
 
@@ -178,7 +178,7 @@ def replayable(folder: Path, where: str) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=STEPS)
     parser.add_argument("--seeds", type=int, default=SEEDS)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel, one core each")

@@ -19,7 +19,7 @@ evaluation-equivalents: simulation steps / steps of one full evaluation).
 """
 from __future__ import annotations
 
-import argparse
+from bsr_gym.cli.common import OneLineParser
 import json
 import os
 import time
@@ -58,7 +58,7 @@ def run(job: tuple) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--full", action="store_true", help="200,000 steps per run and 3 seeds")
     parser.add_argument("--steps", type=int, help="simulation steps per run (default 40,000; 200,000 with --full)")
     parser.add_argument("--seeds", type=int, help="seeds per method (default 2; 3 with --full)")

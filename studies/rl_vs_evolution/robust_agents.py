@@ -17,7 +17,7 @@ The report plays each final policy, deterministically, on the held-out flat and 
 """
 from __future__ import annotations
 
-import argparse
+from bsr_gym.cli.common import OneLineParser
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -87,7 +87,7 @@ def report(folders: list[Path], pool: ProcessPoolExecutor) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=STEPS, help="simulation steps a run")
     parser.add_argument("--seeds", type=int, default=SEEDS)
     parser.add_argument("--out", default="runs/robust-agents", help="the run folders (checkpoints)")

@@ -13,7 +13,6 @@ task's final controller on the held-out flat and bumpy sets (``bsr_gym.robustnes
 """
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 import time
@@ -26,6 +25,7 @@ import bsr_gym  # noqa: F401  (registers the envs)
 from bsr_gym import optimizers
 from bsr_gym import pretrained
 from bsr_gym.robustness import robustness_report, training_scenarios
+from bsr_gym.cli.common import OneLineParser
 
 
 @dataclass(frozen=True)
@@ -270,7 +270,7 @@ def write_survived_push(env_id: str, x: np.ndarray, env_kwargs: dict, path: Path
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(TASKS), default=list(TASKS))
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out", default="runs/robust")

@@ -15,7 +15,6 @@ found). Which kind survives more of the held-out sequences?
 """
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 import time
@@ -27,6 +26,7 @@ import bsr_gym  # noqa: F401  (registers the envs)
 from bsr_gym import optimizers, pretrained
 from bsr_gym.optimizers.seeding import seed_from_time
 from bsr_gym.robustness import sequence_report
+from bsr_gym.cli.common import OneLineParser
 
 SEGMENTS = (("BSR/RexWalk-v0", "rex-walk"), ("BSR/RexTurn-v0", "rex-turn"), ("BSR/RexWalk-v0", "rex-walk-again"))
 
@@ -98,7 +98,7 @@ def report(out: Path, budget: int, ship: bool = False) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=2000, help="shc evaluations per segment")
     parser.add_argument("--out", default="runs/sensor-sequence")
     parser.add_argument("--report", action="store_true")
