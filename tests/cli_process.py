@@ -9,7 +9,10 @@ prints them, atexit handlers, exit status. It differs only in what was imported 
 the server refuses to start if those imports print or warn anything (a fresh process would show it).
 
 Commands that must start from nothing (a package hidden first, a signal sent mid-run) keep using
-``subprocess`` directly.
+``subprocess`` directly. One difference is known: a library that ends the process with C's
+``exit()`` from a thread of its own (PyBullet's window, asked for without a display) deadlocks in
+a child with torch loaded (torch's destructors wait for the GIL), where a fresh process exits at
+once; a test that expects a refusal there then fails by its timeout instead.
 """
 from __future__ import annotations
 

@@ -43,7 +43,7 @@ def evil_pickle(marker: Path) -> bytes:
 
 
 def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return cli_process.bsr_gym(*args, cwd=cwd, timeout=600)
+    return cli_process.bsr_gym(*args, cwd=cwd, timeout=120)  # each a refusal or a few evaluations
 
 
 def one_line_refusal(result: subprocess.CompletedProcess, says: str) -> None:
