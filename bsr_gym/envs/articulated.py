@@ -111,6 +111,7 @@ class ArticulatedEnv(BSREnv, EzPickle):
     T/5. For the sensor BSR controller (``controller="sensor"``, §2.2; Bob's default) with 10
     rules: per rule a low and a high bound for every normalized sense and the joint targets,
     D = 10 x (2S + 20): 880 for Bob (S = 34), 1280 for Rex (S = 54), 1240 for Cujo (S = 52).
+    For Bob's foot-placement walker (``controller="foot-placement"``), D = 12 gains.
     Every point decodes to a valid controller; entries outside [-1, 1] are clipped.
 
     ## Observation Space
