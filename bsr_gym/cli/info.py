@@ -22,7 +22,7 @@ def _list(args: argparse.Namespace) -> int:
             continue
         counts = {}
         if hasattr(env, "controller_kinds"):  # each kind's genome from the env's own registry of them, no world built
-            from bsr_gym.envs.articulated import CONTROLLERS
+            from bsr_gym.controllers.kinds import CONTROLLERS
 
             made = gym.spec(env_id).kwargs
             for kind in env.controller_kinds:
