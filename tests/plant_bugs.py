@@ -121,7 +121,7 @@ MUTANTS = (
     Mutant("start-push-ignored", "bsr_gym/envs/articulated.py", "        if push is None:\n            return state",
            "        if True:\n            return state", ("tests/test_scenarios.py",), "start_push"),
     # the next ones are not aimed at one test: which file catches them, if any?
-    Mutant("period-a-quarter", "bsr_gym/envs/articulated.py", "t_per or PAPER_STEPS * dt / 5)",
+    Mutant("period-a-quarter", "bsr_gym/controllers/kinds.py", "t_per or PAPER_STEPS * dt / 5)",
            "t_per or PAPER_STEPS * dt / 4)", ("tests/test_articulated.py", "tests/test_scenarios.py")),
     Mutant("divergence-at-2000-rad-s", "bsr_gym/sim/rods.py", "DIVERGENCE_JOINT_SPEED = 95.0",
            "DIVERGENCE_JOINT_SPEED = 2000.0", ("tests/test_articulated.py", "tests/test_env_contract.py",
