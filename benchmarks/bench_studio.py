@@ -1,6 +1,6 @@
 """How long the studio takes from a click to a composition playing, measured in headless Chromium.
 
-    python benchmarks/bench_studio.py [--repeats 5]
+    python benchmarks/bench_studio.py [--repeats 5] [--cases first again extended]
 
 A studio server on localhost (a thread of this process) and Debian's Chromium driven by
 Playwright. Each measurement is from the click on "Simulate and play" to the viewer having the
@@ -10,6 +10,7 @@ JSON, building the figure). Cases, interleaved in each repeat with a fresh serve
 - again: the same composition chosen again (all three from the cache);
 - extended: walk, turn seen before, then walk, turn, walk (one new segment simulated).
 The bar: under a second after the first simulation of each segment (the last two cases).
+``--cases`` measures some of them only ("extended" alone both simulates and reads the cache).
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ from bsr_gym.cli.common import OneLineParser
 ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
 SEQUENCE = ["rex-walk", "rex-turn", "rex-walk-again"]
+CASES = ("first", "again", "extended")
 
 
 def play(page, names: list[str]) -> tuple[float, int]:
@@ -43,12 +45,15 @@ def play(page, names: list[str]) -> tuple[float, int]:
 def main() -> None:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="which cases to measure")
     args = parser.parse_args()
+    if args.repeats < 1:
+        parser.error("--repeats is at least 1")
     logging.getLogger("werkzeug").setLevel(logging.ERROR)  # no line per request
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         raise SystemExit("needs Chromium (Debian: apt-get install chromium)")
-    times: dict[str, list[float]] = {"first": [], "again": [], "extended": []}
+    times: dict[str, list[float]] = {case: [] for case in CASES if case in args.cases}
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=chromium, args=ARGS)
         for _ in range(args.repeats):
@@ -71,7 +76,8 @@ def main() -> None:
     print(f"click to playing, Rex walk + turn + walk, {args.repeats} repeats (median, min-max):")
     for case, values in times.items():
         print(f"  {case:9s} {statistics.median(values):6.3f} s  ({min(values):.3f}-{max(values):.3f})")
-    print(f"  ratio first / again: {statistics.median(times['first']) / statistics.median(times['again']):.1f}x")
+    if "first" in times and "again" in times:
+        print(f"  ratio first / again: {statistics.median(times['first']) / statistics.median(times['again']):.1f}x")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@ memory, and the worker's own peak and its children's largest peak (subprocesses 
 It prints the suite's wall time, the seconds and CPU seconds each file took summed over its
 tests (the share of the suite's worker time), the slowest tests, the tests that waited longest
 with their CPU idle (waiting on Ray, a browser or a sleep), and
-each worker's peak RSS against the 2 GB bar.
+when each worker finished (a worker done early while the other runs on is time the suite loses),
+and each worker's peak RSS against the 2 GB bar. ``--save FILE`` writes every test's row as JSON.
 The process's exit status is pytest's.
 """
 from __future__ import annotations
@@ -48,10 +49,10 @@ def _cpu():
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    before, started, cpu = _peak_mb(resource.RUSAGE_SELF), time.perf_counter(), _cpu()
+    before, started, cpu, at = _peak_mb(resource.RUSAGE_SELF), time.perf_counter(), _cpu(), time.time()
     yield
     _rows.append([item.nodeid, time.perf_counter() - started, _peak_mb(resource.RUSAGE_SELF) - before,
-                  _now_mb(), _cpu() - cpu])
+                  _now_mb(), _cpu() - cpu, at])
 
 def pytest_sessionfinish(session):
     folder = os.environ["BSR_SUITE_REPORT"]
@@ -72,6 +73,8 @@ def main() -> int:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", default="auto", help="pytest-xdist workers (default: auto, at most 4, as make test)")
     parser.add_argument("--slowest", type=int, default=15, help="how many of the slowest tests to list")
+    parser.add_argument("--save", type=Path, help="write every test's row (node id, seconds, CPU seconds, worker, "
+                        "start in seconds from the suite's start) to this JSON file")
     parser.add_argument("tests", nargs="*", help="test files or node ids (default: the whole suite)")
     args = parser.parse_args()
     if args.workers != "auto" and not (args.workers.isdigit() and int(args.workers) >= 1):
@@ -82,7 +85,7 @@ def main() -> int:
                "PYTHONPATH": os.pathsep.join([folder, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
         command = [sys.executable, "-m", "pytest", "-q", "-p", "bsr_suite_plugin", "-p", "no:cacheprovider", "-n", args.workers,
                    "--maxprocesses", "4", "--dist", "loadgroup", *(args.tests or [])]
-        started, cpu_before = time.perf_counter(), _children_cpu()
+        started, cpu_before, epoch = time.perf_counter(), _children_cpu(), time.time()
         done = subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True)
         wall, cpu = time.perf_counter() - started, _children_cpu() - cpu_before
         reports = {p.stem: json.loads(p.read_text()) for p in Path(folder).glob("*.json")}
@@ -98,7 +101,7 @@ def main() -> int:
         return done.returncode or 1
     tests = [row for report in reports.values() for row in report["tests"]]
     per_file: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0])
-    for nodeid, seconds, _, _, cpu in tests:
+    for nodeid, seconds, _, _, cpu, _ in tests:
         per_file[nodeid.split("::")[0]][0] += seconds
         per_file[nodeid.split("::")[0]][1] += cpu
     busy = sum(seconds for seconds, _ in per_file.values())
@@ -107,10 +110,10 @@ def main() -> int:
     for name, (seconds, cpu) in sorted(per_file.items(), key=lambda kv: -kv[1][0]):
         print(f"  {seconds:7.1f} s  {100 * seconds / busy:5.1f} %  {cpu:7.1f} CPU s  {name}")
     print(f"\nthe {args.slowest} slowest tests (wall, CPU):")
-    for nodeid, seconds, _, _, cpu in sorted(tests, key=lambda row: -row[1])[:args.slowest]:
+    for nodeid, seconds, _, _, cpu, _ in sorted(tests, key=lambda row: -row[1])[:args.slowest]:
         print(f"  {seconds:7.1f} s {cpu:7.1f} CPU s  {nodeid}")
     print("\nthe tests that waited longest with their CPU idle (wall minus CPU):")
-    for nodeid, seconds, _, _, cpu in sorted(tests, key=lambda row: row[4] - row[1])[:10]:
+    for nodeid, seconds, _, _, cpu, _ in sorted(tests, key=lambda row: row[4] - row[1])[:10]:
         print(f"  {seconds - cpu:7.1f} s idle of {seconds:.1f} s  {nodeid}")
     print("\nthe tests that raised a worker's peak memory most:")
     for nodeid, _, grew, *_ in sorted(tests, key=lambda row: -row[2])[:5]:
@@ -121,6 +124,16 @@ def main() -> int:
     print("\nthe tests after which a worker held the most more memory than before them:")
     for grew, nodeid in sorted(kept, reverse=True)[:5]:
         print(f"  +{grew:6.0f} MB  {nodeid}")
+    print("\nwhen each worker ran (seconds from the suite's start):")
+    for name, report in sorted(reports.items()):
+        rows = report["tests"]
+        if rows:
+            first, last = rows[0][5] - epoch, rows[-1][5] + rows[-1][1] - epoch
+            print(f"  {name}: {len(rows)} tests, busy {sum(r[1] for r in rows):.0f} s, from {first:.0f} s to {last:.0f} s")
+    if args.save:
+        args.save.write_text(json.dumps([{"test": row[0], "seconds": row[1], "cpu_seconds": row[4], "worker": name,
+                                          "start": row[5] - epoch} for name, report in sorted(reports.items())
+                                         for row in report["tests"]], indent=0))
     print(f"\npeak resident memory per process (bar {BAR_MB} MB):")
     worst = 0.0
     for name, report in sorted(reports.items()):

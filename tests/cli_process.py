@@ -8,7 +8,9 @@ stdout and stderr file descriptors, working directory, environment, warnings pri
 prints them, atexit handlers, exit status. It differs only in what was imported before it ran, so
 the server refuses to start if those imports print or warn anything (a fresh process would show it).
 
-Commands that must start from nothing (a package hidden first, a signal sent mid-run) keep using
+A command a test signals mid-run (SIGSTOP, SIGKILL, its whole process group) is started with :func:`start`:
+a handle with the pid, ``poll``, ``send_signal`` and ``communicate``, as ``subprocess.Popen``'s.
+Commands that must start from nothing (a package hidden first, another ``PYTHONPATH``) keep using
 ``subprocess`` directly. One difference is known: a library that ends the process with C's
 ``exit()`` from a thread of its own (PyBullet's window, asked for without a display) deadlocks in
 a child with torch loaded (torch's destructors wait for the GIL), where a fresh process exits at
@@ -60,6 +62,8 @@ for line in sys.stdin:
 if child is None:
     sys.exit(0)
 # the child: a command line process of its own
+if child["session"]:
+    os.setsid()  # a process group of its own, as subprocess's start_new_session
 sys.stdin.close()
 for fd, path, mode in ((0, os.devnull, os.O_RDONLY), (1, child["stdout"], os.O_WRONLY), (2, child["stderr"], os.O_WRONLY)):
     os.dup2(os.open(path, mode), fd)
@@ -101,6 +105,7 @@ class CliServer:
 
     def __init__(self) -> None:
         self.process: subprocess.Popen | None = None
+        self.running: Started | None = None
         self._pending = b""
 
     def _start(self) -> None:
@@ -127,35 +132,84 @@ class CliServer:
         line, self._pending = self._pending.split(b"\n", 1)
         return json.loads(line)
 
-    def run(self, args, cwd=None, timeout: float = 600, env: dict | None = None,
-            script: str | None = None) -> subprocess.CompletedProcess:
-        """``bsr-gym *args`` (``python script *args`` with ``script``) as ``subprocess.run(...,
-        capture_output=True, text=True)`` would give it."""
+    def start(self, args, cwd=None, env: dict | None = None, script: str | None = None,
+              new_session: bool = False) -> Started:
+        """``bsr-gym *args`` (``python script *args`` with ``script``) started, not waited for: one at
+        a time (the server waits for it before it forks the next)."""
+        if self.running is not None and self.running.returncode is None:
+            raise RuntimeError("a started command is still running: communicate() with it first")
         if self.process is None or self.process.poll() is not None:
             self._start()
         args = [str(a) for a in args]
         env = dict(os.environ if env is None else env)
         if env.get("PYTHONPATH") != os.environ.get("PYTHONPATH"):
             raise ValueError("a command with another PYTHONPATH imports other modules: run it with subprocess")
-        with tempfile.TemporaryDirectory() as folder:
-            out, err = Path(folder, "stdout"), Path(folder, "stderr")
-            out.touch(), err.touch()
-            request = {"args": args, "cwd": str(cwd or os.getcwd()), "env": env, "script": script,
-                       "stdout": str(out), "stderr": str(err)}
-            self.process.stdin.write((json.dumps(request) + "\n").encode())
-            pid = self._reply(timeout=60)["pid"]
-            done = self._reply(timeout)
-            command = ["bsr-gym", *args] if script is None else ["python", script, *args]
-            if done is None:
-                os.kill(pid, signal.SIGKILL)
-                self._reply(timeout=60)
-                raise subprocess.TimeoutExpired(command, timeout, out.read_text(), err.read_text())
-            return subprocess.CompletedProcess(command, done["returncode"], out.read_text(), err.read_text())
+        folder = tempfile.TemporaryDirectory()
+        out, err = Path(folder.name, "stdout"), Path(folder.name, "stderr")
+        out.touch(), err.touch()
+        request = {"args": args, "cwd": str(cwd or os.getcwd()), "env": env, "script": script,
+                   "stdout": str(out), "stderr": str(err), "session": new_session}
+        self.process.stdin.write((json.dumps(request) + "\n").encode())
+        command = ["bsr-gym", *args] if script is None else ["python", script, *args]
+        self.running = Started(self, self._reply(timeout=60)["pid"], folder, command)
+        return self.running
+
+    def run(self, args, cwd=None, timeout: float = 600, env: dict | None = None,
+            script: str | None = None) -> subprocess.CompletedProcess:
+        """``bsr-gym *args`` (``python script *args`` with ``script``) as ``subprocess.run(...,
+        capture_output=True, text=True)`` would give it."""
+        started = self.start(args, cwd=cwd, env=env, script=script)
+        stdout, stderr = started.communicate(timeout)
+        return subprocess.CompletedProcess(started.args, started.returncode, stdout, stderr)
 
     def close(self) -> None:
         if self.process is not None and self.process.poll() is None:
             self.process.stdin.close()
             self.process.wait(timeout=30)
+
+
+class Started:
+    """A command the server forked and has not yet reported on: as much of ``subprocess.Popen``
+    as a test that signals it mid-run uses (its output is read once it has ended)."""
+
+    def __init__(self, server: CliServer, pid: int, folder: tempfile.TemporaryDirectory, args: list[str]) -> None:
+        self.server, self.pid, self.args, self._folder = server, pid, args, folder
+        self.returncode: int | None = None
+
+    def _ended(self, timeout: float) -> bool:
+        if self.returncode is None:
+            done = self.server._reply(timeout)
+            if done is None:
+                return False
+            self.returncode = done["returncode"]
+        return True
+
+    def poll(self) -> int | None:
+        self._ended(0)
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.returncode is None:
+            os.kill(self.pid, sig)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+    def wait(self, timeout: float | None = None) -> int:
+        if not self._ended(1e9 if timeout is None else timeout):
+            raise subprocess.TimeoutExpired(self.args, timeout)
+        return self.returncode
+
+    def communicate(self, timeout: float | None = None) -> tuple[str, str]:
+        """(stdout, stderr) once it has ended; killed if it has not within ``timeout`` seconds."""
+        out, err = (Path(self._folder.name, name) for name in ("stdout", "stderr"))
+        if not self._ended(1e9 if timeout is None else timeout):
+            self.kill()
+            self._ended(60)
+            raise subprocess.TimeoutExpired(self.args, timeout, out.read_text(), err.read_text())
+        said = out.read_text(), err.read_text()
+        self._folder.cleanup()
+        return said
 
 
 _SERVER = CliServer()
@@ -170,6 +224,12 @@ def bsr_gym(*args, cwd=None, timeout: float = 600, env: dict | None = None, chec
     if check:
         done.check_returncode()
     return done
+
+
+def start(*args, script=None, cwd=None, env: dict | None = None, new_session: bool = False) -> Started:
+    """``bsr-gym ARGS`` (``python SCRIPT ARGS`` with ``script``) forked and left running, for a test
+    that signals it (``new_session``: in a process group of its own, for ``os.killpg``)."""
+    return _SERVER.start(args, cwd=cwd, env=env, script=None if script is None else str(script), new_session=new_session)
 
 
 def python(script, *args, cwd=None, timeout: float = 600, env: dict | None = None) -> subprocess.CompletedProcess:

@@ -29,7 +29,7 @@ SMOKE = {
     "bench_sensor": ["--evaluations", "1"],
     "bench_startup": ["--rounds", "1", "--budget", "4"],
     "bench_render": ["--frames", "1"],
-    "bench_studio": ["--repeats", "1"],
+    "bench_studio": ["--repeats", "1", "--cases", "extended"],
     "bench_suite": ["--workers", "1", "tests/test_metrics.py"],
     "bench_vec_env": ["--steps", "200", "--n-envs", "2"],
     "bench_workers": ["--evaluations", "4", "--batch", "2", "--rounds", "1"],

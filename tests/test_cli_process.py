@@ -25,3 +25,30 @@ def test_a_forked_command_runs_where_and_with_what_it_was_given(tmp_path):
         cli_process.bsr_gym("train", "BSR/Nope-v0", check=True)
     with pytest.raises(ValueError, match="PYTHONPATH"):
         cli_process.bsr_gym("list", env={"PYTHONPATH": str(tmp_path)})
+
+
+def test_a_started_command_is_signalled_as_a_popen_is(tmp_path):
+    """start(): the pid is the command's own (SIGSTOP holds it, SIGKILL ends it with -9), in a
+    process group of its own when asked; one started command at a time."""
+    import os
+    import signal
+    import time
+
+    script = tmp_path / "count.py"
+    script.write_text("import os, time\nprint(os.getpid(), os.getpgid(0), flush=True)\n"
+                      "for k in range(600):\n    open('beat', 'w').write(str(k))\n    time.sleep(0.05)\n")
+    started = cli_process.start(script=script, cwd=tmp_path, new_session=True)
+    while not (tmp_path / "beat").exists():
+        time.sleep(0.01)
+    with pytest.raises(RuntimeError, match="still running"):
+        cli_process.bsr_gym("list")
+    started.send_signal(signal.SIGSTOP)
+    time.sleep(0.2)  # a write under way when it stopped lands
+    held = (tmp_path / "beat").read_text()
+    time.sleep(0.3)
+    assert (tmp_path / "beat").read_text() == held and started.poll() is None  # stopped, not ended
+    os.killpg(started.pid, signal.SIGKILL)
+    stdout, _ = started.communicate(timeout=30)
+    assert started.returncode == -signal.SIGKILL
+    assert stdout.split() == [str(started.pid)] * 2  # its pid and its own group's
+    assert cli_process.bsr_gym("list").returncode == 0  # the server goes on

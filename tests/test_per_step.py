@@ -13,6 +13,7 @@ from bsr_gym.sim.mass_spring import MassSpringMotion
 from bsr_gym.sim.rods import Records
 from bsr_gym.tasks import TASKS, make_task
 
+from . import cli_process
 from .conftest import ENV_IDS, twin_episode
 
 TWIN_IDS = list(bsr_gym.CONTROL_SPECS)
@@ -186,8 +187,6 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
     the final policy are those of the run left alone. Rex falls, so episodes end at different
     steps and the envs are at different points of theirs."""
     import signal
-    import subprocess
-    import sys
     import time
 
     import torch
@@ -198,8 +197,10 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
     run = dict(steps=steps, seed=3, checkpoint_every=6, env_kwargs={"backend": engine}, vec_env=vec_env, **settings)
     whole = optimizers.optimize(twin, agent, out=tmp_path / "whole", **run)
     killed = tmp_path / "killed"
-    code = f"from bsr_gym import optimizers\noptimizers.optimize({twin!r}, {agent!r}, out={str(killed)!r}, **{run!r})\n"
-    child = subprocess.Popen([sys.executable, "-c", code])
+    script = tmp_path / "killed_run.py"
+    script.write_text(f"from bsr_gym import optimizers\nif __name__ == '__main__':\n"  # spawned env workers import it
+                      f"    optimizers.optimize({twin!r}, {agent!r}, out={str(killed)!r}, **{run!r})\n")
+    child = cli_process.start(script=script, cwd=tmp_path)
     checkpoint, deadline = None, time.time() + 240
     while checkpoint is None and time.time() < deadline and child.poll() is None:
         if (killed / "checkpoint.npz").exists():
@@ -210,8 +211,8 @@ def test_a_killed_and_resumed_agent_is_the_run_that_was_not_killed_bit_for_bit(t
             else:
                 child.send_signal(signal.SIGCONT)
         time.sleep(0.02)
-    child.send_signal(signal.SIGKILL)
-    child.wait()
+    child.kill()
+    child.communicate()
     assert checkpoint is not None, "no checkpoint with an episode in flight before the run ended"
     assert 4 <= len(checkpoint["rows"]) < len(whole.history)
     (killed / "agent-1.zip.tmp").write_bytes(b"half written")  # as a kill mid-write leaves it

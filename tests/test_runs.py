@@ -1,9 +1,6 @@
 """Workers, Ray, dying workers, run folders that survive kill -9, and the bsr-gym command."""
 import json
 import os
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -47,18 +44,16 @@ def test_a_worker_killed_mid_evaluation_is_replaced_and_its_evaluation_rerun():
         evaluator.close()
 
 
-def _train_command(out, budget=160, extra=(), every=20, optimizer="sa"):
-    return [sys.executable, "-m", "bsr_gym.cli", "train", JUMP, "--optimizer", optimizer, "--budget", str(budget),
-            "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint-every", str(every), "--quiet",
-            "--no-media", "--env-kwarg", "n_steps=120", *extra]
+def _train_args(out, budget=160, extra=(), every=20, optimizer="sa"):
+    return ["train", JUMP, "--optimizer", optimizer, "--budget", str(budget), "--seed", "3", "--workers", "1", "--out",
+            str(out), "--checkpoint-every", str(every), "--quiet", "--no-media", "--env-kwarg", "n_steps=120", *extra]
 
 
 @pytest.mark.parametrize("optimizer", ["sa", "ppo"])  # a pickled search; an SB3 agent, resumed by replay
 def test_resume_after_kill_9_ends_like_the_uninterrupted_run(tmp_path, optimizer):
     reference = optimizers.optimize(JUMP, optimizer, budget=160, seed=3, workers=1, env_kwargs=CHEAP)
     out = tmp_path / "run"
-    process = subprocess.Popen(_train_command(out, every=50, optimizer=optimizer), stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+    process = cli_process.start(*_train_args(out, every=50, optimizer=optimizer))
     deadline = time.time() + 120
     while time.time() < deadline:  # past a checkpoint, with rows evaluated after it: those must not count twice
         status, history = out / "status.json", out / "history.csv"
@@ -66,15 +61,14 @@ def test_resume_after_kill_9_ends_like_the_uninterrupted_run(tmp_path, optimizer
                 and len(history.read_text().splitlines()) - 1 >= done + 5:
             break
         time.sleep(0.01)
-    process.send_signal(signal.SIGKILL)
-    process.wait()
+    process.kill()
+    process.communicate()
     status = json.loads((out / "status.json").read_text())
     assert not status["finished"], "the run finished before it could be killed; make it longer"
     checkpointed = optimizers.RunFolder(out).checkpoint()["done"]
     before = optimizers.RunFolder(out).history()
     assert len(before) > checkpointed  # rows after the checkpoint were written: the resume must drop them
-    subprocess.run([sys.executable, "-m", "bsr_gym.cli", "train", "--resume", "--out", str(out), "--quiet",
-                    "--no-media", "--workers", "1"], check=True, capture_output=True)
+    cli_process.bsr_gym("train", "--resume", "--out", out, "--quiet", "--no-media", "--workers", "1", check=True)
     history = optimizers.RunFolder(out).history()
     np.testing.assert_array_equal(history["fitness"], reference.history["fitness"])
     np.testing.assert_array_equal(history["index"], np.arange(160))
