@@ -104,7 +104,35 @@ def write_video(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: int 
         raise ValueError(f"video path must end in .gif or .mp4, got {path}")
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
-        iio.imwrite(path, np.asarray(frames), duration=1000 / fps, loop=0)
+        _write_gif(np.asarray(frames), path, fps)
     else:
         iio.imwrite(path, np.asarray(frames), fps=fps)
     return path
+
+
+GIF_PALETTE_FRAMES = 16  # frames, spread over the motion, whose colours make the GIF's one palette
+
+
+def _write_gif(frames: np.ndarray, path: Path, fps: int) -> None:
+    """One palette for the whole GIF, from a sample of its frames, and every frame mapped onto it.
+
+    TinyRenderer's flat shading gives a motion a few hundred colours at most: when the sample has
+    256 or fewer, they are the palette, else Pillow's median cut of the sample picks 256. Pillow
+    maps each pixel onto the palette through its colour cache, so a pixel may come back a few
+    levels off (at most 5 of 255 on the shipped motions, 9 on Mr. Jello's 429 colours;
+    ``benchmarks/bench_render.py``). Quantizing each frame on its own, Pillow's default, took 3
+    to 4 times as long and wrote a palette per frame (a quarter larger file).
+    """
+    from PIL import Image
+
+    sample = frames[np.unique(np.linspace(0, len(frames) - 1, GIF_PALETTE_FRAMES).astype(int))]
+    packed = sample[..., 0].astype(np.int64) << 16 | sample[..., 1].astype(np.int64) << 8 | sample[..., 2]
+    colours = np.unique(packed)
+    if len(colours) <= 256:
+        rgb = np.stack([colours >> 16, colours >> 8 & 255, colours & 255], axis=-1)
+        palette = Image.new("P", (1, 1))
+        palette.putpalette(np.concatenate([rgb, np.repeat(rgb[:1], 256 - len(rgb), axis=0)]).astype(np.uint8).ravel().tolist())
+    else:
+        palette = Image.fromarray(np.concatenate(sample, axis=0)).quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    images = [Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=1000 / fps, loop=0)

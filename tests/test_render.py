@@ -55,3 +55,30 @@ def test_the_camera_draws_the_ground_as_tinyrenderer_draws_the_plane(env_id, gro
         assert differing.sum() <= 20, (target, int(differing.sum()))
         assert len(np.unique(tiny.reshape(-1, 3), axis=0)) > 3  # the figure, both squares and the sky are in it
     env.close()
+
+
+def test_a_gif_holds_every_frame_in_one_palette(tmp_path):
+    """write_video's GIF: every frame, at the frame rate, looping, in one palette of the colours of a
+    sample of its frames (256 or fewer, as TinyRenderer's motions have): colours far apart come back
+    exactly, and a colour the sample missed comes back as the nearest the palette holds."""
+    from PIL import Image
+
+    from bsr_gym.render import GIF_PALETTE_FRAMES, write_video
+
+    rng = np.random.default_rng(0)
+    colours = rng.integers(0, 256, (40, 3), dtype=np.uint8)
+    frames = colours[rng.integers(0, len(colours), (3 * GIF_PALETTE_FRAMES + 1, 12, 16))]
+    path = write_video(frames, tmp_path / "m.gif", fps=25)
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(frames) and gif.info["duration"] == 40 and gif.info["loop"] == 0
+        decoded = []
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            decoded.append(np.asarray(gif.convert("RGB")))
+    np.testing.assert_array_equal(np.array(decoded), frames)
+    odd = frames.copy()
+    odd[1, 0, 0] = colours[0].astype(int) + 3  # frame 1 is not in the sample of 16 of 49
+    write_video(odd, tmp_path / "odd.gif")
+    with Image.open(tmp_path / "odd.gif") as gif:
+        gif.seek(1)
+        assert tuple(np.asarray(gif.convert("RGB"))[0, 0]) == tuple(colours[0])
