@@ -10,6 +10,8 @@ the server refuses to start if those imports print or warn anything (a fresh pro
 
 A command a test signals mid-run (SIGSTOP, SIGKILL, its whole process group) is started with :func:`start`:
 a handle with the pid, ``poll``, ``send_signal`` and ``communicate``, as ``subprocess.Popen``'s.
+A ``PYTHONPATH`` that puts folders before this process's path is given to the child (its
+``sys.path`` and environment), unless a folder holds a module imported already.
 Commands that must start from nothing (a package hidden first, another ``PYTHONPATH``) keep using
 ``subprocess`` directly. One difference is known: a library that ends the process with C's
 ``exit()`` from a thread of its own (PyBullet's window, asked for without a display) deadlocks in
@@ -72,6 +74,7 @@ os.chdir(child["cwd"])
 os.environ.clear()
 os.environ.update(child["env"])
 tempfile.tempdir = None  # found again from this environment's TMPDIR, as a fresh process finds it
+sys.path[1:1] = child["path"]  # PYTHONPATH's entries put before ours, where a fresh interpreter puts them
 signal.signal(signal.SIGINT, signal.default_int_handler)
 try:
     if child["script"] is None:
@@ -142,13 +145,12 @@ class CliServer:
             self._start()
         args = [str(a) for a in args]
         env = dict(os.environ if env is None else env)
-        if env.get("PYTHONPATH") != os.environ.get("PYTHONPATH"):
-            raise ValueError("a command with another PYTHONPATH imports other modules: run it with subprocess")
+        extra = _prepended(env.get("PYTHONPATH"), os.environ.get("PYTHONPATH"))
         folder = tempfile.TemporaryDirectory()
         out, err = Path(folder.name, "stdout"), Path(folder.name, "stderr")
         out.touch(), err.touch()
         request = {"args": args, "cwd": str(cwd or os.getcwd()), "env": env, "script": script,
-                   "stdout": str(out), "stderr": str(err), "session": new_session}
+                   "stdout": str(out), "stderr": str(err), "session": new_session, "path": extra}
         self.process.stdin.write((json.dumps(request) + "\n").encode())
         command = ["bsr-gym", *args] if script is None else ["python", script, *args]
         self.running = Started(self, self._reply(timeout=60)["pid"], folder, command)
@@ -166,6 +168,25 @@ class CliServer:
         if self.process is not None and self.process.poll() is None:
             self.process.stdin.close()
             self.process.wait(timeout=30)
+
+
+def _prepended(theirs: str | None, ours: str | None) -> list[str]:
+    """The entries a command's PYTHONPATH puts before this process's own (none if it is the same).
+    Refused, as a command to run with subprocess, if it is another path or if an entry holds a
+    module of a name already imported: the forked command would run the one imported before."""
+    if theirs == ours:
+        return []
+    entries = (theirs or "").split(os.pathsep)
+    kept = (ours or "").split(os.pathsep) if ours else []
+    if not theirs or (kept and entries[-len(kept):] != kept):
+        raise ValueError("a command with another PYTHONPATH imports other modules: run it with subprocess")
+    added = entries[:len(entries) - len(kept)]
+    for entry in added:
+        shadowing = sorted(name for name in (os.listdir(entry) if os.path.isdir(entry) else ())
+                           if name.split(".")[0] in sys.modules)
+        if shadowing:
+            raise ValueError(f"PYTHONPATH's {entry} holds {', '.join(shadowing)}, imported already: run it with subprocess")
+    return added
 
 
 class Started:

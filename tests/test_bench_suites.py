@@ -5,8 +5,6 @@ import json
 import math
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -19,6 +17,8 @@ from bsr_gym.suites import Curve, Record, load_record, load_suite, references, s
 from bsr_gym.suites.report import budgets, ecdf, leaderboard, normalized_scores, runtimes, write_report
 from bsr_gym.suites.run import Cell, run_cell
 from bsr_gym.suites.suite import parse_suite, tomllib
+
+from . import cli_process
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = """format = "bsr-bench/v1"
@@ -209,7 +209,7 @@ def test_a_record_file_runs_nothing_and_a_broken_one_is_one_error(tmp_path):
         load_record(path)
 
 
-def _bench(tmp_path: Path, out: Path) -> subprocess.Popen:
+def _bench(tmp_path: Path, out: Path) -> cli_process.Started:
     """bsr-gym bench-opt on the tiny suite: the docs' plug-in (advertised as an installed package) and random search."""
     dist = tmp_path / "bsr_plugin_example-0.1.0.dist-info"
     if not dist.exists():
@@ -217,10 +217,11 @@ def _bench(tmp_path: Path, out: Path) -> subprocess.Popen:
         (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: bsr-plugin-example\nVersion: 0.1.0\n")
         (dist / "entry_points.txt").write_text("[bsr_gym.optimizers]\none-plus-one = bsr_plugin_example:OnePlusOne\n")
         (tmp_path / "tiny.toml").write_text(KILLED)
-    env = {**os.environ, "PYTHONPATH": f"{tmp_path}:{ROOT / 'examples' / 'plugin_optimizer'}"}
-    return subprocess.Popen([sys.executable, "-m", "bsr_gym.cli", "bench-opt", "--suite", str(tmp_path / "tiny.toml"),
-                             "--optimizer", "one-plus-one", "random", "--workers", "2", "--out", str(out), "--quiet"],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    theirs = os.pathsep.join(filter(None, [str(tmp_path), str(ROOT / "examples" / "plugin_optimizer"),
+                                           os.environ.get("PYTHONPATH")]))
+    return cli_process.start("bench-opt", "--suite", tmp_path / "tiny.toml", "--optimizer", "one-plus-one", "random",
+                             "--workers", "2", "--out", out, "--quiet", env={**os.environ, "PYTHONPATH": theirs},
+                             new_session=True)
 
 
 @pytest.mark.long

@@ -1,5 +1,6 @@
 """The tests' forked command line (tests/cli_process.py) gives what a fresh ``python -m bsr_gym.cli``
 gives: the same exit status, stdout and stderr, in the working directory and environment asked for."""
+import os
 import subprocess
 import sys
 
@@ -23,8 +24,26 @@ def test_a_forked_command_runs_where_and_with_what_it_was_given(tmp_path):
     assert (out / "history.csv").is_file()  # written relative to the cwd asked for
     with pytest.raises(subprocess.CalledProcessError):
         cli_process.bsr_gym("train", "BSR/Nope-v0", check=True)
-    with pytest.raises(ValueError, match="PYTHONPATH"):
-        cli_process.bsr_gym("list", env={"PYTHONPATH": str(tmp_path)})
+    with pytest.raises(ValueError, match="another PYTHONPATH"):
+        cli_process.bsr_gym("list", env={**os.environ, "PYTHONPATH": ""})
+
+
+def test_a_pythonpath_put_before_ours_reaches_the_command_and_its_workers(tmp_path):
+    """As in a fresh interpreter: its folders on sys.path before the packages' and in the
+    environment its own subprocesses inherit; a folder holding a module already imported (which
+    the forked command could not import afresh) is refused."""
+    extra = tmp_path / "extra"
+    extra.mkdir()
+    (extra / "bsr_extra_probe.py").write_text("WHERE = __file__\n")
+    script = tmp_path / "probe.py"
+    script.write_text("import os, subprocess, sys\nimport bsr_extra_probe\nprint(bsr_extra_probe.WHERE)\n"
+                      "print(subprocess.run([sys.executable, '-c', 'import bsr_extra_probe'], env=os.environ).returncode)\n")
+    theirs = os.pathsep.join(filter(None, [str(extra), os.environ.get("PYTHONPATH")]))
+    done = cli_process.python(script, env={**os.environ, "PYTHONPATH": theirs})
+    assert done.returncode == 0 and done.stdout.split() == [str(extra / "bsr_extra_probe.py"), "0"], done.stderr
+    (extra / "numpy").mkdir()
+    with pytest.raises(ValueError, match="holds numpy, imported already"):
+        cli_process.python(script, env={**os.environ, "PYTHONPATH": theirs})
 
 
 def test_a_started_command_is_signalled_as_a_popen_is(tmp_path):
