@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 from pathlib import Path
 
 from bsr_gym.cli.common import Progress, key_values, usage_error
@@ -74,6 +72,7 @@ def _claim(out: Path, suite_label: str) -> None:
 def _bench_opt(args: argparse.Namespace) -> int:
     from bsr_gym.optimizers.base import check_name
     from bsr_gym.suites import load_suite, references, run_suite, write_report
+    from bsr_gym.suites.machine import this_machine
     from bsr_gym.suites.run import cells
 
     suite = load_suite(args.suite)
@@ -110,8 +109,7 @@ def _bench_opt(args: argparse.Namespace) -> int:
         done[0] += 1
         progress.update(done[0], None)
 
-    machine = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.system()}",
-               "command": "bsr-gym bench-opt --suite " + args.suite + " --optimizer " + " ".join(args.optimizer)}
+    machine = {**this_machine(), "command": "bsr-gym bench-opt --suite " + args.suite + " --optimizer " + " ".join(args.optimizer)}
     try:
         records = run_suite(suite, args.optimizer, out, args.seeds, args.workers, args.executor, args.address,
                             hyperparameters, tick, machine)
