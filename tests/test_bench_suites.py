@@ -17,7 +17,7 @@ from bsr_gym import cli
 from bsr_gym.optimizers.run_folder import HISTORY_DTYPE, RunFolder
 from bsr_gym.suites import Curve, Record, load_record, load_suite, references, shipped
 from bsr_gym.suites.report import budgets, ecdf, leaderboard, normalized_scores, runtimes, write_report
-from bsr_gym.suites.machine import X86_LEVELS, numpy_at, numpy_simd
+from bsr_gym.suites.machine import environment_for, numerics, numpy_simd
 from bsr_gym.suites.run import Cell, run_cell
 from bsr_gym.suites.suite import parse_suite, tomllib
 
@@ -191,43 +191,46 @@ def test_every_shipped_suite_loads_and_its_references_cover_every_cell():
         for task in quick.tasks:
             assert set(record.curves[task.name]) == set(quick.seeds), (name, task.name)
             assert all(c.spent == task.budget for c in record.curves[task.name].values()), (name, task.name)
-        assert record.made["machine"] and record.made["numpy_simd"] and "bsr-gym bench-opt --suite quick" in record.made["command"]
+        assert record.made["machine"] and record.made["numpy_simd"] and record.made["blas"] and "bsr-gym bench-opt --suite quick" in record.made["command"]
 
 
 RERUN = """import json, sys
 from pathlib import Path
 from bsr_gym.suites import load_suite
+from bsr_gym.suites.machine import numerics
 from bsr_gym.suites.run import Cell, run_cell
 quick = load_suite("quick")
-print(json.dumps(run_cell(Cell(quick.task("jello-jump"), sys.argv[1], quick.seeds[1]), Path(sys.argv[2])).as_json()))
+curve = run_cell(Cell(quick.task("jello-jump"), sys.argv[1], quick.seeds[1]), Path(sys.argv[2]))
+print(json.dumps({"curve": curve.as_json(), "numerics": numerics()}))
 """
+
+
+def _in_a_new_process(code: str, *args: str, environment: dict[str, str]) -> dict:
+    said = subprocess.run([sys.executable, "-c", code, *args], env={**os.environ, **environment}, capture_output=True,
+                          text=True, check=True)
+    return json.loads(said.stdout.splitlines()[-1])
 
 
 @pytest.mark.parametrize("optimizer", ["random", "cmaes"])
 def test_a_shipped_reference_cell_reruns_to_its_record(tmp_path, optimizer):
-    """Bit for bit, in a new process whose numpy computes at the SIMD level the record was made at
-    (CMA-ES's curve differs in the last bits between AVX2 and AVX-512: bsr_gym.suites.machine)."""
+    """Bit for bit, in a new process that computes as the record's machine did: numpy's SIMD level
+    and OpenBLAS's kernels (CMA-ES's curve moves in the last bits with either: bsr_gym.suites.machine)."""
     quick = load_suite("quick")
     record = references(quick.label)[optimizer]
-    environment = numpy_at(record.made["numpy_simd"])
-    if environment is None:
-        pytest.skip(f"numpy cannot compute here ({numpy_simd()}) as where the record was made ({record.made['numpy_simd']})")
-    rerun = subprocess.run([sys.executable, "-c", RERUN, optimizer, str(tmp_path)], env={**os.environ, **environment},
-                           capture_output=True, text=True, check=True)
-    curve = Curve.from_json(json.loads(rerun.stdout.splitlines()[-1]), "the rerun")
-    assert curve == record.curves["jello-jump"][quick.seeds[1]]
+    there = _in_a_new_process(RERUN, optimizer, str(tmp_path), environment=environment_for(record.made))
+    made = {key: record.made[key] for key in there["numerics"]}
+    if there["numerics"] != made:
+        pytest.skip(f"this CPU cannot compute as the record's machine did ({there['numerics']}, not {made})")
+    assert Curve.from_json(there["curve"], "the rerun") == record.curves["jello-jump"][quick.seeds[1]]
 
 
-@pytest.mark.parametrize("level", X86_LEVELS)
-def test_numpy_at_a_level_makes_a_new_process_dispatch_to_that_level(level):
-    environment = numpy_at(level)
-    if environment is None:
-        pytest.skip(f"this machine's numpy ({numpy_simd()}) cannot be taken to {level}")
-    code = "from bsr_gym.suites.machine import numpy_simd; print(numpy_simd())"
-    there = subprocess.run([sys.executable, "-c", code], env={**os.environ, **environment}, capture_output=True, text=True,
-                           check=True)
-    assert there.stdout.strip() == level
-    assert (environment == {}) == (level == numpy_simd())
+def test_a_new_process_given_a_record_s_environment_computes_as_its_machine():
+    code = "import json; from bsr_gym.suites.machine import numerics; print(json.dumps(numerics()))"
+    assert _in_a_new_process(code, environment=environment_for(numerics())) == numerics()
+    if numpy_simd() not in ("X86_V3", "X86_V4"):
+        pytest.skip(f"numpy here is {numpy_simd()}: it cannot compute as an AVX2 machine with Haswell's kernels")
+    avx2 = {"numpy_simd": "X86_V3", "blas": "Haswell"}
+    assert _in_a_new_process(code, environment=environment_for(avx2)) == avx2
 
 
 def test_a_record_file_runs_nothing_and_a_broken_one_is_one_error(tmp_path):

@@ -79,6 +79,30 @@ def test_an_agent_s_result_does_not_depend_on_torch_s_thread_count(run):
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
+SEARCHES = ("random", "shc", "sa", "sphc", "sphc-random", "cmaes")  # the agents: the test above
+
+
+def test_every_built_in_search_is_in_the_blas_thread_test():
+    from bsr_gym.optimizers.base import NEEDS_EXTRA, registered
+
+    assert set(SEARCHES) == set(registered()) - set(NEEDS_EXTRA)
+
+
+@pytest.mark.parametrize("name", SEARCHES)
+def test_a_search_s_result_does_not_depend_on_the_blas_thread_count(name):
+    """OpenBLAS defaults to one thread per core and splits its larger products over them in
+    another order of sums; CMA-ES's run moved by 1e-12 from evaluation 63 of this one between one
+    and two threads before pycma ran on one."""
+    from threadpoolctl import threadpool_limits
+
+    runs = []
+    for count in (1, 2):
+        with threadpool_limits(count, user_api="blas"):
+            runs.append(optimizers.optimize("BSR/MrJelloJump-v0", name, seed=1, budget=130, workers=1,
+                                            env_kwargs={"backend": "numba"}).history["fitness"])
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
 # SA's temperatures are in fitness units; this jump's fitnesses are centimetres, so it starts cooler
 BEAT_RANDOM = {"shc": {}, "sa": {"t_init": 1e-3, "t_final": 1e-5}, "sphc": {"initial": 30, "population": 10},
                "sphc-random": {"population": 10}, "cmaes": {}}

@@ -1,12 +1,19 @@
-"""The machine a record was made on, and how to make numpy compute here as it did there.
+"""The machine a record was made on, and how to make a new process compute as it did.
 
-A run is bit for bit the same for the same seed on one machine. Across machines the simulators,
-the searches and the SB3 agents still agree to the bit, with one exception: numpy picks its
-ufuncs' implementation at import by the CPU's SIMD level, and its AVX-512 (``X86_V4``)
-transcendental functions round some results differently in the last bit from its AVX2
-(``X86_V3``) ones. CMA-ES (pycma) feeds them back into its step size, so its curves differ by
-about 1e-10 between the two. A record names the level it was made at (``numpy_simd``); numpy's
-own ``NPY_DISABLE_CPU_FEATURES`` takes a wider machine down to it.
+A run is bit for bit the same for the same seed on one machine, whatever its cores (CMA-ES's BLAS
+and the agents' torch run on one thread: tests/test_optimizers.py). Across machines the simulators, the
+searches and the agents still agree to the bit, with two exceptions, both in CMA-ES (pycma), which
+feeds every last bit back into its step size and its covariance:
+
+- numpy picks its ufuncs' implementation at import by the CPU's SIMD level, and its AVX-512
+  (``X86_V4``) exponentials and logarithms round some results differently in the last bit from
+  its AVX2 (``X86_V3``) ones (``NPY_DISABLE_CPU_FEATURES`` takes a wider machine down);
+- OpenBLAS picks its kernels by CPU (``OPENBLAS_CORETYPE`` names them), and kernels sum in
+  different orders.
+
+A record names both (``numpy_simd``, ``blas``); :func:`environment_for` gives the variables a
+new process needs to compute as the record's machine did, and :func:`numerics` in that process
+says whether this CPU could.
 """
 from __future__ import annotations
 
@@ -32,20 +39,35 @@ def numpy_simd() -> str:
     return levels[-1] if levels else platform.machine()
 
 
+def blas_kernels() -> str:
+    """The kernels of the BLAS numpy calls in this process (OpenBLAS's ``"Haswell"``,
+    ``"SkylakeX"``, ...; ``"?"`` where threadpoolctl cannot tell)."""
+    import numpy  # noqa: F401  (its BLAS is loaded with it)
+    from threadpoolctl import threadpool_info
+
+    kernels = sorted({lib.get("architecture") or "?" for lib in threadpool_info() if lib["user_api"] == "blas"})
+    return ",".join(kernels) or "?"
+
+
+def numerics() -> dict[str, str]:
+    """What sets the last bits of an optimizer's arithmetic in this process."""
+    return {"numpy_simd": numpy_simd(), "blas": blas_kernels()}
+
+
 def this_machine() -> dict[str, str]:
     """What a record says of the machine that made it."""
-    return {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.system()}", "numpy_simd": numpy_simd()}
+    return {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.system()}", **numerics()}
 
 
-def numpy_at(level: str) -> dict[str, str] | None:
-    """The environment a new process needs for numpy to compute as at ``level`` here: ``{}`` if it
-    already does, ``{"NPY_DISABLE_CPU_FEATURES": ...}`` to take an AVX-512 machine down to AVX2, and
-    None if it cannot (it is narrower, of another architecture, or the step is not V4 to V3: the
-    only one whose features have been seen to change a result)."""
-    here = numpy_simd()
-    if here == level:
-        return {}
-    if (here, level) != ("X86_V4", "X86_V3"):
-        return None
-    wider = [name for name, on in _features().items() if on and (name.startswith("AVX512") or name == "X86_V4")]
-    return {"NPY_DISABLE_CPU_FEATURES": " ".join(wider)}
+def environment_for(made: dict) -> dict[str, str]:
+    """The variables a new process needs to compute as the machine that made a record did
+    (``made``: the record's ``numpy_simd`` and ``blas``). Where this CPU cannot (it is narrower, or
+    lacks the kernels' instructions, and OpenBLAS then falls back to others), :func:`numerics` in
+    that process differs from ``made``'s."""
+    environment = {}
+    if numpy_simd() == "X86_V4" and made.get("numpy_simd") == "X86_V3":
+        wider = [name for name, on in _features().items() if on and (name.startswith("AVX512") or name == "X86_V4")]
+        environment["NPY_DISABLE_CPU_FEATURES"] = " ".join(wider)
+    if made.get("blas", "?") != "?" and "," not in made["blas"]:
+        environment["OPENBLAS_CORETYPE"] = made["blas"]
+    return environment

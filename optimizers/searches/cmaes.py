@@ -1,6 +1,7 @@
 """CMA-ES through pycma."""
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -15,6 +16,22 @@ def _cma():
         warnings.filterwarnings("ignore", message="Could not import matplotlib", category=UserWarning)
         import cma
     return cma
+
+
+@functools.cache
+def _blas():
+    """The loaded BLAS libraries (threadpoolctl reads them once: 6 ms; a limit then costs 8 us)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """BLAS on one thread while pycma samples and updates, then as it was. OpenBLAS splits its
+    larger products (pycma's eigendecomposition) over threads, one per core by default, and the
+    split changes the order of the sums: on two threads a quick-suite run of Mr. Jello's jump moved
+    by 1e-9 from one thread's. On one thread a seed gives the same run on every machine."""
+    return _blas().limit(limits=1, user_api="blas")
 
 
 @register
@@ -51,7 +68,9 @@ class CMAES(Optimizer):
             opts["popsize"] = int(popsize)
         opts.update(options or {})
         saved = np.random.get_state()
-        self.es = _cma().CMAEvolutionStrategy(np.zeros(self.dim) if self.x0 is None else self.x0, float(sigma0), opts)
+        cma = _cma()
+        with one_blas_thread():
+            self.es = cma.CMAEvolutionStrategy(np.zeros(self.dim) if self.x0 is None else self.x0, float(sigma0), opts)
         np.random.set_state(saved)  # pycma seeds numpy's global RNG; leave the caller's alone
         self.batch_size = int(self.es.popsize)
         self._queue: list[np.ndarray] = []
@@ -65,7 +84,8 @@ class CMAES(Optimizer):
             if self._untold:
                 raise RuntimeError(f"cmaes: all {self.batch_size} candidates of this generation were asked for and "
                                    f"{self._untold} are not told yet; tell their fitness before asking again")
-            self._queue = [np.clip(np.asarray(c, float), -1.0, 1.0) for c in self.es.ask()]
+            with one_blas_thread():
+                self._queue = [np.clip(np.asarray(c, float), -1.0, 1.0) for c in self.es.ask()]
         batch, self._queue = self._queue[:max(n, 1)], self._queue[max(n, 1):]
         self._untold += len(batch)
         return np.array(batch)
@@ -76,5 +96,6 @@ class CMAES(Optimizer):
         self._told_f.extend(-fitness)  # pycma minimizes
         while len(self._told_f) >= self.batch_size:
             k = self.batch_size
-            self.es.tell(self._told_x[:k], self._told_f[:k])
+            with one_blas_thread():
+                self.es.tell(self._told_x[:k], self._told_f[:k])
             self._told_x, self._told_f = self._told_x[k:], self._told_f[k:]
