@@ -132,6 +132,12 @@ def leaderboard_table(board: list[dict], mine: list[str] = ()) -> list[str]:
               f"{_number(r['targets_reached'])} | {r['tasks']} |" for r in board)]
 
 
+def held_out_table(rows: list[dict]) -> list[str]:
+    """:func:`held_out`'s rows as the lines of a Markdown table."""
+    return ["| task | set | optimizer | survived | fitness |", "|---|---|---|---|---|",
+            *(f"| {r['task']} | {r['set']} | `{r['optimizer']}` | {r['survived']:.3f} | {r['fitness']:.3f} |" for r in rows)]
+
+
 def _csv(rows: list[dict]) -> str:
     if not rows:
         return ""
@@ -170,9 +176,7 @@ def markdown(suite: Suite, records: dict[str, Record], mine: list[str], board: l
     if held:
         lines += ["## Held out", "", "Each run's best controller played on a held-out set of pushes and starts it was never "
                   "searched on (`bsr_gym.robustness`): the median over seeds of the share it survived and of its mean "
-                  "fitness there.", "", "| task | set | optimizer | survived | fitness |", "|---|---|---|---|---|"]
-        lines += [f"| {r['task']} | {r['set']} | `{r['optimizer']}` | {r['survived']:.3f} | {r['fitness']:.3f} |" for r in held]
-        lines.append("")
+                  "fitness there.", "", *held_out_table(held), ""]
     if plots:
         lines += ["![runtime ECDF](ecdf.png)", "", f"![best fitness against {_spent(suite)}](curves.png)", ""]
     lines += ["The numbers are in `fixed_budget.csv` and `leaderboard.csv` beside this file.", ""]
