@@ -29,8 +29,9 @@ def _blas():
 def one_blas_thread():
     """BLAS on one thread while pycma samples and updates, then as it was. OpenBLAS splits its
     larger products (pycma's eigendecomposition) over threads, one per core by default, and the
-    split changes the order of the sums: on two threads a quick-suite run of Mr. Jello's jump moved
-    by 1e-9 from one thread's. On one thread a seed gives the same run on every machine."""
+    split changes the order of the sums: on two threads the quick suite's Mr. Jello and worm runs
+    moved by up to 1.2e-7 from one thread's. On one thread a seed gives one run whatever the cores
+    (tests/test_optimizers.py)."""
     return _blas().limit(limits=1, user_api="blas")
 
 
