@@ -145,7 +145,7 @@ class SerialEvaluator:
 _worker_env: gym.Env | None = None
 
 
-def _exit_with_parent(parent: int) -> None:
+def exit_with_parent(parent: int) -> None:
     """End this worker when the process that started it is gone (killed with SIGKILL, it cannot
     say so): on Linux the kernel signals at once; elsewhere a thread looks every second."""
     try:
@@ -167,7 +167,7 @@ def _exit_with_parent(parent: int) -> None:
 
 def _init_worker(env_id: str, env_kwargs: dict | None, parent: int) -> None:
     global _worker_env
-    _exit_with_parent(parent)
+    exit_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle, once
     warnings.simplefilter("ignore", EngineWarning)  # the parent said which engine runs the figure, once
     _worker_env = make_env(env_id, env_kwargs)

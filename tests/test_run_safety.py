@@ -126,12 +126,35 @@ def _alive(pid: int) -> bool:
         return False
 
 
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
-def test_workers_end_when_their_parent_is_killed(tmp_path):
+def _bench_opt_started(tmp_path: Path) -> subprocess.Popen:
+    """bsr-gym bench-opt with two cell workers, once both are inside a cell."""
+    suite = tmp_path / "suite.toml"
+    suite.write_text('format = "bsr-bench/v1"\nname = "slow"\nversion = 1\nseeds = [0, 1, 2, 3]\n\n[[tasks]]\n'
+                     'name = "jump"\nenv = "BSR/MrJelloJump-v0"\nbudget = 5000\ntargets = [0.1]\n')
+    out = tmp_path / "bench"
+    parent = subprocess.Popen([sys.executable, "-m", "bsr_gym.cli", "bench-opt", "--suite", str(suite), "--optimizer",
+                               "random", "--workers", "2", "--out", str(out), "--quiet"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for seed in (0, 1):
+        wait_for_rows(out / "runs" / "jump" / "random" / f"seed-{seed}", 4, parent)
+    return parent
+
+
+def _train_started(tmp_path: Path) -> subprocess.Popen:
+    """bsr-gym train with two evaluation workers, once they have evaluated."""
     out = tmp_path / "run"
     parent = subprocess.Popen(train(out, budget=5000, workers=2, extra=["--hp", "batch_size=8"]),
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wait_for_rows(out, 16, parent)
+    return parent
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+@pytest.mark.parametrize("started", [_train_started, _bench_opt_started], ids=["train", "bench-opt"])
+def test_workers_end_when_their_parent_is_killed(tmp_path, started):
+    """Every command that starts worker processes: its parent killed alone (SIGKILL: it cannot say
+    so), the workers go too, and no cell or run is left locked by a process still at work."""
+    parent = started(tmp_path)
     children = _children(parent.pid)
     assert len(children) >= 2  # the workers (and multiprocessing's resource tracker)
     parent.kill()

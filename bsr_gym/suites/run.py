@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import multiprocessing
+import os
 import shutil
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -108,8 +109,12 @@ def run_suite(suite: Suite, optimizers: list[str], out: str | Path, seeds: list[
     todo = cells(suite, optimizers, seeds, hyperparameters)
     curves: list[Curve | None] = [None] * len(todo)  # by the cell's place in the suite, however they end
     if executor == "process" and workers > 1:
+        from bsr_gym.optimizers.evaluation import exit_with_parent
+
         context = multiprocessing.get_context("spawn")  # no state of this process's simulators in the workers
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        # a driver killed alone takes its workers along: left running, they would hold their cells' locks
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=exit_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(_run_in_worker, (cell, out)): k for k, cell in enumerate(todo)}
             for future in as_completed(futures):
                 curves[futures[future]] = future.result()
