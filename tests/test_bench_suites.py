@@ -181,17 +181,27 @@ def test_bad_arguments_are_one_line_and_exit_2_and_nothing_of_the_users_is_touch
     assert (theirs / "notes.txt").read_text() == "mine" and sorted(p.name for p in theirs.iterdir()) == ["notes.txt"]
 
 
-def test_every_shipped_suite_loads_and_its_references_cover_every_cell():
-    assert {"quick", "standard"} <= set(shipped())
-    quick = load_suite("quick")
-    refs = references(quick.label)
-    assert {"random", "shc", "sa", "sphc", "sphc-random", "cmaes"} <= set(refs)
-    for name, record in refs.items():
-        assert record.suite == quick.label and set(record.curves) == {t.name for t in quick.tasks}, name
-        for task in quick.tasks:
-            assert set(record.curves[task.name]) == set(quick.seeds), (name, task.name)
-            assert all(c.spent == task.budget for c in record.curves[task.name].values()), (name, task.name)
-        assert record.made["machine"] and record.made["numpy_simd"] and record.made["blas"] and "bsr-gym bench-opt --suite quick" in record.made["command"]
+BUILT_IN = {"random", "shc", "sa", "sphc", "sphc-random", "cmaes", "ppo", "sac", "td3"}
+
+
+def test_the_shipped_suites_are_quick_standard_and_the_rl_study():
+    assert set(shipped()) == {"quick", "standard", "rl-vs-evolution"}
+
+
+@pytest.mark.parametrize("name", ["quick", "standard"])
+def test_a_shipped_suite_s_references_cover_every_cell_of_every_built_in_optimizer(name):
+    suite = load_suite(name)
+    refs = references(suite.label)
+    assert set(refs) == BUILT_IN
+    for optimizer, record in refs.items():
+        assert record.suite == suite.label and set(record.curves) == {t.name for t in suite.tasks}, optimizer
+        for task in suite.tasks:
+            curves = record.curves[task.name]
+            assert set(curves) == set(suite.seeds), (optimizer, task.name)
+            assert all(c.spent == task.budget for c in curves.values()), (optimizer, task.name)
+            assert all((c.held_out is None) == (task.held_out is None) for c in curves.values()), (optimizer, task.name)
+        assert record.made["machine"] and record.made["numpy_simd"] and record.made["blas"], optimizer
+        assert f"bsr-gym bench-opt --suite {name}" in record.made["command"], optimizer
 
 
 RERUN = """import json, sys
@@ -199,8 +209,8 @@ from pathlib import Path
 from bsr_gym.suites import load_suite
 from bsr_gym.suites.machine import numerics
 from bsr_gym.suites.run import Cell, run_cell
-quick = load_suite("quick")
-curve = run_cell(Cell(quick.task("jello-jump"), sys.argv[1], quick.seeds[1]), Path(sys.argv[2]))
+suite, task, optimizer, seed, out = sys.argv[1:]
+curve = run_cell(Cell(load_suite(suite).task(task), optimizer, int(seed)), Path(out))
 print(json.dumps({"curve": curve.as_json(), "numerics": numerics()}))
 """
 
@@ -211,17 +221,19 @@ def _in_a_new_process(code: str, *args: str, environment: dict[str, str]) -> dic
     return json.loads(said.stdout.splitlines()[-1])
 
 
-@pytest.mark.parametrize("optimizer", ["random", "cmaes"])
-def test_a_shipped_reference_cell_reruns_to_its_record(tmp_path, optimizer):
+@pytest.mark.parametrize("suite, task, optimizer", [("quick", "jello-jump", "random"), ("quick", "jello-jump", "cmaes"),
+                                                    ("standard", "worm-crawl", "cmaes")])
+def test_a_shipped_reference_cell_reruns_to_its_record(tmp_path, suite, task, optimizer):
     """Bit for bit, in a new process that computes as the record's machine did: numpy's SIMD level
     and OpenBLAS's kernels (CMA-ES's curve moves in the last bits with either: bsr_gym.suites.machine)."""
-    quick = load_suite("quick")
-    record = references(quick.label)[optimizer]
-    there = _in_a_new_process(RERUN, optimizer, str(tmp_path), environment=environment_for(record.made))
+    loaded = load_suite(suite)
+    record, seed = references(loaded.label)[optimizer], loaded.seeds[1]
+    there = _in_a_new_process(RERUN, suite, task, optimizer, str(seed), str(tmp_path),
+                              environment=environment_for(record.made))
     made = {key: record.made[key] for key in there["numerics"]}
     if there["numerics"] != made:
         pytest.skip(f"this CPU cannot compute as the record's machine did ({there['numerics']}, not {made})")
-    assert Curve.from_json(there["curve"], "the rerun") == record.curves["jello-jump"][quick.seeds[1]]
+    assert Curve.from_json(there["curve"], "the rerun") == record.curves[task][seed]
 
 
 def test_a_new_process_given_a_record_s_environment_computes_as_its_machine():
@@ -300,13 +312,21 @@ def test_the_report_is_recomputed_from_records_alone_to_the_same_bytes(tmp_path)
     assert board[0] == "rank,optimizer,score,targets_reached,tasks" and len(board) == 1 + len(refs)
 
 
-def test_the_docs_leaderboard_is_the_one_the_shipped_references_give():
-    from bsr_gym.suites.report import leaderboard_table
+@pytest.mark.parametrize("name", ["quick", "standard"])
+def test_the_docs_leaderboard_is_the_one_the_shipped_references_give(name):
+    from bsr_gym.suites.report import held_out, held_out_table, leaderboard_table
 
-    quick = load_suite("quick")
-    refs = references(quick.label)
-    table = "\n".join(leaderboard_table(leaderboard(quick, refs, refs)))
-    assert table in (ROOT / "docs" / "benchmark.md").read_text(), table
+    suite = load_suite(name)
+    refs = references(suite.label)
+    table = "\n".join(leaderboard_table(leaderboard(suite, refs, refs)))
+    heading = f"## The built-in optimizers on `{name}`"
+    docs = (ROOT / "docs" / "benchmark.md").read_text()
+    assert heading in docs
+    section = docs.split(heading, 1)[1].split("\n## ", 1)[0]
+    assert table in section, table
+    held = held_out(suite, refs)
+    assert bool(held) == any(task.held_out for task in suite.tasks)
+    assert "\n".join(held_out_table(held)) in section or not held, held
 
 
 def test_a_held_out_task_plays_each_runs_best_on_the_held_out_set_once(tmp_path):
