@@ -95,10 +95,12 @@ def test_two_processes_cannot_own_one_folder(tmp_path):
     first = subprocess.Popen(train(out, budget=400), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wait_for_rows(out, 2, first)
     first.send_signal(signal.SIGSTOP)  # the owner holds the folder however long the second takes to start
-    second = run(train(out, budget=400, extra=["--resume"]))
-    assert second.returncode == 2 and "in use by process" in second.stderr, second.stderr
-    first.kill()
-    first.wait()
+    try:
+        second = run(train(out, budget=400, extra=["--resume"]))
+        assert second.returncode == 2 and "in use by process" in second.stderr, second.stderr
+    finally:  # failing too, no stopped process is left behind
+        first.kill()
+        first.wait()
     # the owner died without unlocking: the kernel dropped its lock, so the folder resumes at once
     resumed = run(train(out, budget=400, extra=["--resume"]))
     assert resumed.returncode == 0, resumed.stderr
@@ -162,7 +164,10 @@ def test_workers_end_when_their_parent_is_killed(tmp_path, started):
     deadline = time.time() + 20
     while time.time() < deadline and any(_alive(c) for c in children):
         time.sleep(0.2)
-    assert not [c for c in children if _alive(c)]
+    left = [c for c in children if _alive(c)]
+    for pid in left:  # failing, the test leaves no process at work behind it
+        os.kill(pid, signal.SIGKILL)
+    assert not left
 
 
 class Unpicklable(Optimizer):
