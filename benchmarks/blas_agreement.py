@@ -22,9 +22,10 @@ import sys
 from bsr_gym.cli.common import OneLineParser
 
 REPLAY = """
-import json, sys, threadpoolctl
+import json, sys
 from bsr_gym import pretrained
-kernels = sorted({lib.get("architecture") or "?" for lib in threadpoolctl.threadpool_info() if lib["user_api"] == "blas"})
+from bsr_gym.suites.machine import blas_kernels
+kernels = blas_kernels().split(",")
 rows = {shipped.name: (shipped.replay()[0], shipped.fitness) for shipped in map(pretrained.load, sys.argv[1:])}
 print(json.dumps({"kernels": kernels, "rows": rows}))
 """
